@@ -1,0 +1,176 @@
+"""Configuration: YAML files <-> frozen dataclasses, with validation and ``key=value`` overrides.
+
+The dataclasses are the single source of the defaults; ``configs/default.yaml`` spells them
+out (a test keeps the two equal). Sections are the parameter objects the code uses directly
+(e.g. ``association`` is ``core.step.StepParams``), so nothing is copied between layers.
+"""
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+from mptjax.core.step import StepParams
+
+
+class ConfigError(ValueError):
+    """A config file or override that does not fit the schema; the message names the key."""
+
+
+@dataclass(frozen=True)
+class DetectionFilter:
+    """Which input detections the tracker sees."""
+
+    min_confidence: float = 0.0   # drop detections scoring below this
+    min_height: float = 0.0       # px; drop smaller boxes
+    nms_iou: float = 1.0          # greedy NMS at this IoU (1.0: off)
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Track life cycle and output."""
+
+    max_age: int = 30             # frames a confirmed track survives without a match
+    n_init: int = 3               # consecutive hits to confirm a track
+    matching: Literal["cascade", "global"] = "cascade"  # by frames since update, or one Hungarian
+    budget: int = 100             # appearance features kept per track
+    output_boxes: Literal["detection", "filtered"] = "detection"
+    emit_tentative: bool = True   # on confirmation, also write the track's tentative frames
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything that determines a tracking run."""
+
+    seed: int = 0
+    detections: DetectionFilter = field(default_factory=DetectionFilter)
+    tracker: TrackerParams = field(default_factory=TrackerParams)
+    association: StepParams = field(default_factory=StepParams)
+
+
+def _check_value(value, annotation, where):
+    origin = typing.get_origin(annotation)
+    if origin is Literal:
+        if value not in typing.get_args(annotation):
+            raise ConfigError(f"{where}: {value!r} is not one of {typing.get_args(annotation)}")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {annotation} at {where}")  # a bug, not user input
+
+
+def from_dict(cls, data, where="config"):
+    """Build dataclass ``cls`` from a nested dict; unknown keys and bad types are errors."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                          f"valid keys: {', '.join(fields)}")
+    kwargs = {}
+    for name, value in data.items():
+        hint, key = hints[name], f"{where}.{name}"
+        if dataclasses.is_dataclass(hint):
+            kwargs[name] = from_dict(hint, value, key)
+        else:
+            kwargs[name] = _check_value(value, hint, key)
+    return cls(**kwargs)
+
+
+def to_dict(cfg):
+    """Nested plain dict of a config dataclass (for YAML/JSON)."""
+    return dataclasses.asdict(cfg)
+
+
+def _validate(cfg):
+    t, a = cfg.tracker, cfg.association
+    checks = [
+        (t.max_age >= 1, "tracker.max_age must be >= 1"),
+        (t.n_init >= 1, "tracker.n_init must be >= 1"),
+        (t.budget >= 0, "tracker.budget must be >= 0"),
+        (a.gating_threshold > 0, "association.gating_threshold must be > 0"),
+        (0.0 <= a.max_iou_distance <= 1.0, "association.max_iou_distance must be in [0, 1]"),
+        (0.0 <= a.min_iou < 1.0, "association.min_iou must be in [0, 1)"),
+        (min(a.weight_motion, a.weight_iou, a.weight_appearance) >= 0,
+         "association.weight_* must be >= 0"),
+        (a.kalman.min_height > 0, "association.kalman.min_height must be > 0"),
+        (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ConfigError(message)
+    return cfg
+
+
+def _set_path(data, dotted, value):
+    node = data
+    keys = dotted.split(".")
+    for key in keys[:-1]:
+        if not isinstance(node.get(key), dict):
+            raise ConfigError(f"--set {dotted}: {key!r} is not a config section")
+        node = node[key]
+    if keys[-1] not in node:
+        raise ConfigError(f"--set {dotted}: unknown key {keys[-1]!r}")
+    node[keys[-1]] = value
+
+
+def load(path=None, overrides=()):
+    """Load a YAML config (or the defaults when ``path`` is None) and apply ``key=value`` overrides.
+
+    Override values are parsed as YAML (``tracker.max_age=40``, ``association.gating_threshold=9``).
+    """
+    data = to_dict(Config())
+    where = "config"
+    if path is not None:
+        path = Path(path)
+        where = str(path)
+        try:
+            loaded = yaml.safe_load(path.read_text()) or {}
+        except OSError as err:
+            raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{path}: not valid YAML: {err}") from None
+        data = _merge(data, loaded, where)
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected key=value")
+        _set_path(data, key.strip(), yaml.safe_load(raw))
+    return _validate(from_dict(Config, data, where))
+
+
+def _merge(base, extra, where):
+    if not isinstance(extra, dict):
+        raise ConfigError(f"{where}: expected a mapping at the top level")
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            out[key] = _merge(base[key], value, f"{where}.{key}")
+        else:
+            out[key] = value
+    return out
+
+
+def dump(cfg):
+    """YAML text of a config."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=False)

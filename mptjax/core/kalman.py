@@ -1,0 +1,119 @@
+"""Constant-velocity Kalman filter in image space, batched over streams and tracks.
+
+State (8): (cx, cy, a, h, vcx, vcy, va, vh) -- box centre, aspect w/h, height, and their
+velocities per frame. Measurement (4): (cx, cy, a, h). Pixels and frames throughout.
+
+Every function is pure and jittable and broadcasts over any leading axes; the tracker calls
+them on padded arrays: means [S, T, 8], covariances [S, T, 8, 8], masks [S, T]. Padding
+slots are passed through unchanged (``mask`` False), so they never produce NaN.
+
+Noise follows Deep SORT: standard deviations proportional to the box height, weights
+``std_weight_position`` (1/20) and ``std_weight_velocity`` (1/160). Heights are floored at
+``min_height`` inside the noise model, and covariances are re-symmetrised after every step
+and the innovation covariance gets a small jitter, so a Cholesky never sees a singular or
+asymmetric matrix, even for zero-height boxes.
+"""
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+# chi2.ppf(0.95, df) for df = 1..9 (as in Deep SORT); index by degrees of freedom.
+CHI2INV95 = {1: 3.8415, 2: 5.9915, 3: 7.8147, 4: 9.4877, 5: 11.070, 6: 12.592, 7: 14.067,
+             8: 15.507, 9: 16.919}
+
+
+@dataclass(frozen=True)
+class KalmanParams:
+    """Noise model. Hashable, so it is a static argument of the jitted functions."""
+
+    std_weight_position: float = 1.0 / 20
+    std_weight_velocity: float = 1.0 / 160
+    std_aspect: float = 1e-2          # process noise of the aspect ratio
+    std_aspect_velocity: float = 1e-5
+    std_aspect_measurement: float = 1e-1
+    min_height: float = 1.0           # px; floor for the height in the noise model
+    jitter: float = 1e-6              # added to the innovation covariance's diagonal
+
+
+_F = jnp.eye(8).at[jnp.arange(4), jnp.arange(4) + 4].set(1.0)   # motion matrix, dt = 1 frame
+_H = jnp.eye(4, 8)                                               # observation matrix
+
+
+def _symmetrise(cov):
+    return 0.5 * (cov + jnp.swapaxes(cov, -1, -2))
+
+
+def _diag(std):
+    """[..., n] standard deviations -> [..., n, n] diagonal covariance."""
+    return std[..., :, None] * jnp.eye(std.shape[-1]) * std[..., None, :]
+
+
+def _height(x, p):
+    return jnp.maximum(x[..., 3], p.min_height)
+
+
+def initiate(measurement, p=KalmanParams()):
+    """New tracks from unassociated measurements [..., 4] (xyah) -> mean [..., 8], cov [..., 8, 8]."""
+    h = _height(measurement, p)
+    pos, vel = p.std_weight_position * h, p.std_weight_velocity * h
+    std = jnp.stack([2 * pos, 2 * pos, jnp.full_like(h, p.std_aspect), 2 * pos,
+                     10 * vel, 10 * vel, jnp.full_like(h, p.std_aspect_velocity), 10 * vel], -1)
+    mean = jnp.concatenate([measurement, jnp.zeros_like(measurement)], axis=-1)
+    return mean, _diag(std)
+
+
+def predict(mean, cov, mask, p=KalmanParams()):
+    """One frame ahead. mean [..., 8], cov [..., 8, 8], mask [...] -> (mean, cov)."""
+    h = _height(mean, p)
+    pos, vel = p.std_weight_position * h, p.std_weight_velocity * h
+    std = jnp.stack([pos, pos, jnp.full_like(h, p.std_aspect), pos,
+                     vel, vel, jnp.full_like(h, p.std_aspect_velocity), vel], -1)
+    new_mean = mean @ _F.T
+    new_cov = _symmetrise(_F @ cov @ _F.T + _diag(std))
+    return (jnp.where(mask[..., None], new_mean, mean),
+            jnp.where(mask[..., None, None], new_cov, cov))
+
+
+def project(mean, cov, p=KalmanParams()):
+    """State -> measurement space. Returns (mean [..., 4], innovation covariance [..., 4, 4])."""
+    h = _height(mean, p)
+    pos = p.std_weight_position * h
+    std = jnp.stack([pos, pos, jnp.full_like(h, p.std_aspect_measurement), pos], -1)
+    s = _H @ cov @ _H.T + _diag(std) + p.jitter * jnp.eye(4)
+    return mean @ _H.T, _symmetrise(s)
+
+
+def update(mean, cov, measurement, mask, p=KalmanParams()):
+    """Correct with measurements [..., 4] (xyah) where mask [...] is True.
+
+    Uses the Joseph form (I - KH) P (I - KH)^T + K R K^T, which keeps P symmetric positive
+    definite in float32 where the short form P - K S K^T can lose definiteness.
+    """
+    proj_mean, s = project(mean, cov, p)
+    chol = jnp.linalg.cholesky(s)
+    # K = P H^T S^-1, solved through the Cholesky factor: K^T = S^-1 H P.
+    gain = jnp.swapaxes(jax.scipy.linalg.cho_solve((chol, True), _H @ cov), -1, -2)
+    new_mean = mean + jnp.einsum("...ij,...j->...i", gain, measurement - proj_mean)
+    r = s - _H @ cov @ _H.T                        # measurement noise R (+ jitter)
+    i_kh = jnp.eye(8) - gain @ _H
+    new_cov = _symmetrise(i_kh @ cov @ jnp.swapaxes(i_kh, -1, -2)
+                          + gain @ r @ jnp.swapaxes(gain, -1, -2))
+    return (jnp.where(mask[..., None], new_mean, mean),
+            jnp.where(mask[..., None, None], new_cov, cov))
+
+
+def gating_distance(mean, cov, measurements, p=KalmanParams(), only_position=False):
+    """Squared Mahalanobis distance of every measurement to every track.
+
+    mean [..., T, 8], cov [..., T, 8, 8], measurements [..., D, 4] (xyah) -> [..., T, D].
+    With ``only_position`` only (cx, cy) count (compare against the 2-dof quantile).
+    """
+    proj_mean, s = project(mean, cov, p)
+    if only_position:
+        proj_mean, s, measurements = proj_mean[..., :2], s[..., :2, :2], measurements[..., :2]
+    chol = jnp.linalg.cholesky(s)                                      # [..., T, k, k]
+    diff = measurements[..., None, :, :] - proj_mean[..., :, None, :]  # [..., T, D, k]
+    z = jax.scipy.linalg.solve_triangular(chol, jnp.swapaxes(diff, -1, -2), lower=True)
+    return jnp.sum(z * z, axis=-2)

@@ -1,0 +1,53 @@
+"""The padded track state that lives on the device, as a pytree.
+
+Only what the jitted functions need is here: filter moments and feature galleries. The
+life cycle (IDs, hits, misses, confirmed or not) is host bookkeeping, see ``tracker.py``;
+the host hands the jitted functions a validity mask [S, T] derived from it.
+"""
+
+import jax.numpy as jnp
+from flax import struct
+
+
+@struct.dataclass
+class TrackState:
+    """Shapes: S streams, T track slots, B gallery budget, F feature size (F may be 0)."""
+
+    mean: jnp.ndarray          # [S, T, 8]    Kalman mean (cx, cy, a, h, velocities)
+    cov: jnp.ndarray           # [S, T, 8, 8] Kalman covariance
+    gallery: jnp.ndarray       # [S, T, B, F] last B appearance features (unit norm)
+    gallery_len: jnp.ndarray   # [S, T] int32, features stored (<= B)
+    gallery_pos: jnp.ndarray   # [S, T] int32, next ring-buffer slot to write
+
+    @property
+    def shape(self):
+        """(S, T)."""
+        return self.mean.shape[:2]
+
+    @property
+    def gallery_mask(self):
+        """[S, T, B] bool: which gallery rows hold a feature."""
+        budget = self.gallery.shape[2]
+        return jnp.arange(budget) < self.gallery_len[..., None]
+
+
+def empty_state(num_streams, capacity, budget=0, feature_dim=0):
+    """All slots free. Covariances are identities so that padding is always well-posed."""
+    s, t = num_streams, capacity
+    return TrackState(
+        mean=jnp.zeros((s, t, 8), jnp.float32),
+        cov=jnp.broadcast_to(jnp.eye(8, dtype=jnp.float32), (s, t, 8, 8)),
+        gallery=jnp.zeros((s, t, budget, feature_dim), jnp.float32),
+        gallery_len=jnp.zeros((s, t), jnp.int32),
+        gallery_pos=jnp.zeros((s, t), jnp.int32),
+    )
+
+
+def grow(state, capacity):
+    """Pad the track axis to ``capacity`` slots (new slots free)."""
+    extra = capacity - state.shape[1]
+    if extra <= 0:
+        return state
+    fresh = empty_state(state.shape[0], extra, state.gallery.shape[2], state.gallery.shape[3])
+    return state.replace(**{f: jnp.concatenate([getattr(state, f), getattr(fresh, f)], axis=1)
+                            for f in ("mean", "cov", "gallery", "gallery_len", "gallery_pos")})

@@ -1,0 +1,103 @@
+"""The two jitted halves of a tracker step, around the host's assignment.
+
+``predict_and_cost``: Kalman-predict every live track and build the gated cost matrices.
+``correct``: Kalman-update matched tracks, start new tracks, append features to galleries.
+
+Between the two the host turns cost matrices into pairs (``mptjax.assign``). Both functions
+take padded arrays with a leading stream axis S, track slots T and detection slots D.
+"""
+
+from dataclasses import dataclass, field
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from mptjax.core import costs, kalman
+from mptjax.core.kalman import CHI2INV95, KalmanParams
+from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
+
+
+@dataclass(frozen=True)
+class StepParams:
+    """Static parameters of the jitted step (hashable)."""
+
+    kalman: KalmanParams = field(default_factory=KalmanParams)
+    gating_threshold: float = CHI2INV95[4]   # squared Mahalanobis gate
+    only_position: bool = False                     # gate on (cx, cy) alone
+    weight_motion: float = 1.0                      # fused cascade cost = sum of weight * term
+    weight_iou: float = 0.0
+    weight_appearance: float = 0.0
+    min_iou: float = 0.0                            # cascade gate: IoU must exceed this
+    max_appearance_distance: float = 0.2            # cascade gate when features are given
+    max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
+
+
+@partial(jax.jit, static_argnames="params")
+def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
+    """Predict and cost.
+
+    state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
+    features [S, D, F] (F may be 0).
+    Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
+    pairs are ``costs.INFEASIBLE``.
+    """
+    mean, cov = kalman.predict(state.mean, state.cov, valid, params.kalman)
+    det_xyah = tlwh_to_xyah(det_tlwh)
+    d2 = kalman.gating_distance(mean, cov, det_xyah, params.kalman, params.only_position)
+    iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
+    pairs = costs.pair_mask(valid, det_mask)
+
+    terms = {"motion": costs.motion_cost(d2, params.gating_threshold), "iou": iou_cost}
+    weights = {"motion": params.weight_motion, "iou": params.weight_iou}
+    allowed = pairs & (d2 <= params.gating_threshold) & (iou_cost < 1.0 - params.min_iou)
+    if features.shape[-1] > 0:
+        app = costs.appearance_cost(state.gallery, state.gallery_mask, features)
+        terms["appearance"], weights["appearance"] = app, params.weight_appearance
+        allowed &= app <= params.max_appearance_distance
+    cascade = costs.gate(costs.fuse(terms, weights), allowed)
+    iou_stage = costs.gate(iou_cost, pairs & (iou_cost <= params.max_iou_distance))
+    return state.replace(mean=mean, cov=cov), cascade, iou_stage
+
+
+@partial(jax.jit, static_argnames="params")
+def correct(state, matched_det, new_det, det_tlwh, features, params):
+    """Update matched tracks and start new ones.
+
+    matched_det [S, T] int: detection index that updates slot t, or -1.
+    new_det [S, T] int: detection index that starts a new track in slot t, or -1.
+    det_tlwh [S, D, 4]; features [S, D, F]. Returns the new TrackState.
+    """
+    gather = jax.vmap(lambda rows, idx: rows[jnp.maximum(idx, 0)])   # per stream: [D, k] -> [T, k]
+    det_xyah = tlwh_to_xyah(det_tlwh)
+    matched, started = matched_det >= 0, new_det >= 0
+
+    mean, cov = kalman.update(state.mean, state.cov, gather(det_xyah, matched_det), matched,
+                              params.kalman)
+    init_mean, init_cov = kalman.initiate(gather(det_xyah, new_det), params.kalman)
+    mean = jnp.where(started[..., None], init_mean, mean)
+    cov = jnp.where(started[..., None, None], init_cov, cov)
+    state = state.replace(mean=mean, cov=cov)
+    if features.shape[-1] == 0 or state.gallery.shape[2] == 0:
+        return state
+
+    # Galleries are ring buffers of the last B features; a new track starts an empty one.
+    source = jnp.where(started, new_det, matched_det)
+    writes = source >= 0
+    length = jnp.where(started, 0, state.gallery_len)
+    pos = jnp.where(started, 0, state.gallery_pos)
+    budget = state.gallery.shape[2]
+    row = gather(features, source)                                          # [S, T, F]
+    slot = jax.nn.one_hot(pos, budget, dtype=bool) & writes[..., None]      # [S, T, B]
+    gallery = jnp.where(slot[..., None], row[..., None, :], state.gallery)
+    return state.replace(
+        gallery=gallery,
+        gallery_len=jnp.where(writes, jnp.minimum(length + 1, budget), length),
+        gallery_pos=jnp.where(writes, (pos + 1) % budget, pos),
+    )
+
+
+@jax.jit
+def track_boxes(state):
+    """Filtered boxes of every slot, [S, T, 4] tlwh."""
+    return xyah_to_tlwh(state.mean[..., :4])

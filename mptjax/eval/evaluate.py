@@ -1,0 +1,83 @@
+"""Score sequences and combine them the way MOTChallenge (TrackEval) does."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mptjax.eval import clear, hota, identity
+from mptjax.eval.data import detect_benchmark, prepare
+
+# Columns of the printed table, in order; fractions are printed as percentages.
+SUMMARY_FIELDS = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "MT", "PT", "ML", "FP", "FN",
+                  "IDSW", "Frag")
+PERCENT = {"HOTA", "DetA", "AssA", "LocA", "MOTA", "MOTP", "MODA", "IDF1", "IDR", "IDP",
+           "DetRe", "DetPr", "AssRe", "AssPr", "OWTA", "HOTA(0)", "LocA(0)", "CLR_Re", "CLR_Pr"}
+
+
+@dataclass(frozen=True)
+class SequenceInput:
+    name: str
+    gt: np.ndarray         # [N, >=7] gt table (file rows)
+    results: np.ndarray    # [M, >=7] results table
+    num_frames: int
+
+
+def crop_frames(table, first, last):
+    """Rows with first <= frame <= last, renumbered so that ``first`` becomes frame 1."""
+    keep = (table[:, 0] >= first) & (table[:, 0] <= last)
+    out = table[keep].copy()
+    out[:, 0] -= first - 1
+    return out
+
+
+def _counts(data):
+    return {"clear": clear.sequence(data), "identity": identity.sequence(data),
+            "hota": hota.sequence(data)}
+
+
+def _finalise(counts):
+    return {**hota.finalise(counts["hota"]), **clear.finalise(counts["clear"]),
+            **identity.finalise(counts["identity"])}
+
+
+def _sum(all_counts):
+    return {metric: {key: sum(c[metric][key] for c in all_counts)
+                     for key in all_counts[0][metric]}
+            for metric in all_counts[0]}
+
+
+def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
+    """Score ``SequenceInput``s. Returns {sequence name: metrics, ..., "COMBINED": metrics}.
+
+    ``benchmark``: "MOT15" (no preprocessing), "MOT16"/"MOT17"/"MOT20" (distractor removal),
+    or "auto" (MOT17 rules when the gt carries class ids, else MOT15), decided per sequence.
+    Metrics are fractions (MOTA 0.627), counts are integers.
+    """
+    results, all_counts = {}, []
+    for seq in sequences:
+        bench = detect_benchmark(seq.gt) if benchmark == "auto" else benchmark
+        data = prepare(seq.gt, seq.results, seq.num_frames, bench, do_preproc,
+                       gt_name=f"{seq.name} ground truth", tracker_name=f"{seq.name} results")
+        counts = _counts(data)
+        all_counts.append(counts)
+        results[seq.name] = {"benchmark": bench, **_finalise(counts)}
+    if all_counts:
+        results["COMBINED"] = _finalise(_sum(all_counts))
+    return results
+
+
+def _cell(name, value):
+    if name in PERCENT:
+        return f"{100 * value:.2f}"
+    return f"{int(value)}"
+
+
+def format_table(results, fields=SUMMARY_FIELDS):
+    """Plain-text table, one row per sequence (COMBINED last); percentages for rates."""
+    names = [n for n in results if n != "COMBINED"] + (["COMBINED"] if "COMBINED" in results else [])
+    width = max([len(n) for n in names] + [8])
+    head = f"{'sequence':<{width}} " + " ".join(f"{f:>7}" for f in fields)
+    lines = [head, "-" * len(head)]
+    for n in names:
+        lines.append(f"{n:<{width}} " + " ".join(f"{_cell(f, results[n][f]):>7}" for f in fields))
+    return "\n".join(lines)

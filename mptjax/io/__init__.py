@@ -1,0 +1,1 @@
+"""Files at the edge: MOTChallenge text formats, sequence info, atomic writes."""

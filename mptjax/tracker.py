@@ -1,0 +1,241 @@
+"""The tracker: one jitted predict/cost call, host assignment, one jitted correct call.
+
+``Tracker`` runs S >= 1 streams in lock step. Per frame:
+
+1. device: ``predict_and_cost`` -> gated cascade and IoU cost matrices [S, T, D];
+2. host:   per stream, matching cascade (or one global Hungarian) then an IoU stage for
+           tentative and just-missed tracks; life cycle and IDs on NumPy arrays [S, T];
+3. device: ``correct`` updates matched tracks and starts new ones (dispatched asynchronously,
+           so it overlaps with the host's output work).
+
+The host never does filter arithmetic and keeps no Python object per track; the only
+per-track host data are the integer arrays in ``Lifecycle`` and, while a track is tentative,
+its buffered output rows (so confirmed tracks can be written from their first frame).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mptjax import assign
+from mptjax.config import TrackerParams
+from mptjax.core import state as track_state
+from mptjax.core import step
+from mptjax.core.step import StepParams
+
+FREE, TENTATIVE, CONFIRMED = 0, 1, 2
+
+# Output rows: frame, id, x, y, w, h, score (MOTChallenge's first seven columns).
+ROW_WIDTH = 7
+
+
+def _bucket(n, minimum=8):
+    """Smallest power of two >= n (and >= minimum): padded sizes that rarely recompile."""
+    return max(minimum, 1 << max(int(n) - 1, 0).bit_length())
+
+
+@dataclass
+class Lifecycle:
+    """Host bookkeeping, all [S, T] NumPy arrays."""
+
+    status: np.ndarray             # FREE / TENTATIVE / CONFIRMED
+    track_id: np.ndarray           # ID within its stream, from 1; 0 for free slots
+    hits: np.ndarray               # consecutive-while-tentative, then total matches
+    time_since_update: np.ndarray  # frames since the last match
+
+    @classmethod
+    def empty(cls, num_streams, capacity):
+        z = lambda: np.zeros((num_streams, capacity), np.int64)  # noqa: E731
+        return cls(z(), z(), z(), z())
+
+    def grow(self, capacity):
+        pad = capacity - self.status.shape[1]
+        for name in ("status", "track_id", "hits", "time_since_update"):
+            setattr(self, name, np.pad(getattr(self, name), ((0, 0), (0, pad))))
+
+
+def _validate_detections(dets, stream):
+    dets = np.asarray(dets, dtype=np.float64)
+    if dets.size == 0:
+        return np.zeros((0, 5))
+    if dets.ndim != 2 or dets.shape[1] != 5:
+        raise ValueError(f"stream {stream}: detections must be [D, 5] (x, y, w, h, score), "
+                         f"got shape {dets.shape}")
+    if not np.isfinite(dets).all():
+        bad = int(np.argwhere(~np.isfinite(dets))[0, 0])
+        raise ValueError(f"stream {stream}: detection {bad} is not finite: {dets[bad].tolist()}")
+    if (dets[:, 2:4] < 0).any():
+        bad = int(np.argwhere((dets[:, 2:4] < 0).any(axis=1))[0, 0])
+        raise ValueError(f"stream {stream}: detection {bad} has a negative width or height: "
+                         f"{dets[bad].tolist()}")
+    return dets
+
+
+class Tracker:
+    """Multi-object tracker over ``num_streams`` independent streams.
+
+    Args:
+      params: life cycle and output (``TrackerParams``).
+      association: jitted-step parameters (``StepParams``).
+      num_streams: S.
+      feature_dim: F, the appearance feature size, or 0 for motion only.
+      capacity: initial track slots per stream (grows by doubling when needed).
+    """
+
+    def __init__(self, params=TrackerParams(), association=StepParams(), num_streams=1,
+                 feature_dim=0, capacity=32):
+        self.params, self.association = params, association
+        self.num_streams, self.feature_dim = num_streams, feature_dim
+        budget = params.budget if feature_dim else 0
+        self.state = track_state.empty_state(num_streams, capacity, budget, feature_dim)
+        self.life = Lifecycle.empty(num_streams, capacity)
+        self.next_id = np.ones(num_streams, np.int64)
+        self.frame = np.zeros(num_streams, np.int64)
+        self._pending = {}   # (stream, slot) -> output rows buffered while tentative
+
+    @property
+    def capacity(self):
+        return self.life.status.shape[1]
+
+    def _pad_inputs(self, detections, features):
+        """Lists of [D_s, 5] / [D_s, F] -> padded device-ready arrays with a mask."""
+        dets = [_validate_detections(d, s) for s, d in enumerate(detections)]
+        size = _bucket(max((len(d) for d in dets), default=0))
+        boxes = np.zeros((self.num_streams, size, 4))   # float64 on the host: outputs keep
+        scores = np.zeros((self.num_streams, size))     # the input's digits; device gets float32
+        mask = np.zeros((self.num_streams, size), bool)
+        feats = np.zeros((self.num_streams, size, self.feature_dim), np.float32)
+        for s, d in enumerate(dets):
+            boxes[s, :len(d)], scores[s, :len(d)], mask[s, :len(d)] = d[:, :4], d[:, 4], True
+            if self.feature_dim:
+                f = np.asarray(features[s], np.float32).reshape(len(d), -1)
+                if f.shape[1] != self.feature_dim:
+                    raise ValueError(f"stream {s}: features must be [D, {self.feature_dim}], "
+                                     f"got {f.shape}")
+                norm = np.linalg.norm(f, axis=1, keepdims=True)
+                feats[s, :len(d)] = f / np.maximum(norm, 1e-12)
+        return boxes, scores, mask, feats, [len(d) for d in dets]
+
+    def step(self, detections, features=None, active=None):
+        """Advance every stream by one frame.
+
+        detections: S arrays [D_s, 5] (x, y, w, h, score; px), possibly empty.
+        features: S arrays [D_s, F] when ``feature_dim`` > 0, else None.
+        active: optional [S] bool; inactive streams (ended, or not started) are left untouched.
+        Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score).
+        """
+        if len(detections) != self.num_streams:
+            raise ValueError(f"expected detections for {self.num_streams} streams, "
+                             f"got {len(detections)}")
+        if self.feature_dim and features is None:
+            raise ValueError("this tracker was built with feature_dim > 0: pass features")
+        active = np.ones(self.num_streams, bool) if active is None else np.asarray(active, bool)
+        boxes, scores, det_mask, feats, counts = self._pad_inputs(detections, features)
+        det_mask &= active[:, None]
+        life = self.life
+        valid = (life.status != FREE) & active[:, None]
+
+        boxes32 = boxes.astype(np.float32)
+        self.state, cascade, iou_stage = step.predict_and_cost(
+            self.state, valid, boxes32, det_mask, feats, self.association)
+        self.frame[active] += 1
+        life.time_since_update[valid] += 1
+        cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
+
+        matched_det = np.full(life.status.shape, -1, np.int64)
+        unmatched_dets = []
+        for s in range(self.num_streams):
+            if active[s]:
+                unmatched_dets.append(self._match(s, cascade[s], iou_stage[s], counts[s],
+                                                  matched_det[s]))
+            else:
+                unmatched_dets.append(np.zeros(0, np.int64))
+
+        self._update_lifecycle(matched_det, valid)
+        new_det = self._start_tracks(unmatched_dets)
+        if self.capacity > self.state.shape[1]:
+            self.state = track_state.grow(self.state, self.capacity)
+        self.state = step.correct(self.state, matched_det, new_det, boxes32, feats,
+                                  self.association)
+        return self._outputs(matched_det, new_det, boxes, scores)
+
+    def _match(self, s, cascade, iou_stage, num_dets, matched_det):
+        """Fill matched_det [T] for stream s; return the unmatched detection indices."""
+        life, p = self.life, self.params
+        status, tsu = life.status[s], life.time_since_update[s]
+        dets = np.arange(num_dets)
+        confirmed = np.flatnonzero(status == CONFIRMED)
+        if p.matching == "cascade":
+            rows, cols, unmatched, dets = assign.matching_cascade(cascade, confirmed,
+                                                                  tsu[confirmed], dets)
+        else:
+            rows, cols, unmatched, dets = assign.min_cost_matching(cascade, confirmed, dets)
+        matched_det[rows] = cols
+        # IoU stage (Deep SORT): tentative tracks, and confirmed tracks missed this frame only.
+        candidates = np.concatenate([np.flatnonzero(status == TENTATIVE),
+                                     unmatched[tsu[unmatched] == 1]])
+        rows, cols, _, dets = assign.min_cost_matching(iou_stage, candidates, dets)
+        matched_det[rows] = cols
+        return dets
+
+    def _update_lifecycle(self, matched_det, valid):
+        life, p = self.life, self.params
+        matched = matched_det >= 0
+        life.hits[matched] += 1
+        life.time_since_update[matched] = 0
+        life.status[matched & (life.status == TENTATIVE) & (life.hits >= p.n_init)] = CONFIRMED
+        missed = valid & ~matched
+        dead = missed & ((life.status == TENTATIVE) | (life.time_since_update > p.max_age))
+        life.status[dead] = FREE
+        life.track_id[dead] = 0
+        for s, t in zip(*np.nonzero(dead)):
+            self._pending.pop((s, t), None)
+
+    def _start_tracks(self, unmatched_dets):
+        """Put each unmatched detection in a free slot; returns new_det [S, T]."""
+        life = self.life
+        need = max((len(u) for u in unmatched_dets), default=0)
+        free_counts = (life.status == FREE).sum(axis=1)
+        if need > free_counts.min():
+            capacity = self.capacity
+            while (capacity - self.capacity) + free_counts.min() < need:
+                capacity *= 2
+            life.grow(capacity)
+        new_det = np.full(life.status.shape, -1, np.int64)
+        for s, dets in enumerate(unmatched_dets):
+            if len(dets) == 0:
+                continue
+            slots = np.flatnonzero(life.status[s] == FREE)[:len(dets)]
+            new_det[s, slots] = dets
+            life.status[s, slots] = TENTATIVE if self.params.n_init > 1 else CONFIRMED
+            life.track_id[s, slots] = self.next_id[s] + np.arange(len(dets))
+            life.hits[s, slots] = 1
+            life.time_since_update[s, slots] = 0
+            self.next_id[s] += len(dets)
+        return new_det
+
+    def _outputs(self, matched_det, new_det, boxes, scores):
+        """Rows for tracks matched (or started) this frame, confirmed ones only."""
+        life, p = self.life, self.params
+        updated = (matched_det >= 0) | (new_det >= 0)
+        det_index = np.where(matched_det >= 0, matched_det, new_det)
+        if p.output_boxes == "filtered":
+            filtered = np.asarray(step.track_boxes(self.state))
+        outputs = []
+        for s in range(self.num_streams):
+            slots = np.flatnonzero(updated[s])
+            idx = det_index[s, slots]
+            tlwh = filtered[s, slots] if p.output_boxes == "filtered" else boxes[s, idx]
+            rows = np.concatenate([np.full((len(slots), 1), self.frame[s]),
+                                   life.track_id[s, slots, None], tlwh,
+                                   scores[s, idx, None]], axis=1).astype(np.float64)
+            confirmed = life.status[s, slots] == CONFIRMED
+            out = [rows[confirmed]]
+            if p.emit_tentative:
+                for slot, row, is_confirmed in zip(slots, rows, confirmed):
+                    if is_confirmed:
+                        out.extend(self._pending.pop((s, slot), []))
+                    else:
+                        self._pending.setdefault((s, slot), []).append(row[None])
+            outputs.append(np.concatenate(out) if len(out) > 1 else out[0])
+        return outputs
