@@ -1,7 +1,9 @@
 """Host-side assignment: Hungarian matching on gated cost matrices, and Deep SORT's cascade.
 
 Everything here works on one stream's NumPy cost matrix [T, D] and index arrays into it;
-pairs that cost ``INFEASIBLE`` or more are never returned as matches.
+pairs that cost ``INFEASIBLE`` or more are never returned as matches. These functions run
+once per stream and frame, so they avoid NumPy calls that cost more than they save
+(set operations, ``np.delete``) on the tiny index arrays a frame has.
 """
 
 import numpy as np
@@ -19,12 +21,18 @@ def min_cost_matching(cost, rows, cols):
     """
     if len(rows) == 0 or len(cols) == 0:
         return _NO_INDEX, _NO_INDEX, rows, cols
-    sub = cost[np.ix_(rows, cols)]
+    sub = cost[rows[:, None], cols[None, :]]
+    feasible = sub < INFEASIBLE
+    if not feasible.any():
+        return _NO_INDEX, _NO_INDEX, rows, cols
     r, c = linear_sum_assignment(sub)
-    keep = sub[r, c] < INFEASIBLE
+    keep = feasible[r, c]
     r, c = r[keep], c[keep]
-    return (rows[r], cols[c],
-            np.delete(rows, r), np.delete(cols, c))
+    rows_left = np.ones(len(rows), bool)
+    rows_left[r] = False
+    cols_left = np.ones(len(cols), bool)
+    cols_left[c] = False
+    return rows[r], cols[c], rows[rows_left], cols[cols_left]
 
 
 def matching_cascade(cost, rows, levels, cols):
@@ -34,11 +42,16 @@ def matching_cascade(cost, rows, levels, cols):
     cols: candidate detections. Returns (matched rows, matched cols, unmatched rows,
     unmatched cols), the same as ``min_cost_matching``.
     """
-    matched_r, matched_c, left = [], [], cols
-    for level in np.unique(levels):
-        r, c, _, left = min_cost_matching(cost, rows[levels == level], left)
+    order = np.argsort(levels, kind="stable")
+    rows, levels = rows[order], levels[order]
+    bounds = np.flatnonzero(np.diff(levels)) + 1
+    matched_r, matched_c, unmatched_r = [], [], []
+    for group in np.split(rows, bounds) if len(rows) else []:
+        r, c, left_r, cols = min_cost_matching(cost, group, cols)
         matched_r.append(r)
         matched_c.append(c)
-    matched_r = np.concatenate(matched_r) if matched_r else _NO_INDEX
-    matched_c = np.concatenate(matched_c) if matched_c else _NO_INDEX
-    return matched_r, matched_c, np.setdiff1d(rows, matched_r), left
+        unmatched_r.append(left_r)
+    if not matched_r:
+        return _NO_INDEX, _NO_INDEX, rows, cols
+    return (np.concatenate(matched_r), np.concatenate(matched_c),
+            np.concatenate(unmatched_r), cols)

@@ -25,7 +25,7 @@ class ConfigError(ValueError):
 class DetectionFilter:
     """Which input detections the tracker sees."""
 
-    min_confidence: float = 0.0   # drop detections scoring below this
+    min_confidence: float = 0.75  # drop detections scoring below this
     min_height: float = 0.0       # px; drop smaller boxes
     nms_iou: float = 1.0          # greedy NMS at this IoU (1.0: off)
 
@@ -38,8 +38,10 @@ class TrackerParams:
     n_init: int = 3               # consecutive hits to confirm a track
     matching: Literal["cascade", "global"] = "cascade"  # by frames since update, or one Hungarian
     budget: int = 100             # appearance features kept per track
-    output_boxes: Literal["detection", "filtered"] = "detection"
+    output_boxes: Literal["detection", "filtered"] = "filtered"  # Kalman-updated or raw box
     emit_tentative: bool = True   # on confirmation, also write the track's tentative frames
+    fill_gaps: int = 8            # on re-detection after <= this many missed frames, also
+                                  # write linearly interpolated boxes for the missed frames
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,7 @@ def _validate(cfg):
         (t.max_age >= 1, "tracker.max_age must be >= 1"),
         (t.n_init >= 1, "tracker.n_init must be >= 1"),
         (t.budget >= 0, "tracker.budget must be >= 0"),
+        (t.fill_gaps >= 0, "tracker.fill_gaps must be >= 0"),
         (a.gating_threshold > 0, "association.gating_threshold must be > 0"),
         (0.0 <= a.max_iou_distance <= 1.0, "association.max_iou_distance must be in [0, 1]"),
         (0.0 <= a.min_iou < 1.0, "association.min_iou must be in [0, 1)"),

@@ -5,8 +5,9 @@
 1. device: ``predict_and_cost`` -> gated cascade and IoU cost matrices [S, T, D];
 2. host:   per stream, matching cascade (or one global Hungarian) then an IoU stage for
            tentative and just-missed tracks; life cycle and IDs on NumPy arrays [S, T];
-3. device: ``correct`` updates matched tracks and starts new ones (dispatched asynchronously,
-           so it overlaps with the host's output work).
+3. device: ``correct`` updates matched tracks and starts new ones; it is deferred into the
+           next frame's call, or run at once when filtered boxes are output or the state is read
+           (``Tracker.track_state``).
 
 The host never does filter arithmetic and keeps no Python object per track; the only
 per-track host data are the integer arrays in ``Lifecycle`` and, while a track is tentative,
@@ -42,16 +43,18 @@ class Lifecycle:
     track_id: np.ndarray           # ID within its stream, from 1; 0 for free slots
     hits: np.ndarray               # consecutive-while-tentative, then total matches
     time_since_update: np.ndarray  # frames since the last match
+    last_row: np.ndarray           # [S, T, 7] the track's last output row (for gap filling)
 
     @classmethod
     def empty(cls, num_streams, capacity):
         z = lambda: np.zeros((num_streams, capacity), np.int64)  # noqa: E731
-        return cls(z(), z(), z(), z())
+        return cls(z(), z(), z(), z(), np.zeros((num_streams, capacity, ROW_WIDTH)))
 
     def grow(self, capacity):
         pad = capacity - self.status.shape[1]
-        for name in ("status", "track_id", "hits", "time_since_update"):
-            setattr(self, name, np.pad(getattr(self, name), ((0, 0), (0, pad))))
+        for name, value in vars(self).items():
+            widths = [(0, 0), (0, pad)] + [(0, 0)] * (value.ndim - 2)
+            setattr(self, name, np.pad(value, widths))
 
 
 def _validate_detections(dets, stream):
@@ -69,6 +72,20 @@ def _validate_detections(dets, stream):
         raise ValueError(f"stream {stream}: detection {bad} has a negative width or height: "
                          f"{dets[bad].tolist()}")
     return dets
+
+
+def _interpolate(before, after, gap):
+    """``gap`` rows strictly between two output rows of one track, linear in the frame number.
+
+    Interpolated rows carry the lower of the two scores.
+    """
+    steps = np.arange(1, gap + 1)
+    w = (steps / (gap + 1))[:, None]
+    rows = (1 - w) * before + w * after
+    rows[:, 0] = before[0] + steps      # exact frame numbers, not interpolated floats
+    rows[:, 1] = after[1]
+    rows[:, 6] = min(before[6], after[6])
+    return rows
 
 
 class Tracker:
@@ -92,6 +109,19 @@ class Tracker:
         self.next_id = np.ones(num_streams, np.int64)
         self.frame = np.zeros(num_streams, np.int64)
         self._pending = {}   # (stream, slot) -> output rows buffered while tentative
+        # The last frame's correction, fused into the next frame's device call (see step()).
+        self._deferred = None
+
+    @property
+    def track_state(self):
+        """The device ``TrackState`` after the last frame's correction."""
+        self._apply_deferred()
+        return self.state
+
+    def _apply_deferred(self):
+        if self._deferred is not None:
+            self.state = step.correct(self.state, *self._deferred, self.association)
+            self._deferred = None
 
     @property
     def capacity(self):
@@ -136,8 +166,13 @@ class Tracker:
         valid = (life.status != FREE) & active[:, None]
 
         boxes32 = boxes.astype(np.float32)
-        self.state, cascade, iou_stage = step.predict_and_cost(
-            self.state, valid, boxes32, det_mask, feats, self.association)
+        if self._deferred is not None:
+            self.state, cascade, iou_stage = step.advance(
+                self.state, *self._deferred, valid, boxes32, det_mask, feats, self.association)
+            self._deferred = None
+        else:
+            self.state, cascade, iou_stage = step.predict_and_cost(
+                self.state, valid, boxes32, det_mask, feats, self.association)
         self.frame[active] += 1
         life.time_since_update[valid] += 1
         cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
@@ -151,13 +186,18 @@ class Tracker:
             else:
                 unmatched_dets.append(np.zeros(0, np.int64))
 
+        # Frames missed before this match (for gap filling), read before the counter resets.
+        gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
         self._update_lifecycle(matched_det, valid)
         new_det = self._start_tracks(unmatched_dets)
         if self.capacity > self.state.shape[1]:
             self.state = track_state.grow(self.state, self.capacity)
-        self.state = step.correct(self.state, matched_det, new_det, boxes32, feats,
-                                  self.association)
-        return self._outputs(matched_det, new_det, boxes, scores)
+        # The correction runs fused into the next frame's call (one dispatch per frame),
+        # unless filtered boxes are wanted now.
+        self._deferred = (matched_det, new_det, boxes32, feats)
+        if self.params.output_boxes == "filtered":
+            self._apply_deferred()
+        return self._outputs(matched_det, new_det, gaps, boxes, scores)
 
     def _match(self, s, cascade, iou_stage, num_dets, matched_det):
         """Fill matched_det [T] for stream s; return the unmatched detection indices."""
@@ -214,28 +254,43 @@ class Tracker:
             self.next_id[s] += len(dets)
         return new_det
 
-    def _outputs(self, matched_det, new_det, boxes, scores):
-        """Rows for tracks matched (or started) this frame, confirmed ones only."""
+    def _outputs(self, matched_det, new_det, gaps, boxes, scores):
+        """Rows for confirmed tracks matched (or started) this frame.
+
+        With ``emit_tentative`` a tentative track's rows are held back and written when it
+        is confirmed (dropped if it dies first), so tracks are reported from their first frame.
+        With ``fill_gaps`` a track re-detected after a short gap also gets rows for the
+        missed frames, interpolated linearly from its last row.
+        """
         life, p = self.life, self.params
-        updated = (matched_det >= 0) | (new_det >= 0)
         det_index = np.where(matched_det >= 0, matched_det, new_det)
         if p.output_boxes == "filtered":
             filtered = np.asarray(step.track_boxes(self.state))
         outputs = []
         for s in range(self.num_streams):
-            slots = np.flatnonzero(updated[s])
+            slots = np.flatnonzero(det_index[s] >= 0)
             idx = det_index[s, slots]
-            tlwh = filtered[s, slots] if p.output_boxes == "filtered" else boxes[s, idx]
-            rows = np.concatenate([np.full((len(slots), 1), self.frame[s]),
-                                   life.track_id[s, slots, None], tlwh,
-                                   scores[s, idx, None]], axis=1).astype(np.float64)
+            rows = np.empty((len(slots), ROW_WIDTH))
+            rows[:, 0] = self.frame[s]
+            rows[:, 1] = life.track_id[s, slots]
+            rows[:, 2:6] = filtered[s, slots] if p.output_boxes == "filtered" else boxes[s, idx]
+            rows[:, 6] = scores[s, idx]
             confirmed = life.status[s, slots] == CONFIRMED
-            out = [rows[confirmed]]
-            if p.emit_tentative:
-                for slot, row, is_confirmed in zip(slots, rows, confirmed):
-                    if is_confirmed:
-                        out.extend(self._pending.pop((s, slot), []))
-                    else:
-                        self._pending.setdefault((s, slot), []).append(row[None])
-            outputs.append(np.concatenate(out) if len(out) > 1 else out[0])
+            out = rows[confirmed]
+            if p.fill_gaps:
+                gap = gaps[s, slots]
+                fill = confirmed & (gap > 0) & (gap <= p.fill_gaps)
+                if fill.any():
+                    out = np.concatenate([out] + [_interpolate(life.last_row[s, slot], row, g)
+                                                  for slot, row, g in zip(slots[fill], rows[fill],
+                                                                          gap[fill])])
+            life.last_row[s, slots] = rows
+            if p.emit_tentative and p.n_init > 1:
+                for slot, row in zip(slots[~confirmed], rows[~confirmed]):
+                    self._pending.setdefault((s, slot), []).append(row)
+                just_confirmed = slots[confirmed & (life.hits[s, slots] == p.n_init)]
+                held = [r for slot in just_confirmed for r in self._pending.pop((s, slot), [])]
+                if held:
+                    out = np.concatenate([np.stack(held), out])
+            outputs.append(out)
         return outputs

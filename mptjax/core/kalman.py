@@ -16,7 +16,6 @@ asymmetric matrix, even for zero-height boxes.
 
 from dataclasses import dataclass
 
-import jax
 import jax.numpy as jnp
 
 # chi2.ppf(0.95, df) for df = 1..9 (as in Deep SORT); index by degrees of freedom.
@@ -37,8 +36,49 @@ class KalmanParams:
     jitter: float = 1e-6              # added to the innovation covariance's diagonal
 
 
-_F = jnp.eye(8).at[jnp.arange(4), jnp.arange(4) + 4].set(1.0)   # motion matrix, dt = 1 frame
-_H = jnp.eye(4, 8)                                               # observation matrix
+# Motion matrix F = [[I, I], [0, I]] (dt = 1 frame) and observation matrix H = [I 0] are
+# applied by slicing, which XLA:CPU runs much faster than small batched matmuls.
+
+
+def _cholesky(a, floor=1e-12):
+    """Lower Cholesky factor of small SPD matrices [..., k, k], unrolled for a static k.
+
+    Written out element by element because XLA's batched LAPACK call is slow for the many
+    tiny (4x4) matrices a tracker has; this fuses into a few elementwise loops. Pivots are
+    floored at ``floor`` so the result is always finite.
+    """
+    k = a.shape[-1]
+    low = [[None] * k for _ in range(k)]
+    for j in range(k):
+        pivot = a[..., j, j] - sum(low[j][m] ** 2 for m in range(j))
+        low[j][j] = jnp.sqrt(jnp.maximum(pivot, floor))
+        for i in range(j + 1, k):
+            low[i][j] = (a[..., i, j] - sum(low[i][m] * low[j][m] for m in range(j))) / low[j][j]
+    return low
+
+
+def _solve_lower(low, b):
+    """Solve L x = b. low: ``_cholesky`` factor, b [..., k, n] -> x [..., k, n]."""
+    k = len(low)
+    x = []
+    for i in range(k):
+        acc = b[..., i, :] - sum(low[i][m][..., None] * x[m] for m in range(i))
+        x.append(acc / low[i][i][..., None])
+    return jnp.stack(x, axis=-2)
+
+
+def _solve_upper(low, b):
+    """Solve L^T x = b. low: ``_cholesky`` factor, b [..., k, n] -> x [..., k, n]."""
+    k = len(low)
+    x = [None] * k
+    for i in reversed(range(k)):
+        acc = b[..., i, :] - sum(low[m][i][..., None] * x[m] for m in range(i + 1, k))
+        x[i] = acc / low[i][i][..., None]
+    return jnp.stack(x, axis=-2)
+
+
+def _t(a):
+    return jnp.swapaxes(a, -1, -2)
 
 
 def _symmetrise(cov):
@@ -70,8 +110,12 @@ def predict(mean, cov, mask, p=KalmanParams()):
     pos, vel = p.std_weight_position * h, p.std_weight_velocity * h
     std = jnp.stack([pos, pos, jnp.full_like(h, p.std_aspect), pos,
                      vel, vel, jnp.full_like(h, p.std_aspect_velocity), vel], -1)
-    new_mean = mean @ _F.T
-    new_cov = _symmetrise(_F @ cov @ _F.T + _diag(std))
+    new_mean = jnp.concatenate([mean[..., :4] + mean[..., 4:], mean[..., 4:]], axis=-1)
+    # F P F^T for F = [[I, I], [0, I]], written out on 4x4 blocks (no matmul needed).
+    a, b, c, d = cov[..., :4, :4], cov[..., :4, 4:], cov[..., 4:, :4], cov[..., 4:, 4:]
+    top = jnp.concatenate([a + b + c + d, b + d], axis=-1)
+    bottom = jnp.concatenate([c + d, d], axis=-1)
+    new_cov = _symmetrise(jnp.concatenate([top, bottom], axis=-2) + _diag(std))
     return (jnp.where(mask[..., None], new_mean, mean),
             jnp.where(mask[..., None, None], new_cov, cov))
 
@@ -81,8 +125,8 @@ def project(mean, cov, p=KalmanParams()):
     h = _height(mean, p)
     pos = p.std_weight_position * h
     std = jnp.stack([pos, pos, jnp.full_like(h, p.std_aspect_measurement), pos], -1)
-    s = _H @ cov @ _H.T + _diag(std) + p.jitter * jnp.eye(4)
-    return mean @ _H.T, _symmetrise(s)
+    s = cov[..., :4, :4] + _diag(std) + p.jitter * jnp.eye(4)      # H P H^T + R
+    return mean[..., :4], _symmetrise(s)
 
 
 def update(mean, cov, measurement, mask, p=KalmanParams()):
@@ -92,14 +136,13 @@ def update(mean, cov, measurement, mask, p=KalmanParams()):
     definite in float32 where the short form P - K S K^T can lose definiteness.
     """
     proj_mean, s = project(mean, cov, p)
-    chol = jnp.linalg.cholesky(s)
+    low = _cholesky(s)
     # K = P H^T S^-1, solved through the Cholesky factor: K^T = S^-1 H P.
-    gain = jnp.swapaxes(jax.scipy.linalg.cho_solve((chol, True), _H @ cov), -1, -2)
-    new_mean = mean + jnp.einsum("...ij,...j->...i", gain, measurement - proj_mean)
-    r = s - _H @ cov @ _H.T                        # measurement noise R (+ jitter)
-    i_kh = jnp.eye(8) - gain @ _H
-    new_cov = _symmetrise(i_kh @ cov @ jnp.swapaxes(i_kh, -1, -2)
-                          + gain @ r @ jnp.swapaxes(gain, -1, -2))
+    gain = _t(_solve_upper(low, _solve_lower(low, cov[..., :4, :])))   # [..., 8, 4]
+    new_mean = mean + jnp.sum(gain * (measurement - proj_mean)[..., None, :], axis=-1)
+    r = s - cov[..., :4, :4]                       # measurement noise R (+ jitter)
+    i_kh = jnp.eye(8) - jnp.concatenate([gain, jnp.zeros_like(gain)], axis=-1)   # I - K H
+    new_cov = _symmetrise(i_kh @ cov @ _t(i_kh) + gain @ r @ _t(gain))
     return (jnp.where(mask[..., None], new_mean, mean),
             jnp.where(mask[..., None, None], new_cov, cov))
 
@@ -113,7 +156,7 @@ def gating_distance(mean, cov, measurements, p=KalmanParams(), only_position=Fal
     proj_mean, s = project(mean, cov, p)
     if only_position:
         proj_mean, s, measurements = proj_mean[..., :2], s[..., :2, :2], measurements[..., :2]
-    chol = jnp.linalg.cholesky(s)                                      # [..., T, k, k]
+    low = _cholesky(s)                                                 # per track
     diff = measurements[..., None, :, :] - proj_mean[..., :, None, :]  # [..., T, D, k]
-    z = jax.scipy.linalg.solve_triangular(chol, jnp.swapaxes(diff, -1, -2), lower=True)
+    z = _solve_lower(low, jnp.swapaxes(diff, -1, -2))                  # [..., T, k, D]
     return jnp.sum(z * z, axis=-2)

@@ -26,9 +26,9 @@ class StepParams:
     gating_threshold: float = CHI2INV95[4]   # squared Mahalanobis gate
     only_position: bool = False                     # gate on (cx, cy) alone
     weight_motion: float = 1.0                      # fused cascade cost = sum of weight * term
-    weight_iou: float = 0.0
+    weight_iou: float = 1.0
     weight_appearance: float = 0.0
-    min_iou: float = 0.0                            # cascade gate: IoU must exceed this
+    min_iou: float = 0.05                           # cascade gate: IoU must exceed this
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
 
@@ -101,3 +101,14 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
 def track_boxes(state):
     """Filtered boxes of every slot, [S, T, 4] tlwh."""
     return xyah_to_tlwh(state.mean[..., :4])
+
+
+@partial(jax.jit, static_argnames="params")
+def advance(state, matched_det, new_det, prev_det_tlwh, prev_features, valid, det_tlwh,
+            det_mask, features, params):
+    """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
+
+    One device call per frame instead of two; same results as calling them in turn.
+    """
+    state = correct(state, matched_det, new_det, prev_det_tlwh, prev_features, params)
+    return predict_and_cost(state, valid, det_tlwh, det_mask, features, params)

@@ -1,0 +1,34 @@
+# mptjax default: motion only (Kalman + IoU), Deep SORT's life cycle and cascade.
+# Identical to the built-in defaults (mptjax.config.Config(); a test keeps them equal).
+# Tuned on TUD-Campus + TUD-Stadtmitte and PETS09-S2L1 frames 1-300 with
+# experiments/sweep.py; see README "Accuracy".
+seed: 0
+detections:
+  min_confidence: 0.75     # public MOT15 detections start at 0.5; below 0.75 mostly clutter
+  min_height: 0.0          # px
+  nms_iou: 1.0             # 1.0: no extra NMS
+tracker:
+  max_age: 30              # frames a confirmed track lives without a match
+  n_init: 3                # consecutive hits to confirm
+  matching: cascade        # Deep SORT's matching cascade (by frames since update)
+  budget: 100              # appearance gallery size per track (when features are given)
+  output_boxes: filtered   # write the Kalman-updated box (or: detection)
+  emit_tentative: true     # on confirmation, also write the 2 tentative frames
+  fill_gaps: 8             # interpolate gaps of <= 8 missed frames on re-detection
+association:
+  kalman:
+    std_weight_position: 0.05      # Deep SORT: 1/20 of the box height
+    std_weight_velocity: 0.00625   # Deep SORT: 1/160 of the box height
+    std_aspect: 0.01
+    std_aspect_velocity: 1.0e-05
+    std_aspect_measurement: 0.1
+    min_height: 1.0                # px floor in the noise model (no singular covariances)
+    jitter: 1.0e-06
+  gating_threshold: 9.4877   # chi-square 95% quantile, 4 dof (the chapter uses 9)
+  only_position: false
+  weight_motion: 1.0         # cascade cost = motion * d^2/gate + iou * (1 - IoU)
+  weight_iou: 1.0
+  weight_appearance: 0.0
+  min_iou: 0.05              # cascade gate: predicted box must overlap the detection
+  max_appearance_distance: 0.2
+  max_iou_distance: 0.7      # IoU stage gate (Deep SORT)

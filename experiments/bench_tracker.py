@@ -1,0 +1,112 @@
+"""Benchmark: tracker-only speed on the shared MOT15 sequences, single and batched streams.
+
+Prints JSON. Tracker time only: detections are parsed and split per frame before timing,
+and each configuration runs once untimed first so that compilation is excluded.
+
+  python experiments/bench_tracker.py [--data ../shared/data/mot15] [--repeats 3]
+      [--streams 1 8 64 256] [--sort]
+
+--sort also times SORT (pip package simple-online-realtime-tracking) on the same
+detections in the same process, for a same-machine comparison.
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mptjax import config, runs
+from mptjax.io import mot
+from mptjax.tracker import Tracker
+
+SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
+
+
+def load_frames(data, name):
+    """Per-frame detection arrays [D, 5] (x, y, w, h, score) of a sequence."""
+    info = mot.read_seqinfo(data / name / "seqinfo.ini")
+    dets = mot.read_detections(data / name / "det" / "det.txt")
+    off = dets.frame_slices(info.length)
+    return [np.c_[dets.tlwh[off[f]:off[f + 1]], dets.scores[off[f]:off[f + 1]]]
+            for f in range(info.length)]
+
+
+def time_single(cfg, frames):
+    tracker = Tracker(cfg.tracker, cfg.association)
+    start = time.perf_counter()
+    for dets in frames:
+        tracker.step([dets])
+    return time.perf_counter() - start
+
+
+def time_batched(cfg, streams, num_frames):
+    """streams: list of per-frame detection lists (already offset); num_frames steps."""
+    tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(streams))
+    batches = [[s[k % len(s)] for s in streams] for k in range(num_frames)]
+    start = time.perf_counter()
+    for batch in batches:
+        tracker.step(batch)
+    return time.perf_counter() - start
+
+
+def time_sort(frames):
+    from sort import Sort  # optional peer, experiments only
+
+    tracker = Sort()
+    # SORT takes rows x1, y1, x2, y2, score, original index.
+    rows = [np.c_[d[:, :2], d[:, :2] + d[:, 2:4], d[:, 4], np.arange(len(d))] if len(d)
+            else np.empty((0, 6)) for d in frames]
+    start = time.perf_counter()
+    for r in rows:
+        tracker.update(r)
+    return time.perf_counter() - start
+
+
+def median_rate(fn, count, repeats):
+    fn()  # warm-up: compilation, caches
+    return statistics.median(count / fn() for _ in range(repeats))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[1].parent
+                        / "shared" / "data" / "mot15")
+    parser.add_argument("--config", type=Path)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--streams", type=int, nargs="+", default=[1, 8, 64, 256])
+    parser.add_argument("--batched-frames", type=int, default=200)
+    parser.add_argument("--sort", action="store_true", help="also time SORT")
+    args = parser.parse_args()
+    cfg = config.load(args.config)
+    seqs = {name: load_frames(args.data, name) for name in SEQUENCES}
+    out = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+                       "processor": platform.processor() or platform.machine()},
+           "environment": runs.environment(), "repeats": args.repeats, "single_stream": {}}
+    all_frames = [f for frames in seqs.values() for f in frames]
+    for name, frames in list(seqs.items()) + [("all", all_frames)]:
+        row = {"frames": len(frames),
+               "mptjax_fps": median_rate(lambda: time_single(cfg, frames), len(frames),
+                                         args.repeats)}
+        if args.sort:
+            row["sort_fps"] = median_rate(lambda: time_sort(frames), len(frames), args.repeats)
+        out["single_stream"][name] = row
+    out["batched"] = {}
+    pool = list(seqs.values())
+    for s in args.streams:
+        # Stream i replays sequence i % 3 from offset 7 * i, so streams differ.
+        streams = [pool[i % len(pool)][(7 * i) % len(pool[i % len(pool)]):]
+                   + pool[i % len(pool)][:(7 * i) % len(pool[i % len(pool)])]
+                   for i in range(s)]
+        n = args.batched_frames
+        rate = median_rate(lambda: time_batched(cfg, streams, n), n * s, args.repeats)
+        out["batched"][str(s)] = {"stream_frames_per_s": rate, "steps_per_s": rate / s}
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,32 @@
+"""Shared helpers for the experiment scripts: the dev splits of the shared MOT15 data."""
+
+from pathlib import Path
+
+from mptjax.eval import evaluate_sequences
+from mptjax.eval.evaluate import SequenceInput, crop_frames
+from mptjax.io import mot
+from mptjax.pipeline import load_sequence, track_sequences
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"
+
+# name -> (sequence folder, first frame, last frame). PETS09-S2L1 has gt for 1-397 only:
+# frames 1-300 are for tuning, 301-397 for checking.
+SPLITS = {
+    "tud": [("TUD-Campus", 1, 71), ("TUD-Stadtmitte", 1, 179)],
+    "pets-tune": [("PETS09-S2L1", 1, 300)],
+    "pets-test": [("PETS09-S2L1", 301, 397)],
+    "pets-dev": [("PETS09-S2L1", 1, 397)],
+}
+
+
+def run_split(cfg, split, data=DATA):
+    """Track and score one split. Returns (metrics by sequence + COMBINED, Timing)."""
+    seqs = [load_sequence(data / name, (first, last)) for name, first, last in SPLITS[split]]
+    results, timing = track_sequences(seqs, cfg, progress=None)
+    inputs = []
+    for seq in seqs:
+        gt = mot.read_ground_truth(seq.gt_path)
+        inputs.append(SequenceInput(seq.name, crop_frames(gt, seq.first_frame, seq.last_frame),
+                                    crop_frames(results[seq.name], seq.first_frame,
+                                                seq.last_frame), seq.num_frames))
+    return evaluate_sequences(inputs, benchmark="MOT15"), timing

@@ -1,0 +1,139 @@
+"""From MOTChallenge sequence folders (detections on disk) to trajectories.
+
+``load_sequence`` reads a folder laid out as MOTChallenge ships it (``seqinfo.ini``,
+``det/det.txt``, optionally ``gt/gt.txt``); ``track_sequences`` runs them all as one batch
+of streams through a single ``Tracker`` and returns each sequence's result rows.
+"""
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mptjax.detections import filter_detections
+from mptjax.io import mot
+from mptjax.tracker import Tracker
+
+
+class SequenceError(ValueError):
+    """A sequence folder that cannot be tracked; the message names the folder and file."""
+
+
+@dataclass(frozen=True)
+class MotSequence:
+    name: str
+    info: mot.SeqInfo
+    detections: mot.Detections
+    gt_path: Path | None
+    first_frame: int = 1
+    last_frame: int = 0          # inclusive; 0 until set from the sequence length
+
+    @property
+    def num_frames(self):
+        return self.last_frame - self.first_frame + 1
+
+
+def parse_frame_range(text):
+    """'1-397' -> (1, 397); '301-' -> (301, None)."""
+    first, sep, last = text.partition("-")
+    try:
+        first = int(first)
+        last = int(last) if last else None
+    except ValueError:
+        raise SequenceError(f"--frames {text!r}: expected FIRST-LAST, e.g. 1-397") from None
+    if not sep or first < 1 or (last is not None and last < first):
+        raise SequenceError(f"--frames {text!r}: expected FIRST-LAST with 1 <= FIRST <= LAST")
+    return first, last
+
+
+def load_sequence(seq_dir, frames=None, detections=None):
+    """Read a MOTChallenge sequence folder.
+
+    frames: optional (first, last) to track a part of the sequence (last None: to the end).
+    detections: optional path to a det file other than ``SEQ_DIR/det/det.txt``.
+    """
+    seq_dir = Path(seq_dir)
+    if not seq_dir.is_dir():
+        raise SequenceError(f"{seq_dir}: no such sequence folder")
+    ini = seq_dir / "seqinfo.ini"
+    if not ini.is_file():
+        raise SequenceError(f"{seq_dir}: no seqinfo.ini (is this a MOTChallenge sequence folder?)")
+    info = mot.read_seqinfo(ini)
+    det_path = Path(detections) if detections else seq_dir / "det" / "det.txt"
+    if not det_path.is_file():
+        raise SequenceError(f"{seq_dir}: no detections at {det_path}")
+    dets = mot.read_detections(det_path)
+    if len(dets) and dets.frames.max() > info.length:
+        raise SequenceError(f"{det_path}: detections for frame {dets.frames.max()}, but "
+                            f"{ini} says seqLength={info.length}")
+    first, last = frames or (1, None)
+    last = info.length if last is None else min(last, info.length)
+    if first > last:
+        raise SequenceError(f"{seq_dir}: frames {first}-{last} are outside 1-{info.length}")
+    gt = seq_dir / "gt" / "gt.txt"
+    return MotSequence(info.name or seq_dir.name, info, dets, gt if gt.is_file() else None,
+                       first, last)
+
+
+@dataclass
+class Timing:
+    frames: int = 0          # stream-frames processed
+    steps: int = 0           # tracker steps (each advances all streams)
+    tracker_s: float = 0.0   # time inside Tracker.step
+
+    @property
+    def fps(self):
+        """Stream-frames per second of tracker time."""
+        return self.frames / self.tracker_s if self.tracker_s > 0 else float("nan")
+
+
+def _progress(done, total, timing, stream):
+    if stream is None:
+        return
+    every = max(1, total // 10)
+    if done == total or done % every == 0 or stream.isatty():
+        end = "\n" if done == total or not stream.isatty() else "\r"
+        print(f"  frame {done}/{total}  {timing.fps:8.0f} stream-frames/s", end=end, file=stream)
+
+
+def track_sequences(sequences, cfg, progress=sys.stderr):
+    """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
+
+    Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers.
+    """
+    features = [s.detections.features for s in sequences]
+    use_features = all(f is not None for f in features) and cfg.association.weight_appearance > 0
+    dims = {f.shape[1] for f in features if f is not None}
+    if use_features and len(dims) > 1:
+        raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")
+    tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences),
+                      feature_dim=dims.pop() if use_features else 0)
+    offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
+    steps = max(s.num_frames for s in sequences)
+    rows = [[] for _ in sequences]
+    timing = Timing()
+    for k in range(steps):
+        batch, feats, active = [], [], np.zeros(len(sequences), bool)
+        for i, seq in enumerate(sequences):
+            frame = seq.first_frame + k
+            active[i] = frame <= seq.last_frame
+            sl = slice(offsets[i][frame - 1], offsets[i][frame]) if active[i] else slice(0, 0)
+            d = seq.detections
+            dets, kept = filter_detections(np.c_[d.tlwh[sl], d.scores[sl]], cfg.detections)
+            batch.append(dets)
+            feats.append(d.features[sl][kept] if use_features else None)
+        start = time.perf_counter()
+        out = tracker.step(batch, feats if use_features else None, active)
+        timing.tracker_s += time.perf_counter() - start
+        timing.steps += 1
+        timing.frames += int(active.sum())
+        for i, seq in enumerate(sequences):
+            if len(out[i]):
+                out[i][:, 0] += seq.first_frame - 1
+                rows[i].append(out[i])
+        _progress(k + 1, steps, timing, progress)
+    merged = {seq.name: (np.concatenate(r) if r else np.zeros((0, 7)))
+              for seq, r in zip(sequences, rows)}
+    return merged, timing
