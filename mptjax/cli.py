@@ -77,7 +77,9 @@ def cmd_track(args):
           f"{timing.fps:.0f} tracker frames/s; boxes: {cfg.tracker.output_boxes})",
           file=sys.stderr)
     if args.eval:
-        scored = [(s.name, mot.read_ground_truth(s.gt_path), results[s.name], s.info.length)
+        # Score the files as written (what `mptjax eval` and MOTChallenge would read).
+        scored = [(s.name, mot.read_ground_truth(s.gt_path),
+                   mot.read_results(args.out / f"{s.name}.txt"), s.info.length)
                   for s in seqs if s.gt_path is not None]
         if scored:
             metrics = _score(scored, frames, "auto")

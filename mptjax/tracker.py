@@ -190,7 +190,10 @@ class Tracker:
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
         self._update_lifecycle(matched_det, valid)
         new_det = self._start_tracks(unmatched_dets)
-        if self.capacity > self.state.shape[1]:
+        if self.capacity > self.state.shape[1]:     # _start_tracks needed more slots
+            pad = ((0, 0), (0, self.capacity - self.state.shape[1]))
+            matched_det = np.pad(matched_det, pad, constant_values=-1)
+            gaps = np.pad(gaps, pad)
             self.state = track_state.grow(self.state, self.capacity)
         # The correction runs fused into the next frame's call (one dispatch per frame),
         # unless filtered boxes are wanted now.

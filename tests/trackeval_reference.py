@@ -15,7 +15,7 @@ import trackeval
 
 def _write(path, table):
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, table, delimiter=",", fmt="%.10g")
+    np.savetxt(path, table, delimiter=",", fmt="%.17g")
 
 
 def run_trackeval(tmp_path, sequences, benchmark="MOT15", do_preproc=False):

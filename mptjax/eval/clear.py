@@ -49,13 +49,18 @@ def sequence(data, threshold=0.5):
         res["TP"] += len(m_gt)
         res["FN"] += len(gt_ids) - len(m_gt)
         res["FP"] += len(tr_ids) - len(m_gt)
-        res["MOTP_sum"] += float(sim[rows, cols].sum())
+        res["MOTP_sum"] += sum(sim[rows, cols])   # Python sum, as TrackEval: same rounding
     ratio = tracked[seen > 0] / seen[seen > 0]
     res["MT"] = int(np.sum(ratio > 0.8))
     res["PT"] = int(np.sum(ratio >= 0.2)) - res["MT"]
     res["ML"] = n - res["MT"] - res["PT"]
     res["Frag"] = int(np.sum(frags[frags > 0] - 1))
     return res
+
+
+def combine(results):
+    """Sequence counts -> one set of counts (all additive)."""
+    return {k: sum(r[k] for r in results) for k in results[0]}
 
 
 def finalise(c):

@@ -30,20 +30,22 @@ def crop_frames(table, first, last):
     return out
 
 
+METRICS = {"hota": hota, "clear": clear, "identity": identity}
+
+
 def _counts(data):
-    return {"clear": clear.sequence(data), "identity": identity.sequence(data),
-            "hota": hota.sequence(data)}
+    return {name: m.sequence(data) for name, m in METRICS.items()}
 
 
 def _finalise(counts):
-    return {**hota.finalise(counts["hota"]), **clear.finalise(counts["clear"]),
-            **identity.finalise(counts["identity"])}
+    out = {}
+    for name, m in METRICS.items():
+        out.update(m.finalise(counts[name]))
+    return out
 
 
-def _sum(all_counts):
-    return {metric: {key: sum(c[metric][key] for c in all_counts)
-                     for key in all_counts[0][metric]}
-            for metric in all_counts[0]}
+def _combine(all_counts):
+    return {name: m.combine([c[name] for c in all_counts]) for name, m in METRICS.items()}
 
 
 def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
@@ -62,7 +64,7 @@ def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
         all_counts.append(counts)
         results[seq.name] = {"benchmark": bench, **_finalise(counts)}
     if all_counts:
-        results["COMBINED"] = _finalise(_sum(all_counts))
+        results["COMBINED"] = _finalise(_combine(all_counts))
     return results
 
 

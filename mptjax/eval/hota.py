@@ -1,7 +1,8 @@
 """HOTA (Luiten et al., 2021) over localisation thresholds 0.05..0.95, as TrackEval computes it.
 
-Per-sequence results are kept in additive form (TP/FN/FP per alpha, and AssA, AssRe, AssPr,
-LocA multiplied by TP) so that sequences combine exactly as TrackEval combines them.
+Per-sequence results hold TP/FN/FP and AssA, AssRe, AssPr, LocA per alpha; ``combine``
+sums the counts and averages the ratios weighted by TP, exactly as TrackEval does (the
+same operations in the same order, so the floats agree to the last bit).
 """
 
 import numpy as np
@@ -10,19 +11,21 @@ from scipy.optimize import linear_sum_assignment
 from mptjax.eval.data import EPS
 
 ALPHAS = np.arange(0.05, 0.99, 0.05)   # the same 19 floats as TrackEval's array_labels
-COUNTS = ("TP", "FN", "FP", "AssA_w", "AssRe_w", "AssPr_w", "LocA_w")
+COUNTS = ("TP", "FN", "FP")
+RATIOS = ("AssA", "AssRe", "AssPr", "LocA")
 
 
 def _zeros():
-    return {k: np.zeros(len(ALPHAS)) for k in COUNTS}
+    return {k: np.zeros(len(ALPHAS)) for k in COUNTS + RATIOS}
 
 
 def sequence(data):
-    """SequenceData -> additive HOTA counts, each an array over ALPHAS."""
+    """SequenceData -> HOTA counts and ratios, each an array over ALPHAS."""
     res = _zeros()
     if data.num_tracker_dets == 0 or data.num_gt_dets == 0:
         res["FN"][:] = data.num_gt_dets if data.num_tracker_dets == 0 else 0
         res["FP"][:] = data.num_tracker_dets if data.num_gt_dets == 0 else 0
+        res["LocA"][:] = 1.0
         return res
     g, k = data.num_gt_ids, data.num_tracker_ids
     potential = np.zeros((g, k))
@@ -53,34 +56,36 @@ def sequence(data):
             res["FN"][a] += len(gt_ids) - n
             res["FP"][a] += len(tr_ids) - n
             if n:
-                loc[a] += matched_sim[ok].sum()
+                loc[a] += sum(matched_sim[ok])   # Python sum, as TrackEval: same rounding
                 matches[a, gt_ids[rows[ok]], tr_ids[cols[ok]]] += 1
     for a in range(len(ALPHAS)):
         m = matches[a]
-        tp = max(1.0, res["TP"][a])
-        ass_a = np.sum(m * (m / np.maximum(1, gt_count + tr_count - m))) / tp
-        ass_re = np.sum(m * (m / np.maximum(1, gt_count))) / tp
-        ass_pr = np.sum(m * (m / np.maximum(1, tr_count))) / tp
-        # Stored times TP, so that combining sequences is a plain sum.
-        res["AssA_w"][a] = ass_a * res["TP"][a]
-        res["AssRe_w"][a] = ass_re * res["TP"][a]
-        res["AssPr_w"][a] = ass_pr * res["TP"][a]
-    loc_a = np.maximum(1e-10, loc) / np.maximum(1e-10, res["TP"])
-    res["LocA_w"] = loc_a * res["TP"]
+        tp = np.maximum(1, res["TP"][a])
+        res["AssA"][a] = np.sum(m * (m / np.maximum(1, gt_count + tr_count - m))) / tp
+        res["AssRe"][a] = np.sum(m * (m / np.maximum(1, gt_count))) / tp
+        res["AssPr"][a] = np.sum(m * (m / np.maximum(1, tr_count))) / tp
+    res["LocA"] = np.maximum(1e-10, loc) / np.maximum(1e-10, res["TP"])
     return res
 
 
+def combine(results):
+    """Sequence results -> one: counts summed, ratios averaged with weights TP."""
+    out = {k: sum(r[k] for r in results) for k in COUNTS}
+    for k in ("AssA", "AssRe", "AssPr"):
+        out[k] = sum(r[k] * r["TP"] for r in results) / np.maximum(1.0, out["TP"])
+    out["LocA"] = (np.maximum(1e-10, sum(r["LocA"] * r["TP"] for r in results))
+                   / np.maximum(1e-10, out["TP"]))
+    return out
+
+
 def finalise(c):
-    """Additive counts -> HOTA, DetA, AssA, ... (means over alphas) and HOTA(0), LocA(0)."""
-    tp, fn, fp = c["TP"], c["FN"], c["FP"]
-    ass_a = c["AssA_w"] / np.maximum(1.0, tp)
+    """Counts and ratios -> HOTA, DetA, AssA, ... (means over alphas), HOTA(0), LocA(0)."""
+    tp, fn, fp, ass_a, loc_a = c["TP"], c["FN"], c["FP"], c["AssA"], c["LocA"]
     det_a = tp / np.maximum(1, tp + fn + fp)
     det_re, det_pr = tp / np.maximum(1, tp + fn), tp / np.maximum(1, tp + fp)
-    loc_a = np.maximum(1e-10, c["LocA_w"]) / np.maximum(1e-10, tp)
     hota = np.sqrt(det_a * ass_a)
     per_alpha = {"HOTA": hota, "DetA": det_a, "AssA": ass_a, "DetRe": det_re, "DetPr": det_pr,
-                 "AssRe": c["AssRe_w"] / np.maximum(1.0, tp),
-                 "AssPr": c["AssPr_w"] / np.maximum(1.0, tp), "LocA": loc_a,
+                 "AssRe": c["AssRe"], "AssPr": c["AssPr"], "LocA": loc_a,
                  "OWTA": np.sqrt(det_re * ass_a)}
     out = {name: float(np.mean(v)) for name, v in per_alpha.items()}
     out["HOTA(0)"], out["LocA(0)"] = float(hota[0]), float(loc_a[0])

@@ -37,6 +37,11 @@ def sequence(data, threshold=0.5):
     return {"IDTP": int(gt_count.sum()) - idfn, "IDFN": idfn, "IDFP": idfp}
 
 
+def combine(results):
+    """Sequence counts -> one set of counts (all additive)."""
+    return {k: sum(r[k] for r in results) for k in results[0]}
+
+
 def finalise(c):
     tp, fn, fp = c["IDTP"], c["IDFN"], c["IDFP"]
     return {"IDF1": tp / max(1.0, tp + 0.5 * fp + 0.5 * fn), "IDR": tp / max(1.0, tp + fn),

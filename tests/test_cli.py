@@ -1,0 +1,81 @@
+"""The command line, end to end on the shared data and on bad input."""
+
+import json
+
+import numpy as np
+import yaml
+
+from mptjax.cli import main
+from mptjax.io import mot
+
+
+def test_demo_prints_a_table(capsys):
+    assert main(["demo", "--people", "5", "--frames", "60"]) == 0
+    out = capsys.readouterr().out
+    assert "HOTA" in out and "simulated" in out
+
+
+def test_demo_is_deterministic_given_the_seed(tmp_path):
+    for name in ("a", "b"):
+        assert main(["demo", "--frames", "50", "--out", str(tmp_path / name)]) == 0
+    assert ((tmp_path / "a" / "simulated.txt").read_text()
+            == (tmp_path / "b" / "simulated.txt").read_text())
+    assert main(["demo", "--frames", "50", "--set", "seed=1", "--out", str(tmp_path / "c")]) == 0
+    assert ((tmp_path / "a" / "simulated.txt").read_text()
+            != (tmp_path / "c" / "simulated.txt").read_text())
+
+
+def test_track_writes_results_config_and_run_record(tmp_path, mot15, capsys):
+    out = tmp_path / "run"
+    code = main(["track", str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte"),
+                 "--out", str(out), "--eval", "--quiet", "--set", "tracker.max_age=20"])
+    assert code == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "TUD-Campus.txt", "TUD-Stadtmitte.txt", "config.yaml", "metrics.json", "run.json"]
+    assert yaml.safe_load((out / "config.yaml").read_text())["tracker"]["max_age"] == 20
+    record = json.loads((out / "run.json").read_text())
+    assert record["config"]["tracker"]["max_age"] == 20 and "environment" in record
+    rows = mot.read_results(out / "TUD-Campus.txt")
+    assert rows[:, 0].min() >= 1 and rows[:, 0].max() <= 71
+    # `mptjax eval` on the written files gives the numbers `track --eval` printed.
+    tracked = json.loads((out / "metrics.json").read_text())
+    assert main(["eval", str(out), "--gt", str(mot15), "--json", str(tmp_path / "m.json")]) == 0
+    scored = json.loads((tmp_path / "m.json").read_text())
+    assert scored["COMBINED"]["HOTA"] == tracked["COMBINED"]["HOTA"]
+    assert "COMBINED" in capsys.readouterr().out
+
+
+def test_frames_option_tracks_and_scores_a_part(tmp_path, mot15):
+    out = tmp_path / "pets"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "301-397", "--out", str(out),
+                 "--eval", "--quiet"]) == 0
+    rows = mot.read_results(out / "PETS09-S2L1.txt")
+    assert rows[:, 0].min() >= 301 and rows[:, 0].max() <= 397
+
+
+def test_user_errors_exit_2_with_a_message(tmp_path, capsys):
+    assert main(["track", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such sequence folder" in capsys.readouterr().err
+    seq = tmp_path / "SEQ"
+    (seq / "det").mkdir(parents=True)
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=SEQ\nframeRate=10\nseqLength=3\n")
+    (seq / "det" / "det.txt").write_text("1,-1,1,2,3,4,0.9,-1,-1,-1\n2,-1,1,2,x,4,0.9,-1,-1,-1\n")
+    assert main(["track", str(seq), "--out", str(tmp_path / "o")]) == 2
+    assert "det.txt:2: field 'w' is not a number: 'x'" in capsys.readouterr().err
+    (seq / "det" / "det.txt").write_text("9,-1,1,2,3,4,0.9,-1,-1,-1\n")
+    assert main(["track", str(seq), "--out", str(tmp_path / "o")]) == 2
+    assert "frame 9, but" in capsys.readouterr().err
+    assert main(["track", str(seq), "--out", str(tmp_path / "o"), "--frames", "5-2"]) == 2
+    assert "--frames" in capsys.readouterr().err
+    assert main(["eval", str(tmp_path / "o"), "--gt", str(tmp_path)]) == 2
+    assert "no such results folder" in capsys.readouterr().err
+
+
+def test_empty_detections_still_run(tmp_path):
+    seq = tmp_path / "EMPTY"
+    (seq / "det").mkdir(parents=True)
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=EMPTY\nframeRate=10\nseqLength=5\n")
+    (seq / "det" / "det.txt").write_text("")
+    assert main(["track", str(seq), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert (tmp_path / "o" / "EMPTY.txt").read_text() == ""
+    assert np.asarray(mot.read_results(tmp_path / "o" / "EMPTY.txt")).shape[0] == 0

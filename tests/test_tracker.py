@@ -1,0 +1,153 @@
+"""The tracker on hand-made scenes: crossing, occlusion gaps, empty frames, life cycle,
+batched streams, appearance, bad input."""
+
+import numpy as np
+import pytest
+
+from mptjax.config import TrackerParams
+from mptjax.core.step import StepParams
+from mptjax.tracker import Tracker
+
+
+def box(x, y, w=40.0, h=100.0, score=0.9):
+    return [x, y, w, h, score]
+
+
+def run(tracker, frames):
+    """frames: list of [D, 5] lists (one stream). Returns all output rows."""
+    rows = [tracker.step([np.asarray(f, float).reshape(-1, 5)])[0] for f in frames]
+    return np.concatenate(rows)
+
+
+def ids_by_truth(rows, paths):
+    """For each person (a function frame index -> (x, y)), the set of track IDs whose rows
+    lie nearest to that person's true position."""
+    labels = {}
+    for frame, tid, x, y, *_ in rows:
+        k = int(frame) - 1
+        person = int(np.argmin([np.hypot(x - px, y - py) for px, py in (p(k) for p in paths)]))
+        labels.setdefault(person, set()).add(int(tid))
+    return labels
+
+
+def test_two_people_crossing_keep_their_ids():
+    # They pass each other with boxes overlapping by up to 70% (IoU about 0.5).
+    paths = [lambda k: (100 + 6 * k, 100.0), lambda k: (460 - 6 * k, 130.0)]
+    frames = [[box(*p(k)) for p in paths] for k in range(60)]
+    rows = run(Tracker(), frames)
+    assert ids_by_truth(rows, paths) == {0: {1}, 1: {2}}
+
+
+def test_occlusion_gap_keeps_id_within_max_age():
+    frames = [[box(100 + 5 * k, 100)] if not 20 <= k < 35 else [] for k in range(50)]
+    rows = run(Tracker(TrackerParams(max_age=30, fill_gaps=0)), frames)
+    assert set(rows[:, 1]) == {1}
+    # Empty frames advanced the filter: the track is found again where the person walked to.
+    assert {int(f) for f in rows[:, 0]} == set(range(1, 21)) | set(range(36, 51))
+
+
+def test_gap_longer_than_max_age_starts_a_new_track():
+    frames = [[box(100 + 5 * k, 100)] if not 10 <= k < 25 else [] for k in range(40)]
+    rows = run(Tracker(TrackerParams(max_age=5)), frames)
+    assert set(rows[:, 1]) == {1, 2}
+
+
+def test_fill_gaps_interpolates_missed_frames_exactly():
+    frames = [[box(100 + 5 * k, 100)] if k not in (10, 11, 12) else [] for k in range(20)]
+    rows = run(Tracker(TrackerParams(fill_gaps=3, output_boxes="detection")), frames)
+    filled = rows[np.isin(rows[:, 0], [11, 12, 13])]
+    assert sorted(filled[:, 0]) == [11, 12, 13]
+    # Detection boxes at frames 10 and 14 are x = 145 and 165: linear in between.
+    np.testing.assert_allclose(filled[np.argsort(filled[:, 0]), 2], [150, 155, 160])
+
+
+def test_life_cycle_tentative_confirmed_and_emitted_history():
+    frames = [[box(100 + 5 * k, 100)] for k in range(5)]
+    t = Tracker(TrackerParams(n_init=3, emit_tentative=True, output_boxes="detection"))
+    outs = [t.step([np.asarray(f, float)])[0] for f in frames]
+    assert len(outs[0]) == 0 and len(outs[1]) == 0     # tentative: held back
+    assert sorted(outs[2][:, 0]) == [1, 2, 3]           # confirmed: history written at once
+    assert [len(o) for o in outs[3:]] == [1, 1]
+    t2 = Tracker(TrackerParams(n_init=3, emit_tentative=False))
+    assert [len(t2.step([np.asarray(f, float)])[0]) for f in frames] == [0, 0, 1, 1, 1]
+
+
+def test_tentative_track_dies_on_first_miss():
+    frames = [[box(100, 100)], [box(105, 100)], [], [box(110, 100)], [box(115, 100)],
+              [box(120, 100)]]
+    rows = run(Tracker(), frames)
+    assert set(rows[:, 1]) == {2}   # the first track never confirmed; IDs are not reused
+
+
+def test_ids_start_at_one_per_stream_and_new_tracker():
+    frames = [[box(100 + 5 * k, 100)] for k in range(5)]
+    for _ in range(2):
+        assert set(run(Tracker(), frames)[:, 1]) == {1}
+
+
+def scene(seed, n=40):
+    rng = np.random.default_rng(seed)
+    people = [(rng.uniform(0, 500), rng.uniform(0, 300), rng.uniform(-6, 6)) for _ in range(5)]
+    frames = []
+    for k in range(n):
+        dets = [box(x + v * k + rng.normal(0, 1), y + rng.normal(0, 1))
+                for x, y, v in people if rng.random() > 0.1]
+        frames.append(np.asarray(dets, float).reshape(-1, 5))
+    return frames
+
+
+def test_batched_streams_equal_single_stream_runs():
+    streams = [scene(s, n=30 + 5 * s) for s in range(3)]       # different lengths
+    single = [run(Tracker(), frames) for frames in streams]
+    batched = Tracker(num_streams=3)
+    rows = [[] for _ in streams]
+    for k in range(max(map(len, streams))):
+        active = np.array([k < len(f) for f in streams])
+        dets = [f[k] if k < len(f) else np.zeros((0, 5)) for f in streams]
+        for s, out in enumerate(batched.step(dets, active=active)):
+            rows[s].append(out)
+    for s in range(3):
+        np.testing.assert_allclose(np.concatenate(rows[s]), single[s], rtol=1e-5, atol=1e-3)
+
+
+def test_capacity_grows_beyond_initial_slots():
+    frames = [[box(20 * i, 10 * (i % 3) + 3 * k, 10, 30) for i in range(40)] for k in range(5)]
+    t = Tracker(capacity=8)
+    rows = run(t, frames)
+    assert t.capacity >= 40
+    assert len(set(rows[:, 1])) == 40
+
+
+def test_appearance_features_resolve_an_ambiguous_crossing():
+    # Two people meet and stand at the same spot for a while, then leave in the direction
+    # they came from. Motion alone cannot tell who is who afterwards; features can.
+    f_a, f_b = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    frames, feats = [], []
+    for k in range(60):
+        xa = 100 + 5 * min(k, 20) - 5 * max(k - 40, 0)
+        xb = 300 - 5 * min(k, 20) + 5 * max(k - 40, 0)
+        frames.append(np.array([box(xa, 100), box(xb, 102)]))
+        feats.append(np.stack([f_a, f_b]))
+    params = StepParams(weight_motion=0.0, weight_iou=0.0, weight_appearance=1.0, min_iou=0.0)
+    t = Tracker(TrackerParams(output_boxes="detection"), params, feature_dim=3)
+    rows = np.concatenate([t.step([d], [f])[0] for d, f in zip(frames, feats)])
+    late = rows[rows[:, 0] == 60]
+    by_x = {round(r[2]): int(r[1]) for r in late}
+    first = rows[rows[:, 0] == 3]
+    first_by_x = {round(r[2]): int(r[1]) for r in first}
+    assert by_x[min(by_x)] == first_by_x[min(first_by_x)]   # A is still A
+
+
+@pytest.mark.parametrize("dets, message", [
+    (np.array([[1.0, 2.0, 3.0]]), "must be \\[D, 5\\]"),
+    (np.array([[1.0, np.nan, 3.0, 4.0, 0.9]]), "not finite"),
+    (np.array([[1.0, 2.0, -3.0, 4.0, 0.9]]), "negative width or height"),
+])
+def test_bad_detections_raise_clear_errors(dets, message):
+    with pytest.raises(ValueError, match=message):
+        Tracker().step([dets])
+
+
+def test_wrong_number_of_streams_is_an_error():
+    with pytest.raises(ValueError, match="expected detections for 2 streams"):
+        Tracker(num_streams=2).step([np.zeros((0, 5))])
