@@ -1,5 +1,6 @@
 """Shared helpers for the experiment scripts: the dev splits of the shared MOT15 data."""
 
+import tempfile
 from pathlib import Path
 
 from mptjax.eval import evaluate_sequences
@@ -20,13 +21,21 @@ SPLITS = {
 
 
 def run_split(cfg, split, data=DATA):
-    """Track and score one split. Returns (metrics by sequence + COMBINED, Timing)."""
+    """Track and score one split. Returns (metrics by sequence + COMBINED, Timing).
+
+    Results go through a written MOTChallenge file, so the numbers equal those of
+    ``mptjax track ... --eval`` and ``mptjax eval``.
+    """
     seqs = [load_sequence(data / name, (first, last)) for name, first, last in SPLITS[split]]
     results, timing = track_sequences(seqs, cfg, progress=None)
     inputs = []
-    for seq in seqs:
-        gt = mot.read_ground_truth(seq.gt_path)
-        inputs.append(SequenceInput(seq.name, crop_frames(gt, seq.first_frame, seq.last_frame),
-                                    crop_frames(results[seq.name], seq.first_frame,
-                                                seq.last_frame), seq.num_frames))
+    with tempfile.TemporaryDirectory() as tmp:
+        for seq in seqs:
+            mot.write_results(Path(tmp) / f"{seq.name}.txt", results[seq.name])
+            rows = mot.read_results(Path(tmp) / f"{seq.name}.txt")
+            gt = mot.read_ground_truth(seq.gt_path)
+            inputs.append(SequenceInput(seq.name, crop_frames(gt, seq.first_frame,
+                                                              seq.last_frame),
+                                        crop_frames(rows, seq.first_frame, seq.last_frame),
+                                        seq.num_frames))
     return evaluate_sequences(inputs, benchmark="MOT15"), timing

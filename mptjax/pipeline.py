@@ -134,6 +134,12 @@ def track_sequences(sequences, cfg, progress=sys.stderr):
                 out[i][:, 0] += seq.first_frame - 1
                 rows[i].append(out[i])
         _progress(k + 1, steps, timing, progress)
+    start = time.perf_counter()
+    for i, out in enumerate(tracker.finish()):
+        if len(out):
+            out[:, 0] += sequences[i].first_frame - 1
+            rows[i].append(out)
+    timing.tracker_s += time.perf_counter() - start
     merged = {seq.name: (np.concatenate(r) if r else np.zeros((0, 7)))
               for seq, r in zip(sequences, rows)}
     return merged, timing

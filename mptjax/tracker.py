@@ -109,8 +109,11 @@ class Tracker:
         self.next_id = np.ones(num_streams, np.int64)
         self.frame = np.zeros(num_streams, np.int64)
         self._pending = {}   # (stream, slot) -> output rows buffered while tentative
-        # The last frame's correction, fused into the next frame's device call (see step()).
+        # The last frame's correction, fused into the next frame's device call, and (with
+        # filtered output boxes) the output rows that wait for its corrected boxes.
         self._deferred = None
+        self._unwritten = None
+        self._corrected_boxes = None
 
     @property
     def track_state(self):
@@ -120,7 +123,8 @@ class Tracker:
 
     def _apply_deferred(self):
         if self._deferred is not None:
-            self.state = step.correct(self.state, *self._deferred, self.association)
+            self.state, self._corrected_boxes = step.correct_and_box(
+                self.state, *self._deferred, self.association)
             self._deferred = None
 
     @property
@@ -152,7 +156,10 @@ class Tracker:
         detections: S arrays [D_s, 5] (x, y, w, h, score; px), possibly empty.
         features: S arrays [D_s, F] when ``feature_dim`` > 0, else None.
         active: optional [S] bool; inactive streams (ended, or not started) are left untouched.
-        Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score).
+        Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score) that became
+        final in this step. Rows carry their frame number: with ``emit_tentative`` and
+        ``fill_gaps`` some are for earlier frames, and with filtered boxes a frame's rows are
+        returned by the next step (or by ``finish``), once its correction has run.
         """
         if len(detections) != self.num_streams:
             raise ValueError(f"expected detections for {self.num_streams} streams, "
@@ -167,12 +174,13 @@ class Tracker:
 
         boxes32 = boxes.astype(np.float32)
         if self._deferred is not None:
-            self.state, cascade, iou_stage = step.advance(
+            self.state, self._corrected_boxes, cascade, iou_stage = step.advance(
                 self.state, *self._deferred, valid, boxes32, det_mask, feats, self.association)
             self._deferred = None
         else:
             self.state, cascade, iou_stage = step.predict_and_cost(
                 self.state, valid, boxes32, det_mask, feats, self.association)
+        outputs = self._write_previous()
         self.frame[active] += 1
         life.time_since_update[valid] += 1
         cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
@@ -195,12 +203,32 @@ class Tracker:
             matched_det = np.pad(matched_det, pad, constant_values=-1)
             gaps = np.pad(gaps, pad)
             self.state = track_state.grow(self.state, self.capacity)
-        # The correction runs fused into the next frame's call (one dispatch per frame),
-        # unless filtered boxes are wanted now.
+        # The correction runs fused into the next frame's device call: one call per frame.
         self._deferred = (matched_det, new_det, boxes32, feats)
+        rows = self._rows(matched_det, new_det, gaps, boxes, scores)
         if self.params.output_boxes == "filtered":
-            self._apply_deferred()
-        return self._outputs(matched_det, new_det, gaps, boxes, scores)
+            self._unwritten = rows        # boxes replaced once the correction has run
+            return outputs or [np.zeros((0, ROW_WIDTH)) for _ in range(self.num_streams)]
+        return self._write(rows)
+
+    def finish(self):
+        """Rows still held back at the end of a run (filtered boxes of the last frame).
+
+        Tentative tracks that never confirmed are dropped, as they would be on a miss.
+        """
+        self._apply_deferred()
+        return self._write_previous() or [np.zeros((0, ROW_WIDTH))
+                                          for _ in range(self.num_streams)]
+
+    def _write_previous(self):
+        """Write the last frame's rows with their Kalman-corrected boxes (filtered mode)."""
+        if self._unwritten is None:
+            return None
+        boxes = np.asarray(self._corrected_boxes)
+        for s, (slots, rows, *_) in enumerate(self._unwritten):
+            rows[:, 2:6] = boxes[s, slots]
+        rows, self._unwritten = self._unwritten, None
+        return self._write(rows)
 
     def _match(self, s, cascade, iou_stage, num_dets, matched_det):
         """Fill matched_det [T] for stream s; return the unmatched detection indices."""
@@ -257,43 +285,48 @@ class Tracker:
             self.next_id[s] += len(dets)
         return new_det
 
-    def _outputs(self, matched_det, new_det, gaps, boxes, scores):
-        """Rows for confirmed tracks matched (or started) this frame.
-
-        With ``emit_tentative`` a tentative track's rows are held back and written when it
-        is confirmed (dropped if it dies first), so tracks are reported from their first frame.
-        With ``fill_gaps`` a track re-detected after a short gap also gets rows for the
-        missed frames, interpolated linearly from its last row.
-        """
+    def _rows(self, matched_det, new_det, gaps, boxes, scores):
+        """Per stream: (slots, rows [K, 7], confirmed [K], just confirmed [K], gaps [K]) for
+        the tracks matched or started this frame, with the detection boxes."""
         life, p = self.life, self.params
         det_index = np.where(matched_det >= 0, matched_det, new_det)
-        if p.output_boxes == "filtered":
-            filtered = np.asarray(step.track_boxes(self.state))
-        outputs = []
+        plan = []
         for s in range(self.num_streams):
             slots = np.flatnonzero(det_index[s] >= 0)
             idx = det_index[s, slots]
             rows = np.empty((len(slots), ROW_WIDTH))
             rows[:, 0] = self.frame[s]
             rows[:, 1] = life.track_id[s, slots]
-            rows[:, 2:6] = filtered[s, slots] if p.output_boxes == "filtered" else boxes[s, idx]
+            rows[:, 2:6] = boxes[s, idx]
             rows[:, 6] = scores[s, idx]
             confirmed = life.status[s, slots] == CONFIRMED
-            out = rows[confirmed]
+            just_confirmed = confirmed & (life.hits[s, slots] == p.n_init)
+            plan.append((slots, rows, confirmed, just_confirmed, gaps[s, slots]))
+        return plan
+
+    def _write(self, plan):
+        """Output rows from a ``_rows`` plan: confirmed tracks' rows, plus held-back history.
+
+        With ``emit_tentative`` a tentative track's rows are held back and written when it
+        is confirmed (dropped if it dies first), so tracks are reported from their first frame.
+        With ``fill_gaps`` a track re-detected after a short gap also gets rows for the
+        missed frames, interpolated linearly from its last row.
+        """
+        p, last_row = self.params, self.life.last_row
+        outputs = []
+        for s, (slots, rows, confirmed, just_confirmed, gap) in enumerate(plan):
+            out = [rows[confirmed]]
             if p.fill_gaps:
-                gap = gaps[s, slots]
                 fill = confirmed & (gap > 0) & (gap <= p.fill_gaps)
-                if fill.any():
-                    out = np.concatenate([out] + [_interpolate(life.last_row[s, slot], row, g)
-                                                  for slot, row, g in zip(slots[fill], rows[fill],
-                                                                          gap[fill])])
-            life.last_row[s, slots] = rows
+                out += [_interpolate(last_row[s, slot], row, g)
+                        for slot, row, g in zip(slots[fill], rows[fill], gap[fill])]
+            last_row[s, slots] = rows
             if p.emit_tentative and p.n_init > 1:
                 for slot, row in zip(slots[~confirmed], rows[~confirmed]):
                     self._pending.setdefault((s, slot), []).append(row)
-                just_confirmed = slots[confirmed & (life.hits[s, slots] == p.n_init)]
-                held = [r for slot in just_confirmed for r in self._pending.pop((s, slot), [])]
+                held = [r for slot in slots[just_confirmed]
+                        for r in self._pending.pop((s, slot), [])]
                 if held:
-                    out = np.concatenate([np.stack(held), out])
-            outputs.append(out)
+                    out.append(np.stack(held))
+            outputs.append(np.concatenate(out) if len(out) > 1 else out[0])
         return outputs

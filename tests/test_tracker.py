@@ -14,9 +14,10 @@ def box(x, y, w=40.0, h=100.0, score=0.9):
 
 
 def run(tracker, frames):
-    """frames: list of [D, 5] lists (one stream). Returns all output rows."""
+    """frames: list of [D, 5] lists (one stream). Returns all output rows, by frame."""
     rows = [tracker.step([np.asarray(f, float).reshape(-1, 5)])[0] for f in frames]
-    return np.concatenate(rows)
+    rows = np.concatenate(rows + tracker.finish())
+    return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
 
 
 def ids_by_truth(rows, paths):
@@ -68,7 +69,7 @@ def test_life_cycle_tentative_confirmed_and_emitted_history():
     assert len(outs[0]) == 0 and len(outs[1]) == 0     # tentative: held back
     assert sorted(outs[2][:, 0]) == [1, 2, 3]           # confirmed: history written at once
     assert [len(o) for o in outs[3:]] == [1, 1]
-    t2 = Tracker(TrackerParams(n_init=3, emit_tentative=False))
+    t2 = Tracker(TrackerParams(n_init=3, emit_tentative=False, output_boxes="detection"))
     assert [len(t2.step([np.asarray(f, float)])[0]) for f in frames] == [0, 0, 1, 1, 1]
 
 
@@ -106,8 +107,12 @@ def test_batched_streams_equal_single_stream_runs():
         dets = [f[k] if k < len(f) else np.zeros((0, 5)) for f in streams]
         for s, out in enumerate(batched.step(dets, active=active)):
             rows[s].append(out)
+    for s, out in enumerate(batched.finish()):
+        rows[s].append(out)
     for s in range(3):
-        np.testing.assert_allclose(np.concatenate(rows[s]), single[s], rtol=1e-5, atol=1e-3)
+        got = np.concatenate(rows[s])
+        got = got[np.lexsort((got[:, 1], got[:, 0]))]
+        np.testing.assert_allclose(got, single[s], rtol=1e-5, atol=1e-3)
 
 
 def test_capacity_grows_beyond_initial_slots():
@@ -130,7 +135,7 @@ def test_appearance_features_resolve_an_ambiguous_crossing():
         feats.append(np.stack([f_a, f_b]))
     params = StepParams(weight_motion=0.0, weight_iou=0.0, weight_appearance=1.0, min_iou=0.0)
     t = Tracker(TrackerParams(output_boxes="detection"), params, feature_dim=3)
-    rows = np.concatenate([t.step([d], [f])[0] for d, f in zip(frames, feats)])
+    rows = np.concatenate([t.step([d], [f])[0] for d, f in zip(frames, feats)] + t.finish())
     late = rows[rows[:, 0] == 60]
     by_x = {round(r[2]): int(r[1]) for r in late}
     first = rows[rows[:, 0] == 3]
@@ -151,3 +156,17 @@ def test_bad_detections_raise_clear_errors(dets, message):
 def test_wrong_number_of_streams_is_an_error():
     with pytest.raises(ValueError, match="expected detections for 2 streams"):
         Tracker(num_streams=2).step([np.zeros((0, 5))])
+
+
+def test_filtered_rows_come_one_step_later_with_corrected_boxes():
+    frames = [[box(100 + 5 * k, 100 + (3 if k % 2 else -3))] for k in range(6)]
+    det = Tracker(TrackerParams(output_boxes="detection"))
+    filt = Tracker(TrackerParams(output_boxes="filtered"))
+    d_out = [det.step([np.asarray(f, float)])[0] for f in frames]
+    f_out = [filt.step([np.asarray(f, float)])[0] for f in frames] + filt.finish()
+    assert [len(o) for o in d_out] == [0, 0, 3, 1, 1, 1]
+    assert [len(o) for o in f_out] == [0, 0, 0, 3, 1, 1, 1]
+    d_rows, f_rows = np.concatenate(d_out), np.concatenate(f_out)
+    np.testing.assert_array_equal(np.sort(d_rows[:, 0]), np.sort(f_rows[:, 0]))
+    # The filter smooths the zig-zag in y: corrected boxes lie between the detections.
+    assert np.abs(np.diff(f_rows[3:, 3])).max() < np.abs(np.diff(d_rows[3:, 3])).max()

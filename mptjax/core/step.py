@@ -97,10 +97,11 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     )
 
 
-@jax.jit
-def track_boxes(state):
-    """Filtered boxes of every slot, [S, T, 4] tlwh."""
-    return xyah_to_tlwh(state.mean[..., :4])
+@partial(jax.jit, static_argnames="params")
+def correct_and_box(state, matched_det, new_det, det_tlwh, features, params):
+    """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
+    state = correct(state, matched_det, new_det, det_tlwh, features, params)
+    return state, xyah_to_tlwh(state.mean[..., :4])
 
 
 @partial(jax.jit, static_argnames="params")
@@ -108,7 +109,12 @@ def advance(state, matched_det, new_det, prev_det_tlwh, prev_features, valid, de
             det_mask, features, params):
     """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
 
-    One device call per frame instead of two; same results as calling them in turn.
+    One device call per frame instead of two; the same results as calling them in turn.
+    Returns (state, corrected boxes of the previous frame [S, T, 4], cascade cost,
+    IoU-stage cost).
     """
-    state = correct(state, matched_det, new_det, prev_det_tlwh, prev_features, params)
-    return predict_and_cost(state, valid, det_tlwh, det_mask, features, params)
+    state, boxes = correct_and_box(state, matched_det, new_det, prev_det_tlwh, prev_features,
+                                   params)
+    state, cascade, iou_stage = predict_and_cost(state, valid, det_tlwh, det_mask, features,
+                                                 params)
+    return state, boxes, cascade, iou_stage
