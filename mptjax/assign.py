@@ -42,16 +42,16 @@ def matching_cascade(cost, rows, levels, cols):
     cols: candidate detections. Returns (matched rows, matched cols, unmatched rows,
     unmatched cols), the same as ``min_cost_matching``.
     """
+    if len(rows) == 0 or levels.min() == levels.max():   # one level: a single Hungarian
+        return min_cost_matching(cost, rows, cols)
     order = np.argsort(levels, kind="stable")
     rows, levels = rows[order], levels[order]
     bounds = np.flatnonzero(np.diff(levels)) + 1
     matched_r, matched_c, unmatched_r = [], [], []
-    for group in np.split(rows, bounds) if len(rows) else []:
+    for group in np.split(rows, bounds):
         r, c, left_r, cols = min_cost_matching(cost, group, cols)
         matched_r.append(r)
         matched_c.append(c)
         unmatched_r.append(left_r)
-    if not matched_r:
-        return _NO_INDEX, _NO_INDEX, rows, cols
     return (np.concatenate(matched_r), np.concatenate(matched_c),
             np.concatenate(unmatched_r), cols)

@@ -130,3 +130,16 @@ def test_duplicate_ids_and_frames_past_the_end_are_errors():
         evaluate_sequences([SequenceInput("d", gt, dup, 4)], "MOT15")
     with pytest.raises(EvalInputError, match="frame 4, past the sequence's 3 frames"):
         evaluate_sequences([SequenceInput("d", gt, res, 3)], "MOT15")
+
+
+def test_sort_output_scores_its_published_tud_campus_row(tmp_path, mot15):
+    # SORT (simple-online-realtime-tracking, defaults) on the public detections, saved once
+    # by experiments/compare.py's run_sort. Bewley et al. publish MOTA 62.7, MOTP 73.7,
+    # FP 15, FN 113, ID switches 6, fragmentations 9 for TUD-Campus.
+    gt = mot.read_ground_truth(mot15 / "TUD-Campus" / "gt" / "gt.txt")
+    res = mot.read_results(DATA / "TUD-Campus.sort.txt")
+    ours = evaluate_sequences([SequenceInput("TUD-Campus", gt, res, 71)], benchmark="MOT15")
+    m = ours["TUD-Campus"]
+    assert round(100 * m["MOTA"], 1) == 62.7 and round(100 * m["MOTP"], 1) == 73.7
+    assert (m["FP"], m["FN"], m["IDSW"], m["Frag"]) == (15, 113, 6, 9)
+    assert_same_as_trackeval(ours, run_trackeval(tmp_path, [("TUD-Campus", gt, res, 71)]))
