@@ -55,3 +55,34 @@ def matching_cascade(cost, rows, levels, cols):
         unmatched_r.append(left_r)
     return (np.concatenate(matched_r), np.concatenate(matched_c),
             np.concatenate(unmatched_r), cols)
+
+
+def solve_streams(cost, rows, cols, levels=None):
+    """Gated assignment for all streams at once.
+
+    cost [S, T, D]; rows [S, T] and cols [S, D]: candidate tracks and detections (bool);
+    levels [S, T]: frames since update, for the matching cascade (None: one Hungarian).
+    Returns matched [S, T]: the detection matched to each track, or -1.
+
+    Pairs that are the only feasible pair of both their track and their detection are
+    matched directly, vectorised over every stream: the optimal assignment (and the
+    cascade) always takes them, since they compete with nothing. Only the rest -- the
+    tracks and detections with more than one feasible partner -- goes to the Hungarian
+    solver, stream by stream. In a typical frame that is a small part, or nothing.
+    """
+    feasible = (cost < INFEASIBLE) & rows[:, :, None] & cols[:, None, :]
+    lone = (feasible & (feasible.sum(2) == 1)[:, :, None]
+            & (feasible.sum(1) == 1)[:, None, :])
+    matched = np.full(rows.shape, -1, np.int64)
+    s, t, d = np.nonzero(lone)
+    matched[s, t] = d
+    contested = feasible & ~lone
+    for s in np.flatnonzero(contested.any(axis=(1, 2))):
+        r = np.flatnonzero(contested[s].any(axis=1))
+        c = np.flatnonzero(contested[s].any(axis=0))
+        if levels is None:
+            mr, mc, _, _ = min_cost_matching(cost[s], r, c)
+        else:
+            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c)
+        matched[s, mr] = mc
+    return matched

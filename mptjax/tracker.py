@@ -88,6 +88,14 @@ def _interpolate(before, after, gap):
     return rows
 
 
+def _used(matched, shape):
+    """[S, T] matched detection indices (-1: none) -> [S, D] bool: detections taken."""
+    used = np.zeros(shape, bool)
+    s, t = np.nonzero(matched >= 0)
+    used[s, matched[s, t]] = True
+    return used
+
+
 class Tracker:
     """Multi-object tracker over ``num_streams`` independent streams.
 
@@ -185,19 +193,12 @@ class Tracker:
         life.time_since_update[valid] += 1
         cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
 
-        matched_det = np.full(life.status.shape, -1, np.int64)
-        unmatched_dets = []
-        for s in range(self.num_streams):
-            if active[s]:
-                unmatched_dets.append(self._match(s, cascade[s], iou_stage[s], counts[s],
-                                                  matched_det[s]))
-            else:
-                unmatched_dets.append(np.zeros(0, np.int64))
+        matched_det, unmatched = self._match(cascade, iou_stage, valid, det_mask)
 
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
         self._update_lifecycle(matched_det, valid)
-        new_det = self._start_tracks(unmatched_dets)
+        new_det = self._start_tracks(unmatched)
         if self.capacity > self.state.shape[1]:     # _start_tracks needed more slots
             pad = ((0, 0), (0, self.capacity - self.state.shape[1]))
             matched_det = np.pad(matched_det, pad, constant_values=-1)
@@ -225,29 +226,27 @@ class Tracker:
         if self._unwritten is None:
             return None
         boxes = np.asarray(self._corrected_boxes)
-        for s, (slots, rows, *_) in enumerate(self._unwritten):
-            rows[:, 2:6] = boxes[s, slots]
+        s, t, rows = self._unwritten[:3]
+        rows[:, 2:6] = boxes[s, t]
         rows, self._unwritten = self._unwritten, None
         return self._write(rows)
 
-    def _match(self, s, cascade, iou_stage, num_dets, matched_det):
-        """Fill matched_det [T] for stream s; return the unmatched detection indices."""
-        life, p = self.life, self.params
-        status, tsu = life.status[s], life.time_since_update[s]
-        dets = np.arange(num_dets)
-        confirmed = np.flatnonzero(status == CONFIRMED)
-        if p.matching == "cascade":
-            rows, cols, unmatched, dets = assign.matching_cascade(cascade, confirmed,
-                                                                  tsu[confirmed], dets)
-        else:
-            rows, cols, unmatched, dets = assign.min_cost_matching(cascade, confirmed, dets)
-        matched_det[rows] = cols
-        # IoU stage (Deep SORT): tentative tracks, and confirmed tracks missed this frame only.
-        candidates = np.concatenate([np.flatnonzero(status == TENTATIVE),
-                                     unmatched[tsu[unmatched] == 1]])
-        rows, cols, _, dets = assign.min_cost_matching(iou_stage, candidates, dets)
-        matched_det[rows] = cols
-        return dets
+    def _match(self, cascade, iou_stage, valid, det_mask):
+        """All streams: cascade (or one Hungarian) over confirmed tracks, then the IoU stage
+        for tentative tracks and confirmed ones missed this frame only (Deep SORT).
+
+        Returns (matched_det [S, T], unmatched detections [S, D] bool).
+        """
+        life = self.life
+        confirmed = valid & (life.status == CONFIRMED)
+        levels = life.time_since_update if self.params.matching == "cascade" else None
+        first = assign.solve_streams(cascade, confirmed, det_mask, levels)
+        free_dets = det_mask & ~_used(first, det_mask.shape)
+        candidates = valid & ((life.status == TENTATIVE)
+                              | (confirmed & (first < 0) & (life.time_since_update == 1)))
+        second = assign.solve_streams(iou_stage, candidates, free_dets)
+        matched = np.where(first >= 0, first, second)
+        return matched, free_dets & ~_used(second, det_mask.shape)
 
     def _update_lifecycle(self, matched_det, valid):
         life, p = self.life, self.params
@@ -262,71 +261,76 @@ class Tracker:
         for s, t in zip(*np.nonzero(dead)):
             self._pending.pop((s, t), None)
 
-    def _start_tracks(self, unmatched_dets):
-        """Put each unmatched detection in a free slot; returns new_det [S, T]."""
+    def _start_tracks(self, unmatched):
+        """Put each unmatched detection ([S, D] bool) in a free slot; returns new_det [S, T]."""
         life = self.life
-        need = max((len(u) for u in unmatched_dets), default=0)
-        free_counts = (life.status == FREE).sum(axis=1)
-        if need > free_counts.min():
+        need = unmatched.sum(axis=1)
+        spare = (life.status == FREE).sum(axis=1) - need
+        if spare.min() < 0:
             capacity = self.capacity
-            while (capacity - self.capacity) + free_counts.min() < need:
+            while capacity - self.capacity + spare.min() < 0:
                 capacity *= 2
             life.grow(capacity)
         new_det = np.full(life.status.shape, -1, np.int64)
-        for s, dets in enumerate(unmatched_dets):
-            if len(dets) == 0:
-                continue
-            slots = np.flatnonzero(life.status[s] == FREE)[:len(dets)]
-            new_det[s, slots] = dets
-            life.status[s, slots] = TENTATIVE if self.params.n_init > 1 else CONFIRMED
-            life.track_id[s, slots] = self.next_id[s] + np.arange(len(dets))
-            life.hits[s, slots] = 1
-            life.time_since_update[s, slots] = 0
-            self.next_id[s] += len(dets)
+        s, d = np.nonzero(unmatched)
+        if len(s) == 0:
+            return new_det
+        rank = (np.cumsum(unmatched, axis=1) - 1)[s, d]          # k-th new track of its stream
+        free_first = np.argsort(life.status != FREE, axis=1, kind="stable")
+        t = free_first[s, rank]
+        new_det[s, t] = d
+        life.status[s, t] = TENTATIVE if self.params.n_init > 1 else CONFIRMED
+        life.track_id[s, t] = self.next_id[s] + rank
+        life.hits[s, t] = 1
+        life.time_since_update[s, t] = 0
+        self.next_id += need
         return new_det
 
     def _rows(self, matched_det, new_det, gaps, boxes, scores):
-        """Per stream: (slots, rows [K, 7], confirmed [K], just confirmed [K], gaps [K]) for
-        the tracks matched or started this frame, with the detection boxes."""
-        life, p = self.life, self.params
+        """Output plan for the tracks matched or started this frame, all streams:
+        (stream [K], slot [K], rows [K, 7] with detection boxes, confirmed [K],
+        just confirmed [K], gap [K])."""
+        life = self.life
         det_index = np.where(matched_det >= 0, matched_det, new_det)
-        plan = []
-        for s in range(self.num_streams):
-            slots = np.flatnonzero(det_index[s] >= 0)
-            idx = det_index[s, slots]
-            rows = np.empty((len(slots), ROW_WIDTH))
-            rows[:, 0] = self.frame[s]
-            rows[:, 1] = life.track_id[s, slots]
-            rows[:, 2:6] = boxes[s, idx]
-            rows[:, 6] = scores[s, idx]
-            confirmed = life.status[s, slots] == CONFIRMED
-            just_confirmed = confirmed & (life.hits[s, slots] == p.n_init)
-            plan.append((slots, rows, confirmed, just_confirmed, gaps[s, slots]))
-        return plan
+        s, t = np.nonzero(det_index >= 0)
+        idx = det_index[s, t]
+        rows = np.empty((len(s), ROW_WIDTH))
+        rows[:, 0] = self.frame[s]
+        rows[:, 1] = life.track_id[s, t]
+        rows[:, 2:6] = boxes[s, idx]
+        rows[:, 6] = scores[s, idx]
+        confirmed = life.status[s, t] == CONFIRMED
+        just_confirmed = confirmed & (life.hits[s, t] == self.params.n_init)
+        return s, t, rows, confirmed, just_confirmed, gaps[s, t]
 
     def _write(self, plan):
-        """Output rows from a ``_rows`` plan: confirmed tracks' rows, plus held-back history.
+        """Output rows per stream from a ``_rows`` plan: confirmed tracks' rows, plus
+        held-back history.
 
         With ``emit_tentative`` a tentative track's rows are held back and written when it
         is confirmed (dropped if it dies first), so tracks are reported from their first frame.
         With ``fill_gaps`` a track re-detected after a short gap also gets rows for the
-        missed frames, interpolated linearly from its last row.
+        missed frames, interpolated linearly from its last row. Both concern few tracks per
+        frame; the loops below run over those only.
         """
         p, last_row = self.params, self.life.last_row
-        outputs = []
-        for s, (slots, rows, confirmed, just_confirmed, gap) in enumerate(plan):
-            out = [rows[confirmed]]
-            if p.fill_gaps:
-                fill = confirmed & (gap > 0) & (gap <= p.fill_gaps)
-                out += [_interpolate(last_row[s, slot], row, g)
-                        for slot, row, g in zip(slots[fill], rows[fill], gap[fill])]
-            last_row[s, slots] = rows
-            if p.emit_tentative and p.n_init > 1:
-                for slot, row in zip(slots[~confirmed], rows[~confirmed]):
-                    self._pending.setdefault((s, slot), []).append(row)
-                held = [r for slot in slots[just_confirmed]
-                        for r in self._pending.pop((s, slot), [])]
+        s, t, rows, confirmed, just_confirmed, gap = plan
+        parts, owners = [rows[confirmed]], [s[confirmed]]
+        if p.fill_gaps:
+            for i in np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps)):
+                parts.append(_interpolate(last_row[s[i], t[i]], rows[i], gap[i]))
+                owners.append(np.full(gap[i], s[i]))
+        last_row[s, t] = rows
+        if p.emit_tentative and p.n_init > 1:
+            for i in np.flatnonzero(~confirmed):
+                self._pending.setdefault((s[i], t[i]), []).append(rows[i])
+            for i in np.flatnonzero(just_confirmed):
+                held = self._pending.pop((s[i], t[i]), [])
                 if held:
-                    out.append(np.stack(held))
-            outputs.append(np.concatenate(out) if len(out) > 1 else out[0])
-        return outputs
+                    parts.append(np.stack(held))
+                    owners.append(np.full(len(held), s[i]))
+        out, owner = np.concatenate(parts), np.concatenate(owners)
+        if self.num_streams == 1:
+            return [out]
+        order = np.argsort(owner, kind="stable")
+        return np.split(out[order], np.cumsum(np.bincount(owner, minlength=self.num_streams))[:-1])
