@@ -132,17 +132,17 @@ def project(mean, cov, p=KalmanParams()):
 def update(mean, cov, measurement, mask, p=KalmanParams()):
     """Correct with measurements [..., 4] (xyah) where mask [...] is True.
 
-    Uses the Joseph form (I - KH) P (I - KH)^T + K R K^T, which keeps P symmetric positive
-    definite in float32 where the short form P - K S K^T can lose definiteness.
+    With S = L L^T (Cholesky) and W = L^-1 H P, the gain is K = W^T L^-1, so
+    x' = x + W^T L^-1 (z - H x) and P' = P - K S K^T = P - W^T W. W^T W is a sum of four
+    outer products: exactly symmetric, and elementwise work that XLA fuses, where batched
+    8x8 matmuls are slow on CPU.
     """
     proj_mean, s = project(mean, cov, p)
     low = _cholesky(s)
-    # K = P H^T S^-1, solved through the Cholesky factor: K^T = S^-1 H P.
-    gain = _t(_solve_upper(low, _solve_lower(low, cov[..., :4, :])))   # [..., 8, 4]
-    new_mean = mean + jnp.sum(gain * (measurement - proj_mean)[..., None, :], axis=-1)
-    r = s - cov[..., :4, :4]                       # measurement noise R (+ jitter)
-    i_kh = jnp.eye(8) - jnp.concatenate([gain, jnp.zeros_like(gain)], axis=-1)   # I - K H
-    new_cov = _symmetrise(i_kh @ cov @ _t(i_kh) + gain @ r @ _t(gain))
+    w = _solve_lower(low, cov[..., :4, :])                                  # [..., 4, 8]
+    v = _solve_lower(low, (measurement - proj_mean)[..., :, None])[..., 0]  # [..., 4]
+    new_mean = mean + jnp.sum(w * v[..., :, None], axis=-2)
+    new_cov = _symmetrise(cov - sum(w[..., i, :, None] * w[..., i, None, :] for i in range(4)))
     return (jnp.where(mask[..., None], new_mean, mean),
             jnp.where(mask[..., None, None], new_cov, cov))
 
