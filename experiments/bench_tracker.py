@@ -22,7 +22,7 @@ import numpy as np
 
 from mptjax import config, runs
 from mptjax.io import mot
-from mptjax.tracker import Tracker
+from mptjax.tracker import Tracker, use_synchronous_cpu_dispatch
 
 SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
 
@@ -81,12 +81,17 @@ def main():
     parser.add_argument("--streams", type=int, nargs="+", default=[1, 8, 64, 256])
     parser.add_argument("--batched-frames", type=int, default=200)
     parser.add_argument("--sort", action="store_true", help="also time SORT")
+    parser.add_argument("--async-dispatch", action="store_true",
+                        help="keep JAX's asynchronous CPU dispatch (the mptjax CLI turns it off)")
     args = parser.parse_args()
+    if not args.async_dispatch:
+        use_synchronous_cpu_dispatch()
     cfg = config.load(args.config)
     seqs = {name: load_frames(args.data, name) for name in SEQUENCES}
     out = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                        "processor": platform.processor() or platform.machine()},
-           "environment": runs.environment(), "repeats": args.repeats, "single_stream": {}}
+           "environment": runs.environment(), "repeats": args.repeats,
+           "async_dispatch": args.async_dispatch, "single_stream": {}}
     all_frames = [f for frames in seqs.values() for f in frames]
     for name, frames in list(seqs.items()) + [("all", all_frames)]:
         row = {"frames": len(frames),

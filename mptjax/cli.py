@@ -20,6 +20,7 @@ from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.io.mot import MotFormatError
 from mptjax.pipeline import SequenceError, load_sequence, parse_frame_range, track_sequences
+from mptjax.tracker import use_synchronous_cpu_dispatch
 
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError)
 
@@ -195,6 +196,7 @@ def build_parser():
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    use_synchronous_cpu_dispatch()
     try:
         return args.func(args)
     except USER_ERRORS as err:

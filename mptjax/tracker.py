@@ -16,6 +16,7 @@ its buffered output rows (so confirmed tracks can be written from their first fr
 
 from dataclasses import dataclass
 
+import jax
 import numpy as np
 
 from mptjax import assign
@@ -28,6 +29,17 @@ FREE, TENTATIVE, CONFIRMED = 0, 1, 2
 
 # Output rows: frame, id, x, y, w, h, score (MOTChallenge's first seven columns).
 ROW_WIDTH = 7
+
+
+def use_synchronous_cpu_dispatch():
+    """Run jitted calls on the CPU in the calling thread (a process-wide JAX setting).
+
+    The tracker waits for every device call's costs right away, so JAX's asynchronous CPU
+    dispatch buys nothing and costs a hand-over between threads per call: measured here,
+    single-stream tracking runs about 1.5x faster without it, batched runs no slower. The
+    ``mptjax`` command line calls this; programs that embed the tracker may too.
+    """
+    jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 
 def _bucket(n, minimum=8):
