@@ -1,5 +1,8 @@
 """Grid search over config keys on the dev splits; prints one row per setting.
 
+(`mptjax sweep` does the same for any sequence folders and keeps a run directory per
+setting; this script scores the fixed dev splits side by side, for tuning.)
+
   python experiments/sweep.py --splits tud pets-tune \
       --grid tracker.max_age=15,30,60 --grid detections.min_confidence=0,0.5 [--config FILE]
 
@@ -8,14 +11,11 @@ reporting. Values are parsed as YAML. Writes JSON lines with --jsonl FILE.
 """
 
 import argparse
-import itertools
 import json
 from pathlib import Path
 
-import yaml
-
 from common import SPLITS, run_split
-from mptjax import config
+from mptjax import config, runs
 
 FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 
@@ -28,18 +28,14 @@ def main():
     parser.add_argument("--splits", nargs="+", default=["tud", "pets-tune"], choices=SPLITS)
     parser.add_argument("--jsonl", type=Path)
     args = parser.parse_args()
-    keys, values = [], []
-    for item in args.grid:
-        key, _, raw = item.partition("=")
-        keys.append(key)
-        values.append([yaml.safe_load(v) for v in raw.split(",")])
+    combos = runs.grid(args.grid)
+    keys = [item.partition("=")[0] for item in args.grid]
     head = " ".join(f"{k.split('.')[-1]:>14}" for k in keys)
     cols = " | ".join(" ".join(f"{f:>6}" for f in FIELDS) for _ in args.splits)
     print(f"{head} | {cols}    ({' | '.join(args.splits)})")
     out = args.jsonl.open("w") if args.jsonl else None
-    for combo in itertools.product(*values):
-        overrides = args.overrides + [f"{k}={yaml.safe_dump(v).strip().removesuffix('...').strip()}"
-                                      for k, v in zip(keys, combo)]
+    for combo in combos:
+        overrides = args.overrides + combo
         cfg = config.load(args.config, overrides)
         cells, record = [], {"overrides": overrides}
         for split in args.splits:
@@ -47,7 +43,8 @@ def main():
             record[split] = m
             cells.append(" ".join(f"{100 * m[f]:6.2f}" if f in ("HOTA", "MOTA", "IDF1")
                                   else f"{int(m[f]):6d}" for f in FIELDS))
-        print(" ".join(f"{str(v):>14}" for v in combo) + " | " + " | ".join(cells), flush=True)
+        values = [c.partition("=")[2] for c in combo]
+        print(" ".join(f"{v:>14}" for v in values) + " | " + " | ".join(cells), flush=True)
         if out:
             out.write(json.dumps(record) + "\n")
 

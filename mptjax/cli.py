@@ -3,6 +3,7 @@
   mptjax demo                         track a simulated scene and score it (no files needed)
   mptjax track SEQ_DIR... --out DIR   track MOTChallenge sequences from their detections
   mptjax eval RESULTS_DIR --gt ROOT   score result files as MOTChallenge does
+  mptjax rerun | report | sweep       reproduce, compare and grid-search run directories
 """
 
 import argparse
@@ -10,16 +11,18 @@ import sys
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from mptjax import config, runs
 from mptjax.config import ConfigError
 from mptjax.eval import evaluate_sequences, format_table
+from mptjax.eval.evaluate import format_report
 from mptjax.eval.data import BENCHMARKS, EvalInputError
-from mptjax.eval.evaluate import SequenceInput, crop_frames
+from mptjax.eval.evaluate import SequenceInput
 from mptjax.io import mot
 from mptjax.io.mot import MotFormatError
-from mptjax.pipeline import SequenceError, load_sequence, parse_frame_range, track_sequences
+from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
 from mptjax.tracker import use_synchronous_cpu_dispatch
 
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError)
@@ -30,6 +33,9 @@ EXAMPLES = """examples:
   mptjax track ../shared/data/mot15/PETS09-S2L1 --frames 1-397 --out runs/pets --eval
   mptjax track SEQ_DIR --config configs/sort.yaml --set tracker.max_age=5 --out runs/x
   mptjax eval runs/tud --gt ../shared/data/mot15 --json runs/tud/metrics.json
+  mptjax rerun runs/pets --out runs/pets-again
+  mptjax sweep ../shared/data/mot15/TUD-Campus --grid tracker.max_age=15,30 --out runs/sweep
+  mptjax report runs/pets runs/sweep/*/
 """
 
 
@@ -44,52 +50,64 @@ def _frames(text):
     return parse_frame_range(text) if text else None
 
 
-def _score(named_tables, frames, benchmark):
-    """named_tables: [(name, gt, results, seq length)] -> metrics dict (cropped to frames)."""
-    inputs = []
-    for name, gt, res, length in named_tables:
-        first, last = frames or (1, length)
-        last = length if last is None else min(last, length)
-        inputs.append(SequenceInput(name, crop_frames(gt, first, last),
-                                    crop_frames(res, first, last), last - first + 1))
-    return evaluate_sequences(inputs, benchmark=benchmark)
-
-
 def cmd_track(args):
     cfg = config.load(args.config, args.overrides)
-    frames = _frames(args.frames)
-    seqs = [load_sequence(d, frames) for d in args.seq_dirs]
-    names = [s.name for s in seqs]
-    if len(set(names)) != len(names):
-        raise SequenceError(f"two sequences share a name: {names}")
-    print(f"tracking {len(seqs)} sequence(s) as one batch: {', '.join(names)}", file=sys.stderr)
-    start = time.perf_counter()
-    results, timing = track_sequences(seqs, cfg, progress=None if args.quiet else sys.stderr)
-    wall = time.perf_counter() - start
-    for seq in seqs:
-        mot.write_results(args.out / f"{seq.name}.txt", results[seq.name])
-    record = {"sequences": {s.name: {"dir": str(Path(d).resolve()), "frames": [s.first_frame,
-                                                                                 s.last_frame]}
-                            for s, d in zip(seqs, args.seq_dirs)},
-              "output_boxes": cfg.tracker.output_boxes,
-              "timing": {"stream_frames": timing.frames, "tracker_s": timing.tracker_s,
-                         "tracker_fps": timing.fps, "wall_s": wall}}
-    print(f"wrote {len(seqs)} result file(s) to {args.out}/ ({timing.frames} frames, "
-          f"{timing.fps:.0f} tracker frames/s; boxes: {cfg.tracker.output_boxes})",
+    devices = jax.local_devices() if args.shard else None
+    names = ", ".join(Path(d).name for d in args.seq_dirs)
+    print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
+    record = runs.track_run(args.seq_dirs, cfg, args.out, _frames(args.frames), args.eval,
+                            progress=None if args.quiet else sys.stderr, devices=devices)
+    t = record["timing"]
+    print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
+          f"frames, {t['tracker_fps']:.0f} tracker frames/s; boxes: {record['output_boxes']})",
           file=sys.stderr)
-    if args.eval:
-        # Score the files as written (what `mptjax eval` and MOTChallenge would read).
-        scored = [(s.name, mot.read_ground_truth(s.gt_path),
-                   mot.read_results(args.out / f"{s.name}.txt"), s.info.length)
-                  for s in seqs if s.gt_path is not None]
-        if scored:
-            metrics = _score(scored, frames, "auto")
-            print(format_table(metrics))
-            record["metrics"] = metrics
-            runs.write_json(args.out / "metrics.json", metrics)
-        else:
-            print("no ground truth in these sequences: nothing to score", file=sys.stderr)
-    runs.write_run_record(args.out, cfg, sys.argv, **record)
+    if "metrics" in record:
+        print(format_table(record["metrics"]))
+    elif args.eval:
+        print("no ground truth in these sequences: nothing to score", file=sys.stderr)
+    return 0
+
+
+def cmd_rerun(args):
+    old, new = runs.rerun(args.run_dir, args.out, progress=None if args.quiet else sys.stderr)
+    if "metrics" not in old:
+        print(f"re-ran {args.run_dir} into {args.out} (it has no metrics to compare)")
+        return 0
+    same = old["metrics"] == new["metrics"]
+    print(format_table(new["metrics"]))
+    print(f"metrics {'identical to' if same else 'DIFFER from'} {args.run_dir}")
+    return 0 if same else 1
+
+
+def cmd_report(args):
+    rows = []
+    for run_dir in args.run_dirs:
+        record = runs.read_run(run_dir)
+        metrics = record.get("metrics")
+        if not metrics:
+            raise SequenceError(f"{run_dir}: no metrics (track with --eval)")
+        rows.append((str(run_dir), metrics["COMBINED"], record["timing"]["tracker_fps"]))
+    print(format_report(rows))
+    return 0
+
+
+def cmd_sweep(args):
+    combos = runs.grid(args.grid)
+    frames = _frames(args.frames)
+    rows = []
+    for k, overrides in enumerate(combos):
+        cfg = config.load(args.config, args.overrides + overrides)
+        name = f"{k:03d}_" + "_".join(key.rsplit(".", 1)[-1] + "-" + value
+                                      for key, _, value in (o.partition("=") for o in overrides))
+        name = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+        record = runs.track_run(args.seq_dirs, cfg, args.out / name, frames, score=True)
+        if "metrics" not in record:
+            raise SequenceError("sweep needs ground truth (SEQ_DIR/gt/gt.txt) to score")
+        rows.append((overrides, record["metrics"]["COMBINED"], record["timing"]["tracker_fps"]))
+        print(f"[{k + 1}/{len(combos)}] {' '.join(overrides)}", file=sys.stderr)
+    print(format_report([(" ".join(o), m, f) for o, m, f in rows]))
+    runs.write_json(args.out / "sweep.json", [{"overrides": o, "metrics": m, "tracker_fps": f}
+                                              for o, m, f in rows])
     return 0
 
 
@@ -112,7 +130,7 @@ def cmd_eval(args):
         info = mot.read_seqinfo(seq_dir / "seqinfo.ini")
         tables.append((name, mot.read_ground_truth(gt_path), mot.read_results(path),
                        info.length))
-    metrics = _score(tables, _frames(args.frames), args.benchmark)
+    metrics = runs.score_tables(tables, _frames(args.frames), args.benchmark)
     print(format_table(metrics))
     if args.json:
         runs.write_json(args.json, metrics)
@@ -176,7 +194,37 @@ def build_parser():
     p.add_argument("--eval", action="store_true",
                    help="score against SEQ_DIR/gt/gt.txt where it exists; writes metrics.json")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--shard", action="store_true",
+                   help="shard the streams over all local JAX devices (their number must "
+                   "divide the number of sequences)")
     p.set_defaults(func=cmd_track)
+
+    p = sub.add_parser("rerun", help="re-track a run directory with its own config and compare",
+                       description="Track RUN_DIR's sequences again with RUN_DIR/config.yaml "
+                       "into OUT; exit 0 when the metrics are identical, 1 when they differ.")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_rerun)
+
+    p = sub.add_parser("report", help="compare run directories in one table",
+                       description="One row per run directory (tracked with --eval): "
+                       "combined metrics and tracker frames/s (which include JIT compilation; "
+                       "experiments/bench_tracker.py measures steady-state speed).")
+    p.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("sweep", help="grid search over config keys, one run directory each",
+                       description="Track and score SEQ_DIRs once per combination of the "
+                       "--grid values; writes OUT/<k>_<values>/ run directories and "
+                       "OUT/sweep.json, prints a table.")
+    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR")
+    p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2,...",
+                   help="e.g. --grid tracker.max_age=15,30 (repeatable: all combinations)")
+    p.add_argument("--out", type=Path, required=True)
+    _add_config_args(p)
+    p.add_argument("--frames", help="only frames FIRST-LAST")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("eval", help="score result files against ground truth (HOTA, CLEAR, IDF1)",
                        description="Score RESULTS_DIR/<seq>.txt against GT/<seq>/gt/gt.txt "

@@ -98,10 +98,11 @@ def _progress(done, total, timing, stream):
         print(f"  frame {done}/{total}  {timing.fps:8.0f} stream-frames/s", end=end, file=stream)
 
 
-def track_sequences(sequences, cfg, progress=sys.stderr):
+def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
     Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers.
+    devices: optional JAX devices to shard the streams over (see ``Tracker``).
     """
     features = [s.detections.features for s in sequences]
     use_features = all(f is not None for f in features) and cfg.association.weight_appearance > 0
@@ -109,7 +110,7 @@ def track_sequences(sequences, cfg, progress=sys.stderr):
     if use_features and len(dims) > 1:
         raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")
     tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences),
-                      feature_dim=dims.pop() if use_features else 0)
+                      feature_dim=dims.pop() if use_features else 0, devices=devices)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(s.num_frames for s in sequences)
     rows = [[] for _ in sequences]

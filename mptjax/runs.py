@@ -1,14 +1,23 @@
 """Run records: what made a result (config, seed, code version, machine), written atomically."""
 
+import itertools
 import json
 import platform
 import subprocess
 import sys
+import time
 from importlib import metadata
 from pathlib import Path
 
+import yaml
+
 from mptjax import __version__, config
+from mptjax.config import ConfigError
+from mptjax.eval import evaluate_sequences
+from mptjax.eval.evaluate import SequenceInput, crop_frames
+from mptjax.io import mot
 from mptjax.io.atomic import write_text
+from mptjax.pipeline import SequenceError, load_sequence, track_sequences
 
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")
 
@@ -54,3 +63,91 @@ def write_run_record(out_dir, cfg, command, **extra):
     write_json(out_dir / "run.json", {"command": command, "seed": cfg.seed,
                                       "config": config.to_dict(cfg), "environment": environment(),
                                       **extra})
+
+
+def score_tables(named_tables, frames, benchmark="auto"):
+    """named_tables: [(name, gt, results, seq length)] -> metrics, cropped to ``frames``."""
+    inputs = []
+    for name, gt, res, length in named_tables:
+        first, last = frames or (1, length)
+        last = length if last is None else min(last, length)
+        inputs.append(SequenceInput(name, crop_frames(gt, first, last),
+                                    crop_frames(res, first, last), last - first + 1))
+    return evaluate_sequences(inputs, benchmark=benchmark)
+
+
+def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, devices=None,
+              command=None):
+    """Track sequence folders as one batch and write a run directory.
+
+    Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json and, with ``score`` and ground
+    truth present, OUT/metrics.json (scored from the written files). Returns the run record.
+    """
+    out_dir = Path(out_dir)
+    seqs = [load_sequence(d, frames) for d in seq_dirs]
+    names = [s.name for s in seqs]
+    if len(set(names)) != len(names):
+        raise SequenceError(f"two sequences share a name: {names}")
+    start = time.perf_counter()
+    results, timing = track_sequences(seqs, cfg, progress=progress, devices=devices)
+    wall = time.perf_counter() - start
+    for seq in seqs:
+        mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
+    record = {"sequences": {s.name: {"dir": str(Path(d).resolve()),
+                                     "frames": [s.first_frame, s.last_frame]}
+                            for s, d in zip(seqs, seq_dirs)},
+              "frames": list(frames) if frames else None,
+              "output_boxes": cfg.tracker.output_boxes,
+              "timing": {"stream_frames": timing.frames, "tracker_s": timing.tracker_s,
+                         "tracker_fps": timing.fps, "wall_s": wall}}
+    scored = [(s.name, mot.read_ground_truth(s.gt_path),
+               mot.read_results(out_dir / f"{s.name}.txt"), s.info.length)
+              for s in seqs if score and s.gt_path is not None]
+    if scored:
+        record["metrics"] = score_tables(scored, frames)
+        write_json(out_dir / "metrics.json", record["metrics"])
+    write_run_record(out_dir, cfg, command or sys.argv, **record)
+    return record
+
+
+def read_run(run_dir):
+    """A run directory's record (run.json), with a clear error when it is not one."""
+    path = Path(run_dir) / "run.json"
+    try:
+        return json.loads(path.read_text())
+    except OSError:
+        raise SequenceError(f"{run_dir}: not a run directory (no run.json)") from None
+    except json.JSONDecodeError as err:
+        raise SequenceError(f"{path}: not valid JSON: {err}") from None
+
+
+def rerun(run_dir, out_dir, progress=None):
+    """Track a run directory's sequences again with its resolved config, into ``out_dir``.
+
+    Returns (old record, new record).
+    """
+    old = read_run(run_dir)
+    cfg = config.load(Path(run_dir) / "config.yaml")
+    seq_dirs = [v["dir"] for v in old["sequences"].values()]
+    frames = tuple(old["frames"]) if old.get("frames") else None
+    new = track_run(seq_dirs, cfg, out_dir, frames, score="metrics" in old, progress=progress,
+                    command=sys.argv)
+    return old, new
+
+
+def grid(items):
+    """['key=v1,v2', ...] -> list of override lists, one per combination (values as YAML)."""
+    keys, values = [], []
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not raw:
+            raise ConfigError(f"--grid {item!r}: expected KEY=V1,V2,...")
+        keys.append(key.strip())
+        values.append([yaml.safe_load(v) for v in raw.split(",")])
+    return [[f"{k}={_yaml_scalar(v)}" for k, v in zip(keys, combo)]
+            for combo in itertools.product(*values)]
+
+
+def _yaml_scalar(value):
+    """A value as YAML text that ``--set`` parses back to it (e.g. .inf, true, 'a b')."""
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()

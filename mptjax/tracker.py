@@ -100,6 +100,17 @@ def _interpolate(before, after, gap):
     return rows
 
 
+def _stream_sharding(devices, num_streams):
+    """NamedSharding that splits the leading (stream) axis over ``devices``, or None."""
+    if devices is None or len(devices) <= 1:
+        return None
+    if num_streams % len(devices):
+        raise ValueError(f"cannot shard {num_streams} streams over {len(devices)} devices: "
+                         "the number of streams must be a multiple of the number of devices")
+    mesh = jax.sharding.Mesh(np.asarray(devices), ("streams",))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("streams"))
+
+
 def _used(matched, shape):
     """[S, T] matched detection indices (-1: none) -> [S, D] bool: detections taken."""
     used = np.zeros(shape, bool)
@@ -117,14 +128,18 @@ class Tracker:
       num_streams: S.
       feature_dim: F, the appearance feature size, or 0 for motion only.
       capacity: initial track slots per stream (grows by doubling when needed).
+      devices: optional list of JAX devices to shard the stream axis over (S must be a
+        multiple of their number); results are the same as unsharded.
     """
 
     def __init__(self, params=TrackerParams(), association=StepParams(), num_streams=1,
-                 feature_dim=0, capacity=32):
+                 feature_dim=0, capacity=32, devices=None):
         self.params, self.association = params, association
         self.num_streams, self.feature_dim = num_streams, feature_dim
+        self.sharding = _stream_sharding(devices, num_streams)
         budget = params.budget if feature_dim else 0
-        self.state = track_state.empty_state(num_streams, capacity, budget, feature_dim)
+        self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
+                                                         feature_dim))
         self.life = Lifecycle.empty(num_streams, capacity)
         self.next_id = np.ones(num_streams, np.int64)
         self.frame = np.zeros(num_streams, np.int64)
@@ -134,6 +149,12 @@ class Tracker:
         self._deferred = None
         self._unwritten = None
         self._corrected_boxes = None
+
+    def _place(self, state):
+        """Put the state's leaves on the stream sharding (no-op when unsharded)."""
+        if self.sharding is None:
+            return state
+        return jax.device_put(state, self.sharding)
 
     @property
     def track_state(self):
@@ -215,7 +236,7 @@ class Tracker:
             pad = ((0, 0), (0, self.capacity - self.state.shape[1]))
             matched_det = np.pad(matched_det, pad, constant_values=-1)
             gaps = np.pad(gaps, pad)
-            self.state = track_state.grow(self.state, self.capacity)
+            self.state = self._place(track_state.grow(self.state, self.capacity))
         # The correction runs fused into the next frame's device call: one call per frame.
         self._deferred = (matched_det, new_det, boxes32, feats)
         rows = self._rows(matched_det, new_det, gaps, boxes, scores)

@@ -83,3 +83,17 @@ def format_table(results, fields=SUMMARY_FIELDS):
     for n in names:
         lines.append(f"{n:<{width}} " + " ".join(f"{_cell(f, results[n][f]):>7}" for f in fields))
     return "\n".join(lines)
+
+
+REPORT_FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
+
+
+def format_report(rows, fields=REPORT_FIELDS):
+    """rows: [(label, combined metrics, tracker fps)] -> one table, a row per run."""
+    width = max([len(label) for label, _, _ in rows] + [5])
+    head = f"{'run':<{width}} " + " ".join(f"{f:>7}" for f in fields) + f" {'fps':>8}"
+    lines = [head, "-" * len(head)]
+    for label, m, fps in rows:
+        lines.append(f"{label:<{width}} " + " ".join(f"{_cell(f, m[f]):>7}" for f in fields)
+                     + f" {fps:8.0f}")
+    return "\n".join(lines)
