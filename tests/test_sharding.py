@@ -19,20 +19,13 @@ SCRIPT = textwrap.dedent("""
     import json, sys
     import jax, numpy as np
     sys.path.insert(0, {tests!r})
-    from test_tracker import scene
+    from test_tracker import run_streams, scene
     from mptjax.tracker import Tracker
     assert jax.device_count() == 4, jax.devices()
-    streams = [scene(s, n=30) for s in range(8)]
     tracker = Tracker(num_streams=8, devices=jax.devices())
-    rows = [[] for _ in streams]
-    for k in range(30):
-        for s, out in enumerate(tracker.step([f[k] for f in streams])):
-            rows[s].append(out)
-    for s, out in enumerate(tracker.finish()):
-        rows[s].append(out)
-    sharding = str(tracker.state.mean.sharding)
-    print(json.dumps({{"sharding": sharding,
-                      "rows": [np.concatenate(r).tolist() for r in rows]}}))
+    rows = run_streams(tracker, [scene(s, n=30) for s in range(8)])
+    print(json.dumps({{"sharding": str(tracker.state.mean.sharding),
+                      "rows": [r.tolist() for r in rows]}}))
 """)
 
 
@@ -46,19 +39,11 @@ def test_sharded_equals_unsharded():
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert "streams" in result["sharding"]
 
-    from test_tracker import scene
+    from test_tracker import run_streams, scene
 
-    streams = [scene(s, n=30) for s in range(8)]
-    tracker = Tracker(num_streams=8)
-    rows = [[] for _ in streams]
-    for k in range(30):
-        for s, o in enumerate(tracker.step([f[k] for f in streams])):
-            rows[s].append(o)
-    for s, o in enumerate(tracker.finish()):
-        rows[s].append(o)
-    for s in range(8):
-        np.testing.assert_array_equal(np.asarray(result["rows"][s]).reshape(-1, 7),
-                                      np.concatenate(rows[s]))
+    rows = run_streams(Tracker(num_streams=8), [scene(s, n=30) for s in range(8)])
+    for got, want in zip(result["rows"], rows):
+        np.testing.assert_array_equal(np.asarray(got).reshape(-1, 7), want)
 
 
 def test_stream_count_must_divide_over_devices():

@@ -20,6 +20,21 @@ def run(tracker, frames):
     return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
 
 
+def run_streams(tracker, streams):
+    """Batched run over streams of different lengths ([frames][D, 5] each); per-stream rows
+    sorted by frame then id."""
+    rows = [[] for _ in streams]
+    for k in range(max(map(len, streams))):
+        active = np.array([k < len(f) for f in streams])
+        dets = [f[k] if k < len(f) else np.zeros((0, 5)) for f in streams]
+        for s, out in enumerate(tracker.step(dets, active=active)):
+            rows[s].append(out)
+    for s, out in enumerate(tracker.finish()):
+        rows[s].append(out)
+    merged = [np.concatenate(r) for r in rows]
+    return [m[np.lexsort((m[:, 1], m[:, 0]))] for m in merged]
+
+
 def ids_by_truth(rows, paths):
     """For each person (a function frame index -> (x, y)), the set of track IDs whose rows
     lie nearest to that person's true position."""
@@ -100,19 +115,8 @@ def scene(seed, n=40):
 def test_batched_streams_equal_single_stream_runs():
     streams = [scene(s, n=30 + 5 * s) for s in range(3)]       # different lengths
     single = [run(Tracker(), frames) for frames in streams]
-    batched = Tracker(num_streams=3)
-    rows = [[] for _ in streams]
-    for k in range(max(map(len, streams))):
-        active = np.array([k < len(f) for f in streams])
-        dets = [f[k] if k < len(f) else np.zeros((0, 5)) for f in streams]
-        for s, out in enumerate(batched.step(dets, active=active)):
-            rows[s].append(out)
-    for s, out in enumerate(batched.finish()):
-        rows[s].append(out)
-    for s in range(3):
-        got = np.concatenate(rows[s])
-        got = got[np.lexsort((got[:, 1], got[:, 0]))]
-        np.testing.assert_allclose(got, single[s], rtol=1e-5, atol=1e-3)
+    for got, want in zip(run_streams(Tracker(num_streams=3), streams), single):
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-3)
 
 
 def test_capacity_grows_beyond_initial_slots():
