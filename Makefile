@@ -10,7 +10,7 @@ install:
 # of OpenCV (clashing with opencv-python-headless), pycocotools and matplotlib, none of
 # which its MOT metrics use. The tests use it only to check our scorer number for number.
 install-test: install
-	$(PYTHON) -m pip install -q -e '.[test]'
+	$(PYTHON) -m pip install -q -e '.[test,ray]'
 	$(PYTHON) -m pip install -q --no-deps trackeval==1.3.0
 
 demo: install

@@ -16,6 +16,7 @@ import numpy as np
 
 from mptjax import config, runs
 from mptjax.config import ConfigError
+from mptjax.distributed import ClusterError
 from mptjax.eval import evaluate_sequences, format_table
 from mptjax.eval.evaluate import format_report
 from mptjax.eval.data import BENCHMARKS, EvalInputError
@@ -25,7 +26,7 @@ from mptjax.io.mot import MotFormatError
 from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
 from mptjax.tracker import use_synchronous_cpu_dispatch
 
-USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError)
+USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError)
 
 EXAMPLES = """examples:
   mptjax demo
@@ -65,6 +66,19 @@ def cmd_track(args):
         print(format_table(record["metrics"]))
     elif args.eval:
         print("no ground truth in these sequences: nothing to score", file=sys.stderr)
+    return 0
+
+
+def cmd_batch(args):
+    cfg = config.load(args.config, args.overrides)
+    where = f"on the Ray cluster at {args.ray}" if args.ray else "here"
+    print(f"tracking {len(args.seq_dirs)} sequence(s) in groups of {args.group_size or 'all'} "
+          f"{where}", file=sys.stderr)
+    record = runs.track_run(args.seq_dirs, cfg, args.out, _frames(args.frames), args.eval,
+                            group_size=args.group_size, ray_address=args.ray)
+    print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/", file=sys.stderr)
+    if "metrics" in record:
+        print(format_table(record["metrics"]))
     return 0
 
 
@@ -198,6 +212,22 @@ def build_parser():
                    help="shard the streams over all local JAX devices (their number must "
                    "divide the number of sequences)")
     p.set_defaults(func=cmd_track)
+
+    p = sub.add_parser("batch", help="track many sequences in groups, here or on a Ray cluster",
+                       description="Like `track`, but sequences run in groups of "
+                       "--group-size streams; with --ray the groups are Ray tasks on a cluster "
+                       "(workers need mptjax installed; the driver sends them the detections "
+                       "and writes every result). Results equal a local run.")
+    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR")
+    p.add_argument("--out", type=Path, required=True)
+    _add_config_args(p)
+    p.add_argument("--group-size", type=int, default=None,
+                   help="streams per group (default: all in one group)")
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="'local' (start Ray here), 'auto', HOST:PORT or ray://HOST:PORT")
+    p.add_argument("--frames", help="only frames FIRST-LAST")
+    p.add_argument("--eval", action="store_true", help="score where ground truth exists")
+    p.set_defaults(func=cmd_batch)
 
     p = sub.add_parser("rerun", help="re-track a run directory with its own config and compare",
                        description="Track RUN_DIR's sequences again with RUN_DIR/config.yaml "

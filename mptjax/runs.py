@@ -17,6 +17,7 @@ from mptjax.eval import evaluate_sequences
 from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
+from mptjax.distributed import track_groups
 from mptjax.pipeline import SequenceError, load_sequence, track_sequences
 
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")
@@ -77,8 +78,11 @@ def score_tables(named_tables, frames, benchmark="auto"):
 
 
 def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, devices=None,
-              command=None):
-    """Track sequence folders as one batch and write a run directory.
+              command=None, group_size=None, ray_address=None):
+    """Track sequence folders and write a run directory.
+
+    All sequences run as one batch of streams, or with ``group_size`` in groups of that
+    many, here or on a Ray cluster (``ray_address``, see ``distributed.track_groups``).
 
     Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json and, with ``score`` and ground
     truth present, OUT/metrics.json (scored from the written files). Returns the run record.
@@ -89,7 +93,10 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     if len(set(names)) != len(names):
         raise SequenceError(f"two sequences share a name: {names}")
     start = time.perf_counter()
-    results, timing = track_sequences(seqs, cfg, progress=progress, devices=devices)
+    if group_size is not None or ray_address:
+        results, timing = track_groups(seqs, cfg, group_size, ray_address)
+    else:
+        results, timing = track_sequences(seqs, cfg, progress=progress, devices=devices)
     wall = time.perf_counter() - start
     for seq in seqs:
         mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
@@ -97,6 +104,7 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
                                      "frames": [s.first_frame, s.last_frame]}
                             for s, d in zip(seqs, seq_dirs)},
               "frames": list(frames) if frames else None,
+              "group_size": group_size, "ray_address": ray_address,
               "output_boxes": cfg.tracker.output_boxes,
               "timing": {"stream_frames": timing.frames, "tracker_s": timing.tracker_s,
                          "tracker_fps": timing.fps, "wall_s": wall}}
