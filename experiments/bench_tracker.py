@@ -7,13 +7,16 @@ and each configuration runs once untimed first so that compilation is excluded.
       [--streams 1 8 64 256] [--sort]
 
 --sort also times SORT (pip package simple-online-realtime-tracking) on the same
-detections in the same process, for a same-machine comparison.
+detections in the same process, for a same-machine comparison: single-stream, and for each
+S run stream by stream (S SORT instances, one after another), which is how SORT scales.
+Memory: the process's peak resident set size after each configuration.
 """
 
 import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import time
 from pathlib import Path
@@ -54,17 +57,31 @@ def time_batched(cfg, streams, num_frames):
     return time.perf_counter() - start
 
 
+def _sort_rows(frames):
+    # SORT takes rows x1, y1, x2, y2, score, original index.
+    return [np.c_[d[:, :2], d[:, :2] + d[:, 2:4], d[:, 4], np.arange(len(d))] if len(d)
+            else np.empty((0, 6)) for d in frames]
+
+
 def time_sort(frames):
+    return time_sort_streams([frames], len(frames))
+
+
+def time_sort_streams(streams, num_frames):
+    """S SORT instances run one after another over num_frames frames each."""
     from sort import Sort  # optional peer, experiments only
 
-    tracker = Sort()
-    # SORT takes rows x1, y1, x2, y2, score, original index.
-    rows = [np.c_[d[:, :2], d[:, :2] + d[:, 2:4], d[:, 4], np.arange(len(d))] if len(d)
-            else np.empty((0, 6)) for d in frames]
+    rows = [_sort_rows([s[k % len(s)] for k in range(num_frames)]) for s in streams]
     start = time.perf_counter()
-    for r in rows:
-        tracker.update(r)
+    for stream_rows in rows:
+        tracker = Sort()
+        for r in stream_rows:
+            tracker.update(r)
     return time.perf_counter() - start
+
+
+def peak_rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def median_rate(fn, count, repeats):
@@ -109,7 +126,13 @@ def main():
                    for i in range(s)]
         n = args.batched_frames
         rate = median_rate(lambda: time_batched(cfg, streams, n), n * s, args.repeats)
-        out["batched"][str(s)] = {"stream_frames_per_s": rate, "steps_per_s": rate / s}
+        row = {"stream_frames_per_s": rate, "steps_per_s": rate / s,
+               "peak_rss_mb": peak_rss_mb()}
+        if args.sort:
+            row["sort_stream_frames_per_s"] = median_rate(
+                lambda: time_sort_streams(streams, n), n * s, args.repeats)
+            row["speedup_vs_sort"] = rate / row["sort_stream_frames_per_s"]
+        out["batched"][str(s)] = row
     print(json.dumps(out, indent=2))
 
 

@@ -60,7 +60,8 @@ def cmd_track(args):
                             progress=None if args.quiet else sys.stderr, devices=devices)
     t = record["timing"]
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
-          f"frames, {t['tracker_fps']:.0f} tracker frames/s; boxes: {record['output_boxes']})",
+          f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
+          f"{record['output_boxes']})",
           file=sys.stderr)
     if "metrics" in record:
         print(format_table(record["metrics"]))
@@ -165,7 +166,7 @@ def cmd_demo(args):
     metrics = evaluate_sequences([SequenceInput("simulated", gt, results["simulated"],
                                                 spec.num_frames)], benchmark="MOT15")
     print(format_table(metrics))
-    print(f"tracker: {timing.fps:.0f} frames/s", file=sys.stderr)
+    print(f"tracker: {timing.fps:.0f} frames/s (including JIT compilation)", file=sys.stderr)
     if args.out:
         mot.write_results(args.out / "simulated.txt", results["simulated"])
         runs.write_json(args.out / "metrics.json", metrics)

@@ -174,3 +174,23 @@ def test_filtered_rows_come_one_step_later_with_corrected_boxes():
     np.testing.assert_array_equal(np.sort(d_rows[:, 0]), np.sort(f_rows[:, 0]))
     # The filter smooths the zig-zag in y: corrected boxes lie between the detections.
     assert np.abs(np.diff(f_rows[3:, 3])).max() < np.abs(np.diff(d_rows[3:, 3])).max()
+
+
+def test_streams_joining_mid_run_equal_their_single_runs():
+    late = scene(7, n=25)
+    early = scene(8, n=40)
+    single = [run(Tracker(), early), run(Tracker(), late)]
+    # The late stream joins at step 10: inactive before, its frames count from its start.
+    padded_late = [np.zeros((0, 5))] * 10 + late
+    tracker = Tracker(num_streams=2)
+    rows = [[], []]
+    for k in range(40):
+        active = np.array([True, 10 <= k < 35])
+        dets = [early[k], padded_late[k] if k < 35 else np.zeros((0, 5))]
+        for s, out in enumerate(tracker.step(dets, active=active)):
+            rows[s].append(out)
+    for s, out in enumerate(tracker.finish()):
+        rows[s].append(out)
+    for got, want in zip(rows, single):
+        got = np.concatenate(got)
+        np.testing.assert_allclose(got[np.lexsort((got[:, 1], got[:, 0]))], want, atol=1e-3)
