@@ -1,17 +1,18 @@
-"""The tracker: one jitted predict/cost call, host assignment, one jitted correct call.
+"""The tracker: one jitted device call per frame around a thin, vectorised host step.
 
 ``Tracker`` runs S >= 1 streams in lock step. Per frame:
 
-1. device: ``predict_and_cost`` -> gated cascade and IoU cost matrices [S, T, D];
-2. host:   per stream, matching cascade (or one global Hungarian) then an IoU stage for
-           tentative and just-missed tracks; life cycle and IDs on NumPy arrays [S, T];
-3. device: ``correct`` updates matched tracks and starts new ones; it is deferred into the
-           next frame's call, or run at once when filtered boxes are output or the state is read
-           (``Tracker.track_state``).
+1. device (``step.advance``): Kalman-correct the previous frame's matches and start its new
+   tracks, then predict every track and build the gated cascade and IoU-stage cost matrices
+   [S, T, D] for this frame (``step.predict_and_cost`` alone on the first frame);
+2. host: matching cascade (or one global Hungarian) over confirmed tracks, then the IoU stage
+   for tentative and just-missed tracks (``assign.solve_streams``, all streams at once);
+   life cycle, free slots and IDs on NumPy arrays [S, T]; output rows.
 
-The host never does filter arithmetic and keeps no Python object per track; the only
-per-track host data are the integer arrays in ``Lifecycle`` and, while a track is tentative,
-its buffered output rows (so confirmed tracks can be written from their first frame).
+The correction of frame t runs inside frame t+1's call; ``finish()`` (or reading
+``track_state``) runs the last one. The host never does filter arithmetic and keeps no Python
+object per track: its per-track data are the arrays in ``Lifecycle`` and, while a track is
+tentative, its buffered output rows (so confirmed tracks are written from their first frame).
 """
 
 from dataclasses import dataclass
@@ -183,13 +184,18 @@ class Tracker:
         for s, d in enumerate(dets):
             boxes[s, :len(d)], scores[s, :len(d)], mask[s, :len(d)] = d[:, :4], d[:, 4], True
             if self.feature_dim:
-                f = np.asarray(features[s], np.float32).reshape(len(d), -1)
-                if f.shape[1] != self.feature_dim:
-                    raise ValueError(f"stream {s}: features must be [D, {self.feature_dim}], "
-                                     f"got {f.shape}")
+                f = np.asarray(features[s], np.float32)
+                if f.shape != (len(d), self.feature_dim) and not (len(d) == 0 and f.size == 0):
+                    raise ValueError(f"stream {s}: features must be [{len(d)}, "
+                                     f"{self.feature_dim}] (one row per detection), "
+                                     f"got shape {f.shape}")
+                if not np.isfinite(f).all():
+                    raise ValueError(f"stream {s}: features of detection "
+                                     f"{int(np.argwhere(~np.isfinite(f))[0, 0])} are not finite")
+                f = f.reshape(len(d), self.feature_dim)
                 norm = np.linalg.norm(f, axis=1, keepdims=True)
                 feats[s, :len(d)] = f / np.maximum(norm, 1e-12)
-        return boxes, scores, mask, feats, [len(d) for d in dets]
+        return boxes, scores, mask, feats
 
     def step(self, detections, features=None, active=None):
         """Advance every stream by one frame.
@@ -208,7 +214,7 @@ class Tracker:
         if self.feature_dim and features is None:
             raise ValueError("this tracker was built with feature_dim > 0: pass features")
         active = np.ones(self.num_streams, bool) if active is None else np.asarray(active, bool)
-        boxes, scores, det_mask, feats, counts = self._pad_inputs(detections, features)
+        boxes, scores, det_mask, feats = self._pad_inputs(detections, features)
         det_mask &= active[:, None]
         life = self.life
         valid = (life.status != FREE) & active[:, None]

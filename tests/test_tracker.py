@@ -194,3 +194,21 @@ def test_streams_joining_mid_run_equal_their_single_runs():
     for got, want in zip(rows, single):
         got = np.concatenate(got)
         np.testing.assert_allclose(got[np.lexsort((got[:, 1], got[:, 0]))], want, atol=1e-3)
+
+
+def test_bad_features_raise_clear_errors():
+    t = Tracker(feature_dim=3)
+    dets = np.array([box(10, 10), box(100, 10)])
+    with pytest.raises(ValueError, match=r"features must be \[2, 3\]"):
+        t.step([dets], [np.ones((1, 3))])
+    with pytest.raises(ValueError, match="features of detection 1 are not finite"):
+        t.step([dets], [np.array([[1.0, 0, 0], [np.nan, 0, 0]])])
+
+
+def test_zero_size_boxes_track_without_nan():
+    # Zero-area boxes overlap nothing, so track them on the Mahalanobis distance alone.
+    frames = [[box(100 + k, 100, 0.0, 0.0), box(300, 100, 40, 0.0)] for k in range(10)]
+    motion_only = StepParams(weight_iou=0.0, min_iou=0.0, max_iou_distance=1.0)
+    rows = run(Tracker(TrackerParams(output_boxes="filtered"), motion_only), frames)
+    assert np.isfinite(rows).all()
+    assert set(rows[:, 1]) == {1, 2} and len(rows) == 20

@@ -11,13 +11,21 @@ from flax import struct
 
 @struct.dataclass
 class TrackState:
-    """Shapes: S streams, T track slots, B gallery budget, F feature size (F may be 0)."""
+    """Shapes: S streams, T track slots, B gallery budget, F feature size.
 
-    mean: jnp.ndarray          # [S, T, 8]    Kalman mean (cx, cy, a, h, velocities)
-    cov: jnp.ndarray           # [S, T, 8, 8] Kalman covariance
-    gallery: jnp.ndarray       # [S, T, B, F] last B appearance features (unit norm)
-    gallery_len: jnp.ndarray   # [S, T] int32, features stored (<= B)
-    gallery_pos: jnp.ndarray   # [S, T] int32, next ring-buffer slot to write
+    Motion-only trackers (B or F zero) carry no gallery: its three fields are None, so the
+    jitted functions neither take nor copy them.
+    """
+
+    mean: jnp.ndarray                 # [S, T, 8]    Kalman mean (cx, cy, a, h, velocities)
+    cov: jnp.ndarray                  # [S, T, 8, 8] Kalman covariance
+    gallery: jnp.ndarray | None       # [S, T, B, F] last B appearance features (unit norm)
+    gallery_len: jnp.ndarray | None   # [S, T] int32, features stored (<= B)
+    gallery_pos: jnp.ndarray | None   # [S, T] int32, next ring-buffer slot to write
+
+    @property
+    def has_gallery(self):
+        return self.gallery is not None
 
     @property
     def shape(self):
@@ -34,13 +42,14 @@ class TrackState:
 def empty_state(num_streams, capacity, budget=0, feature_dim=0):
     """All slots free. Covariances are identities so that padding is always well-posed."""
     s, t = num_streams, capacity
-    return TrackState(
-        mean=jnp.zeros((s, t, 8), jnp.float32),
-        cov=jnp.broadcast_to(jnp.eye(8, dtype=jnp.float32), (s, t, 8, 8)),
-        gallery=jnp.zeros((s, t, budget, feature_dim), jnp.float32),
-        gallery_len=jnp.zeros((s, t), jnp.int32),
-        gallery_pos=jnp.zeros((s, t), jnp.int32),
-    )
+    motion = TrackState(mean=jnp.zeros((s, t, 8), jnp.float32),
+                        cov=jnp.broadcast_to(jnp.eye(8, dtype=jnp.float32), (s, t, 8, 8)),
+                        gallery=None, gallery_len=None, gallery_pos=None)
+    if budget == 0 or feature_dim == 0:
+        return motion
+    return motion.replace(gallery=jnp.zeros((s, t, budget, feature_dim), jnp.float32),
+                          gallery_len=jnp.zeros((s, t), jnp.int32),
+                          gallery_pos=jnp.zeros((s, t), jnp.int32))
 
 
 def grow(state, capacity):
@@ -48,6 +57,9 @@ def grow(state, capacity):
     extra = capacity - state.shape[1]
     if extra <= 0:
         return state
-    fresh = empty_state(state.shape[0], extra, state.gallery.shape[2], state.gallery.shape[3])
+    budget, dim = state.gallery.shape[2:] if state.has_gallery else (0, 0)
+    fresh = empty_state(state.shape[0], extra, budget, dim)
+    fields = ("mean", "cov") + (("gallery", "gallery_len", "gallery_pos")
+                                if state.has_gallery else ())
     return state.replace(**{f: jnp.concatenate([getattr(state, f), getattr(fresh, f)], axis=1)
-                            for f in ("mean", "cov", "gallery", "gallery_len", "gallery_pos")})
+                            for f in fields})

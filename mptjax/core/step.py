@@ -51,7 +51,7 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
     terms = {"motion": costs.motion_cost(d2, params.gating_threshold), "iou": iou_cost}
     weights = {"motion": params.weight_motion, "iou": params.weight_iou}
     allowed = pairs & (d2 <= params.gating_threshold) & (iou_cost < 1.0 - params.min_iou)
-    if features.shape[-1] > 0:
+    if state.has_gallery and features.shape[-1] > 0:
         app = costs.appearance_cost(state.gallery, state.gallery_mask, features)
         terms["appearance"], weights["appearance"] = app, params.weight_appearance
         allowed &= app <= params.max_appearance_distance
@@ -78,7 +78,7 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
-    if features.shape[-1] == 0 or state.gallery.shape[2] == 0:
+    if not state.has_gallery or features.shape[-1] == 0:
         return state
 
     # Galleries are ring buffers of the last B features; a new track starts an empty one.
