@@ -10,7 +10,9 @@ from mptjax.core.kalman import KalmanParams
 
 P = KalmanParams()
 # Jitted once here, so the loops below do not dispatch op by op.
-initiate, predict, update = jax.jit(kalman.initiate), jax.jit(kalman.predict), jax.jit(kalman.update)
+initiate = jax.jit(kalman.initiate)
+predict = jax.jit(kalman.predict)
+update = jax.jit(kalman.update)
 WP, WV = P.std_weight_position, P.std_weight_velocity
 F = np.eye(8)
 F[:4, 4:] = np.eye(4)

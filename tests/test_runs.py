@@ -1,7 +1,6 @@
 """Run directories: reproduction, sweeps, reports, and no half-written files on a kill."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -36,8 +36,9 @@ class KalmanParams:
     jitter: float = 1e-6              # added to the innovation covariance's diagonal
 
 
-# Motion matrix F = [[I, I], [0, I]] (dt = 1 frame) and observation matrix H = [I 0] are
-# applied by slicing, which XLA:CPU runs much faster than small batched matmuls.
+# The motion matrix F = [[I, I], [0, I]] (dt = 1 frame) and the observation matrix
+# H = [I 0] never appear as matrices: they are applied by slicing 4x4 blocks, which
+# XLA:CPU runs much faster than small batched matmuls.
 
 
 def _cholesky(a, floor=1e-12):
@@ -67,20 +68,6 @@ def _solve_lower(low, b):
     return jnp.stack(x, axis=-2)
 
 
-def _solve_upper(low, b):
-    """Solve L^T x = b. low: ``_cholesky`` factor, b [..., k, n] -> x [..., k, n]."""
-    k = len(low)
-    x = [None] * k
-    for i in reversed(range(k)):
-        acc = b[..., i, :] - sum(low[m][i][..., None] * x[m] for m in range(i + 1, k))
-        x[i] = acc / low[i][i][..., None]
-    return jnp.stack(x, axis=-2)
-
-
-def _t(a):
-    return jnp.swapaxes(a, -1, -2)
-
-
 def _symmetrise(cov):
     return 0.5 * (cov + jnp.swapaxes(cov, -1, -2))
 
@@ -95,7 +82,7 @@ def _height(x, p):
 
 
 def initiate(measurement, p=KalmanParams()):
-    """New tracks from unassociated measurements [..., 4] (xyah) -> mean [..., 8], cov [..., 8, 8]."""
+    """New tracks from measurements [..., 4] (xyah) -> mean [..., 8], cov [..., 8, 8]."""
     h = _height(measurement, p)
     pos, vel = p.std_weight_position * h, p.std_weight_velocity * h
     std = jnp.stack([2 * pos, 2 * pos, jnp.full_like(h, p.std_aspect), 2 * pos,

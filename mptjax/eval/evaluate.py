@@ -74,15 +74,23 @@ def _cell(name, value):
     return f"{int(value)}"
 
 
+def _table(header, rows, fields, fps=False):
+    """rows: [(label, metrics[, fps])] -> aligned plain-text table."""
+    width = max([len(r[0]) for r in rows] + [len(header), 8])
+    head = f"{header:<{width}} " + " ".join(f"{f:>7}" for f in fields) + (
+        f" {'fps':>8}" if fps else "")
+    lines = [head, "-" * len(head)]
+    for label, m, *rest in rows:
+        lines.append(f"{label:<{width}} " + " ".join(f"{_cell(f, m[f]):>7}" for f in fields)
+                     + (f" {rest[0]:8.0f}" if fps else ""))
+    return "\n".join(lines)
+
+
 def format_table(results, fields=SUMMARY_FIELDS):
     """Plain-text table, one row per sequence (COMBINED last); percentages for rates."""
-    names = [n for n in results if n != "COMBINED"] + (["COMBINED"] if "COMBINED" in results else [])
-    width = max([len(n) for n in names] + [8])
-    head = f"{'sequence':<{width}} " + " ".join(f"{f:>7}" for f in fields)
-    lines = [head, "-" * len(head)]
-    for n in names:
-        lines.append(f"{n:<{width}} " + " ".join(f"{_cell(f, results[n][f]):>7}" for f in fields))
-    return "\n".join(lines)
+    names = [n for n in results if n != "COMBINED"]
+    names += ["COMBINED"] if "COMBINED" in results else []
+    return _table("sequence", [(n, results[n]) for n in names], fields)
 
 
 REPORT_FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
@@ -90,10 +98,4 @@ REPORT_FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 
 def format_report(rows, fields=REPORT_FIELDS):
     """rows: [(label, combined metrics, tracker fps)] -> one table, a row per run."""
-    width = max([len(label) for label, _, _ in rows] + [5])
-    head = f"{'run':<{width}} " + " ".join(f"{f:>7}" for f in fields) + f" {'fps':>8}"
-    lines = [head, "-" * len(head)]
-    for label, m, fps in rows:
-        lines.append(f"{label:<{width}} " + " ".join(f"{_cell(f, m[f]):>7}" for f in fields)
-                     + f" {fps:8.0f}")
-    return "\n".join(lines)
+    return _table("run", rows, fields, fps=True)
