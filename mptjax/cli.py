@@ -46,6 +46,15 @@ def _add_config_args(p):
                    help="override a config value, e.g. --set tracker.max_age=40 (repeatable)")
 
 
+def _add_run_args(p):
+    """What every command that tracks sequence folders takes."""
+    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
+                   help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    _add_config_args(p)
+    p.add_argument("--frames", help="track only frames FIRST-LAST (e.g. 1-397)")
+
+
 def _frames(text):
     return parse_frame_range(text) if text else None
 
@@ -201,10 +210,7 @@ def build_parser():
                        "seqinfo.ini and det/det.txt) as one batch of streams. Writes "
                        "OUT/<sequence>.txt, OUT/config.yaml (the resolved config) and "
                        "OUT/run.json (timing, versions).")
-    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    _add_config_args(p)
-    p.add_argument("--frames", help="track only frames FIRST-LAST (e.g. 1-397)")
+    _add_run_args(p)
     p.add_argument("--eval", action="store_true",
                    help="score against SEQ_DIR/gt/gt.txt where it exists; writes metrics.json")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -218,14 +224,11 @@ def build_parser():
                        "--group-size streams; with --ray the groups are Ray tasks on a cluster "
                        "(workers need mptjax installed; the driver sends them the detections "
                        "and writes every result). Results equal a local run.")
-    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR")
-    p.add_argument("--out", type=Path, required=True)
-    _add_config_args(p)
+    _add_run_args(p)
     p.add_argument("--group-size", type=int, default=None,
                    help="streams per group (default: all in one group)")
     p.add_argument("--ray", metavar="ADDRESS",
                    help="'local' (start Ray here), 'auto', HOST:PORT or ray://HOST:PORT")
-    p.add_argument("--frames", help="only frames FIRST-LAST")
     p.add_argument("--eval", action="store_true", help="score where ground truth exists")
     p.set_defaults(func=cmd_batch)
 
@@ -248,12 +251,9 @@ def build_parser():
                        description="Track and score SEQ_DIRs once per combination of the "
                        "--grid values; writes OUT/<k>_<values>/ run directories and "
                        "OUT/sweep.json, prints a table.")
-    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR")
+    _add_run_args(p)
     p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="e.g. --grid tracker.max_age=15,30 (repeatable: all combinations)")
-    p.add_argument("--out", type=Path, required=True)
-    _add_config_args(p)
-    p.add_argument("--frames", help="only frames FIRST-LAST")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("eval", help="score result files against ground truth (HOTA, CLEAR, IDF1)",
