@@ -32,3 +32,9 @@ association:
   min_iou: 0.05              # cascade gate: predicted box must overlap the detection
   max_appearance_distance: 0.2
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)
+linking:                   # offline tracklet linking after tracking (off: see README)
+  enabled: false
+  max_gap: 30                # frames between a fragment's end and the next one's start
+  max_distance: 0.5          # constant-velocity extrapolation error, in box heights
+  max_scale: 0.3             # |log(height ratio)| at most
+  fill: true                 # interpolate the frames between linked fragments

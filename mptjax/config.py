@@ -45,6 +45,17 @@ class TrackerParams:
 
 
 @dataclass(frozen=True)
+class Linking:
+    """Offline tracklet linking after tracking (``mptjax.linking``); off by default."""
+
+    enabled: bool = False
+    max_gap: int = 30             # frames between a fragment's end and the next one's start
+    max_distance: float = 0.5     # extrapolation error, in box heights
+    max_scale: float = 0.3        # |log(height ratio)| at most this
+    fill: bool = True             # interpolate the frames between linked fragments
+
+
+@dataclass(frozen=True)
 class Config:
     """Everything that determines a tracking run."""
 
@@ -52,6 +63,7 @@ class Config:
     detections: DetectionFilter = field(default_factory=DetectionFilter)
     tracker: TrackerParams = field(default_factory=TrackerParams)
     association: StepParams = field(default_factory=StepParams)
+    linking: Linking = field(default_factory=Linking)
 
 
 def _check_value(value, annotation, where):
@@ -118,6 +130,7 @@ def _validate(cfg):
          "association.weight_* must be >= 0"),
         (a.kalman.min_height > 0, "association.kalman.min_height must be > 0"),
         (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
+        (cfg.linking.max_gap >= 1, "linking.max_gap must be >= 1"),
     ]
     for ok, message in checks:
         if not ok:

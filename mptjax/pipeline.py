@@ -14,6 +14,7 @@ import numpy as np
 
 from mptjax.detections import filter_detections
 from mptjax.io import mot
+from mptjax.linking import link
 from mptjax.tracker import Tracker
 
 
@@ -101,7 +102,8 @@ def _progress(done, total, timing, stream):
 def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
-    Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers.
+    Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers; with
+    ``cfg.linking.enabled`` fragments are linked afterwards (offline).
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     """
     features = [s.detections.features for s in sequences]
@@ -143,4 +145,8 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     timing.tracker_s += time.perf_counter() - start
     merged = {seq.name: (np.concatenate(r) if r else np.zeros((0, 7)))
               for seq, r in zip(sequences, rows)}
+    if cfg.linking.enabled:
+        lk = cfg.linking
+        merged = {name: link(r, lk.max_gap, lk.max_distance, lk.max_scale, lk.fill)
+                  for name, r in merged.items()}
     return merged, timing

@@ -25,6 +25,7 @@ from mptjax.config import TrackerParams
 from mptjax.core import state as track_state
 from mptjax.core import step
 from mptjax.core.step import StepParams
+from mptjax.linking import interpolate
 
 FREE, TENTATIVE, CONFIRMED = 0, 1, 2
 
@@ -85,20 +86,6 @@ def _validate_detections(dets, stream):
         raise ValueError(f"stream {stream}: detection {bad} has a negative width or height: "
                          f"{dets[bad].tolist()}")
     return dets
-
-
-def _interpolate(before, after, gap):
-    """``gap`` rows strictly between two output rows of one track, linear in the frame number.
-
-    Interpolated rows carry the lower of the two scores.
-    """
-    steps = np.arange(1, gap + 1)
-    w = (steps / (gap + 1))[:, None]
-    rows = (1 - w) * before + w * after
-    rows[:, 0] = before[0] + steps      # exact frame numbers, not interpolated floats
-    rows[:, 1] = after[1]
-    rows[:, 6] = min(before[6], after[6])
-    return rows
 
 
 def _stream_sharding(devices, num_streams):
@@ -357,7 +344,7 @@ class Tracker:
         parts, owners = [rows[confirmed]], [s[confirmed]]
         if p.fill_gaps:
             for i in np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps)):
-                parts.append(_interpolate(last_row[s[i], t[i]], rows[i], gap[i]))
+                parts.append(interpolate(last_row[s[i], t[i]], rows[i]))
                 owners.append(np.full(gap[i], s[i]))
         last_row[s, t] = rows
         if p.emit_tentative and p.n_init > 1:
