@@ -17,6 +17,6 @@ association:
   weight_motion: 0.01
   weight_iou: 0.0
   weight_appearance: 1.0
-  min_iou: 0.0
+  min_iou: 0.0              # no IoU gate in the cascade, as in Deep SORT
   max_appearance_distance: 0.2
   max_iou_distance: 0.7

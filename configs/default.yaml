@@ -29,7 +29,7 @@ association:
   weight_motion: 1.0         # cascade cost = motion * d^2/gate + iou * (1 - IoU)
   weight_iou: 1.0
   weight_appearance: 0.0
-  min_iou: 0.05              # cascade gate: predicted box must overlap the detection
+  min_iou: 0.05              # cascade gate: IoU with the predicted box > 0.05 (0: no gate)
   max_appearance_distance: 0.2
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)
 linking:                   # offline tracklet linking after tracking (off: see README)

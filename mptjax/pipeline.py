@@ -7,6 +7,7 @@ of streams through a single ``Tracker`` and returns each sequence's result rows.
 
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,7 +108,13 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     """
     features = [s.detections.features for s in sequences]
-    use_features = all(f is not None for f in features) and cfg.association.weight_appearance > 0
+    wants_features = cfg.association.weight_appearance > 0
+    use_features = wants_features and all(f is not None for f in features)
+    if wants_features and not use_features:
+        missing = [s.name for s, f in zip(sequences, features) if f is None]
+        warnings.warn(f"association.weight_appearance > 0, but the detections of "
+                      f"{', '.join(missing)} carry no features: tracking on motion only",
+                      stacklevel=2)
     dims = {f.shape[1] for f in features if f is not None}
     if use_features and len(dims) > 1:
         raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")

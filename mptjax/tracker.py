@@ -200,6 +200,8 @@ class Tracker:
                              f"got {len(detections)}")
         if self.feature_dim and features is None:
             raise ValueError("this tracker was built with feature_dim > 0: pass features")
+        if not self.feature_dim and features is not None:
+            raise ValueError("features given, but this tracker was built with feature_dim=0")
         active = np.ones(self.num_streams, bool) if active is None else np.asarray(active, bool)
         boxes, scores, det_mask, feats = self._pad_inputs(detections, features)
         det_mask &= active[:, None]

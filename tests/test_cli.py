@@ -79,3 +79,33 @@ def test_empty_detections_still_run(tmp_path):
     assert main(["track", str(seq), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     assert (tmp_path / "o" / "EMPTY.txt").read_text() == ""
     assert np.asarray(mot.read_results(tmp_path / "o" / "EMPTY.txt")).shape[0] == 0
+
+
+def test_appearance_config_without_features_warns(tmp_path, mot15):
+    import pytest
+
+    with pytest.warns(UserWarning, match="carry no features: tracking on motion only"):
+        assert main(["track", str(mot15 / "TUD-Campus"), "--config", "configs/deepsort.yaml",
+                     "--out", str(tmp_path / "o"), "--quiet"]) == 0
+
+
+def test_appended_features_are_used_when_configured(tmp_path):
+    # Two people swap places while standing still; only the feature columns tell them apart.
+    seq = tmp_path / "FEAT"
+    (seq / "det").mkdir(parents=True)
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=FEAT\nframeRate=10\nseqLength=30\n")
+    lines = []
+    for f in range(1, 31):
+        xa, xb = (100, 300) if f <= 15 else (300, 100)
+        lines.append(f"{f},-1,{xa},100,40,100,0.9,-1,-1,-1,1,0")
+        lines.append(f"{f},-1,{xb},100,40,100,0.9,-1,-1,-1,0,1")
+    (seq / "det" / "det.txt").write_text("\n".join(lines) + "\n")
+    overrides = ["--set", "association.weight_appearance=1", "--set", "association.weight_motion=0",
+                 "--set", "association.weight_iou=0", "--set", "association.min_iou=0",
+                 "--set", "association.gating_threshold=.inf", "--set", "tracker.fill_gaps=0",
+                 "--set", "tracker.output_boxes=detection"]
+    assert main(["track", str(seq), "--out", str(tmp_path / "o"), "--quiet", *overrides]) == 0
+    rows = mot.read_results(tmp_path / "o" / "FEAT.txt")
+    first = {int(r[2]): int(r[1]) for r in rows if r[0] == 5}
+    last = {int(r[2]): int(r[1]) for r in rows if r[0] == 25}
+    assert first[100] == last[300] and first[300] == last[100]   # IDs follow the features

@@ -157,6 +157,11 @@ def test_bad_detections_raise_clear_errors(dets, message):
         Tracker().step([dets])
 
 
+def test_features_for_a_motion_only_tracker_are_an_error():
+    with pytest.raises(ValueError, match="feature_dim=0"):
+        Tracker().step([np.array([box(1, 1)])], [np.ones((1, 3))])
+
+
 def test_wrong_number_of_streams_is_an_error():
     with pytest.raises(ValueError, match="expected detections for 2 streams"):
         Tracker(num_streams=2).step([np.zeros((0, 5))])

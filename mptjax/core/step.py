@@ -28,7 +28,7 @@ class StepParams:
     weight_motion: float = 1.0                      # fused cascade cost = sum of weight * term
     weight_iou: float = 1.0
     weight_appearance: float = 0.0
-    min_iou: float = 0.05                           # cascade gate: IoU must exceed this
+    min_iou: float = 0.05                           # cascade gate: IoU > this (0: no gate)
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
 
@@ -50,7 +50,9 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
 
     terms = {"motion": costs.motion_cost(d2, params.gating_threshold), "iou": iou_cost}
     weights = {"motion": params.weight_motion, "iou": params.weight_iou}
-    allowed = pairs & (d2 <= params.gating_threshold) & (iou_cost < 1.0 - params.min_iou)
+    allowed = pairs & (d2 <= params.gating_threshold)
+    if params.min_iou > 0:
+        allowed &= iou_cost < 1.0 - params.min_iou
     if state.has_gallery and features.shape[-1] > 0:
         app = costs.appearance_cost(state.gallery, state.gallery_mask, features)
         terms["appearance"], weights["appearance"] = app, params.weight_appearance
