@@ -71,6 +71,10 @@ def cmd_track(args):
           f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
           f"{record['output_boxes']})",
           file=sys.stderr)
+    if "interrupted" in record:
+        print(f"interrupted after {record['interrupted']['after_steps']} frames: partial "
+              f"results written, not scored", file=sys.stderr)
+        return 130
     if "metrics" in record:
         print(format_table(record["metrics"]))
     elif args.eval:

@@ -5,6 +5,7 @@
 of streams through a single ``Tracker`` and returns each sequence's result rows.
 """
 
+import signal
 import sys
 import time
 import warnings
@@ -84,6 +85,7 @@ class Timing:
     frames: int = 0          # stream-frames processed
     steps: int = 0           # tracker steps (each advances all streams)
     tracker_s: float = 0.0   # time inside Tracker.step
+    interrupted: bool = False  # Ctrl-C stopped the run after ``steps`` steps
 
     @property
     def fps(self):
@@ -100,11 +102,39 @@ def _progress(done, total, timing, stream):
         print(f"  frame {done}/{total}  {timing.fps:8.0f} stream-frames/s", end=end, file=stream)
 
 
+class _StopOnInterrupt:
+    """While active, the first Ctrl-C only asks the loop to stop after the current frame
+    (so the tracker is never left half-way through a step); a second one interrupts."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self):
+        try:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:      # not the main thread (e.g. a worker): leave signals alone
+            self._previous = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
+
+
 def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
     Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers; with
-    ``cfg.linking.enabled`` fragments are linked afterwards (offline).
+    ``cfg.linking.enabled`` fragments are linked afterwards (offline). Ctrl-C stops the loop
+    after the current frame and returns what was tracked so far (``Timing.interrupted``);
+    a second Ctrl-C interrupts at once.
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     """
     features = [s.detections.features for s in sequences]
@@ -124,26 +154,30 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     steps = max(s.num_frames for s in sequences)
     rows = [[] for _ in sequences]
     timing = Timing()
-    for k in range(steps):
-        batch, feats, active = [], [], np.zeros(len(sequences), bool)
-        for i, seq in enumerate(sequences):
-            frame = seq.first_frame + k
-            active[i] = frame <= seq.last_frame
-            sl = slice(offsets[i][frame - 1], offsets[i][frame]) if active[i] else slice(0, 0)
-            d = seq.detections
-            dets, kept = filter_detections(np.c_[d.tlwh[sl], d.scores[sl]], cfg.detections)
-            batch.append(dets)
-            feats.append(d.features[sl][kept] if use_features else None)
-        start = time.perf_counter()
-        out = tracker.step(batch, feats if use_features else None, active)
-        timing.tracker_s += time.perf_counter() - start
-        timing.steps += 1
-        timing.frames += int(active.sum())
-        for i, seq in enumerate(sequences):
-            if len(out[i]):
-                out[i][:, 0] += seq.first_frame - 1
-                rows[i].append(out[i])
-        _progress(k + 1, steps, timing, progress)
+    with _StopOnInterrupt() as stop:
+        for k in range(steps):
+            if stop.requested:
+                timing.interrupted = True
+                break
+            batch, feats, active = [], [], np.zeros(len(sequences), bool)
+            for i, seq in enumerate(sequences):
+                frame = seq.first_frame + k
+                active[i] = frame <= seq.last_frame
+                sl = slice(offsets[i][frame - 1], offsets[i][frame]) if active[i] else slice(0, 0)
+                d = seq.detections
+                dets, kept = filter_detections(np.c_[d.tlwh[sl], d.scores[sl]], cfg.detections)
+                batch.append(dets)
+                feats.append(d.features[sl][kept] if use_features else None)
+            start = time.perf_counter()
+            out = tracker.step(batch, feats if use_features else None, active)
+            timing.tracker_s += time.perf_counter() - start
+            timing.steps += 1
+            timing.frames += int(active.sum())
+            for i, seq in enumerate(sequences):
+                if len(out[i]):
+                    out[i][:, 0] += seq.first_frame - 1
+                    rows[i].append(out[i])
+            _progress(k + 1, steps, timing, progress)
     start = time.perf_counter()
     for i, out in enumerate(tracker.finish()):
         if len(out):

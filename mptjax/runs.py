@@ -86,6 +86,7 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
 
     Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json and, with ``score`` and ground
     truth present, OUT/metrics.json (scored from the written files). Returns the run record.
+    A run stopped by Ctrl-C writes its partial results and says so in run.json, unscored.
     """
     out_dir = Path(out_dir)
     seqs = [load_sequence(d, frames) for d in seq_dirs]
@@ -108,6 +109,10 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
               "output_boxes": cfg.tracker.output_boxes,
               "timing": {"stream_frames": timing.frames, "tracker_s": timing.tracker_s,
                          "tracker_fps": timing.fps, "wall_s": wall}}
+    if timing.interrupted:
+        # Partial results: valid files up to the last full step, never scored as complete.
+        record["interrupted"] = {"after_steps": timing.steps}
+        score = False
     scored = [(s.name, mot.read_ground_truth(s.gt_path),
                mot.read_results(out_dir / f"{s.name}.txt"), s.info.length)
               for s in seqs if score and s.gt_path is not None]

@@ -79,3 +79,26 @@ def test_killed_run_leaves_no_half_written_files(tmp_path, mot15):
                 json.loads(path.read_text())
             else:
                 assert path.name == "config.yaml" and config.load(path)
+
+
+def test_ctrl_c_writes_valid_partial_results(tmp_path, mot15):
+    """SIGINT mid-run: exit 130, results up to the stop are written, run.json says so."""
+    out = tmp_path / "partial"
+    proc = subprocess.Popen([sys.executable, "-m", "mptjax.cli", "track",
+                             str(mot15 / "PETS09-S2L1"), "--out", str(out), "--eval"],
+                            stderr=subprocess.PIPE, text=True)
+    line = proc.stderr.readline()
+    while line and "frame" not in line:      # the first progress line: it is tracking
+        line = proc.stderr.readline()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "partial results written" in err
+    record = json.loads((out / "run.json").read_text())
+    steps = record["interrupted"]["after_steps"]
+    assert 0 < steps < 795 and "metrics" not in record
+    assert not (out / "metrics.json").exists()
+    from mptjax.io import mot
+
+    rows = mot.read_results(out / "PETS09-S2L1.txt")
+    assert len(rows) > 0 and rows[:, 0].max() <= steps
