@@ -109,3 +109,13 @@ def test_appended_features_are_used_when_configured(tmp_path):
     first = {int(r[2]): int(r[1]) for r in rows if r[0] == 5}
     last = {int(r[2]): int(r[1]) for r in rows if r[0] == 25}
     assert first[100] == last[300] and first[300] == last[100]   # IDs follow the features
+
+
+def test_every_shipped_config_tracks_and_scores(tmp_path, mot15):
+    for name in ("default", "sort", "deepsort"):
+        out = tmp_path / name
+        # deepsort.yaml wants appearance features, which these detections lack: it warns.
+        assert main(["track", str(mot15 / "TUD-Campus"), "--config", f"configs/{name}.yaml",
+                     "--out", str(out), "--eval", "--quiet"]) == 0
+        metrics = json.loads((out / "metrics.json").read_text())["COMBINED"]
+        assert 0.3 < metrics["MOTA"] <= 1.0 and 0.3 < metrics["HOTA"] <= 1.0
