@@ -42,6 +42,8 @@ def test_unknown_key_is_named(tmp_path):
     ("nothing.here=1", "'nothing' is not a config section"),
     ("tracker", "expected key=value"),
     ("association.kalman.min_height=.nan", "expected a number"),
+    ("linking.max_gap=0", "linking.max_gap must be >= 1"),
+    ("linking.enabled=yes please", "linking.enabled: expected true/false"),
 ])
 def test_bad_overrides(override, message):
     with pytest.raises(ConfigError, match=message):
