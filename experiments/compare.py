@@ -11,12 +11,11 @@ and, last, the same as JSON.
 
 import argparse
 import json
-
 from pathlib import Path
 
 import numpy as np
-
 from common import DATA, SPLITS, run_split
+
 from mptjax import config
 from mptjax.eval import evaluate_sequences
 from mptjax.eval.evaluate import SequenceInput, crop_frames

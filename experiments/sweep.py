@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from common import SPLITS, run_split
+
 from mptjax import config, runs
 
 FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")

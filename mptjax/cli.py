@@ -11,15 +11,13 @@ import sys
 from pathlib import Path
 
 import jax
-import numpy as np
 
 from mptjax import config, runs
 from mptjax.config import ConfigError
 from mptjax.distributed import ClusterError
-from mptjax.eval import evaluate_sequences, format_table
-from mptjax.eval.evaluate import format_report
+from mptjax.eval import format_table
 from mptjax.eval.data import BENCHMARKS, EvalInputError
-from mptjax.eval.evaluate import SequenceInput
+from mptjax.eval.evaluate import format_report
 from mptjax.io import mot
 from mptjax.io.mot import MotFormatError
 from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
@@ -165,32 +163,25 @@ def cmd_eval(args):
 
 
 def cmd_demo(args):
-    from mptjax.sim import SceneSpec, simulate
+    from mptjax.sim import SceneSpec, simulated_sequence
 
     cfg = config.load(args.config, args.overrides)
     spec = SceneSpec(num_people=args.people, num_frames=args.frames)
-    gt, dets = simulate(spec, seed=cfg.seed)
-    detections = mot.Detections(dets[:, 0].astype(np.int64), dets[:, 2:6], dets[:, 6], None)
-    seq = load_sim_sequence(detections, spec)
+    seq, gt = simulated_sequence(spec, seed=cfg.seed)
     print(f"simulated scene: {spec.num_people} people, {spec.num_frames} frames, "
-          f"{len(dets)} detections (seed {cfg.seed})", file=sys.stderr)
+          f"{len(seq.detections)} detections (seed {cfg.seed})", file=sys.stderr)
     results, timing = track_sequences([seq], cfg, progress=None)
-    metrics = evaluate_sequences([SequenceInput("simulated", gt, results["simulated"],
-                                                spec.num_frames)], benchmark="MOT15")
+    rows = results[seq.name]
+    if args.out:
+        mot.write_results(args.out / f"{seq.name}.txt", rows)
+        rows = mot.read_results(args.out / f"{seq.name}.txt")   # score what was written
+    metrics = runs.score_tables([(seq.name, gt, rows, spec.num_frames)], None, "MOT15")
     print(format_table(metrics))
     print(f"tracker: {timing.fps:.0f} frames/s (including JIT compilation)", file=sys.stderr)
     if args.out:
-        mot.write_results(args.out / "simulated.txt", results["simulated"])
         runs.write_json(args.out / "metrics.json", metrics)
         runs.write_run_record(args.out, cfg, sys.argv, scene=vars(spec))
     return 0
-
-
-def load_sim_sequence(detections, spec):
-    from mptjax.pipeline import MotSequence
-
-    info = mot.SeqInfo("simulated", 25.0, spec.num_frames, spec.width, spec.height)
-    return MotSequence("simulated", info, detections, None, 1, spec.num_frames)
 
 
 def build_parser():

@@ -13,11 +13,11 @@ import yaml
 
 from mptjax import __version__, config
 from mptjax.config import ConfigError
+from mptjax.distributed import track_groups
 from mptjax.eval import evaluate_sequences
 from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
-from mptjax.distributed import track_groups
 from mptjax.pipeline import SequenceError, load_sequence, track_sequences
 
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")

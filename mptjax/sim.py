@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mptjax.io import mot
+from mptjax.pipeline import MotSequence
+
 
 @dataclass(frozen=True)
 class SceneSpec:
@@ -57,3 +60,11 @@ def simulate(spec=SceneSpec(), seed=0):
                              rng.uniform(0.3, 0.8), -1, -1, -1])
     gt, dets = np.asarray(gt_rows), np.asarray(det_rows)
     return gt[np.lexsort((gt[:, 1], gt[:, 0]))], dets[np.argsort(dets[:, 0], kind="stable")]
+
+
+def simulated_sequence(spec=SceneSpec(), seed=0, name="simulated"):
+    """The simulated scene as a ``MotSequence`` (for the tracker) and its gt table."""
+    gt, dets = simulate(spec, seed)
+    detections = mot.Detections(dets[:, 0].astype(np.int64), dets[:, 2:6], dets[:, 6], None)
+    info = mot.SeqInfo(name, 25.0, spec.num_frames, spec.width, spec.height)
+    return MotSequence(name, info, detections, None, 1, spec.num_frames), gt

@@ -1,16 +1,17 @@
 """Scoring: hand-computed cases, and TrackEval's own numbers on the same files."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from trackeval_reference import run_trackeval
 
+from mptjax import config
 from mptjax.eval import evaluate_sequences
 from mptjax.eval.data import EvalInputError
 from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.pipeline import load_sequence, track_sequences
-from mptjax import config
-from trackeval_reference import run_trackeval
-from pathlib import Path
 
 DATA = Path(__file__).parent / "data"
 

@@ -14,8 +14,8 @@ import jax
 import jax.numpy as jnp
 
 from mptjax.core import costs, kalman
-from mptjax.core.kalman import CHI2INV95, KalmanParams
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
+from mptjax.core.kalman import CHI2INV95, KalmanParams
 
 
 @dataclass(frozen=True)
