@@ -1,8 +1,10 @@
 """The command line, end to end on the shared data and on bad input."""
 
+import contextlib
 import json
 
 import numpy as np
+import pytest
 import yaml
 
 from mptjax.cli import main
@@ -115,7 +117,9 @@ def test_every_shipped_config_tracks_and_scores(tmp_path, mot15):
     for name in ("default", "sort", "deepsort"):
         out = tmp_path / name
         # deepsort.yaml wants appearance features, which these detections lack: it warns.
-        assert main(["track", str(mot15 / "TUD-Campus"), "--config", f"configs/{name}.yaml",
-                     "--out", str(out), "--eval", "--quiet"]) == 0
+        expect = pytest.warns(UserWarning) if name == "deepsort" else contextlib.nullcontext()
+        with expect:
+            assert main(["track", str(mot15 / "TUD-Campus"), "--config",
+                         f"configs/{name}.yaml", "--out", str(out), "--eval", "--quiet"]) == 0
         metrics = json.loads((out / "metrics.json").read_text())["COMBINED"]
         assert 0.3 < metrics["MOTA"] <= 1.0 and 0.3 < metrics["HOTA"] <= 1.0
