@@ -3,10 +3,9 @@
 import tempfile
 from pathlib import Path
 
-from mptjax.eval import evaluate_sequences
-from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.pipeline import load_sequence, track_sequences
+from mptjax.runs import score_tables
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"
 
@@ -28,14 +27,11 @@ def run_split(cfg, split, data=DATA):
     """
     seqs = [load_sequence(data / name, (first, last)) for name, first, last in SPLITS[split]]
     results, timing = track_sequences(seqs, cfg, progress=None)
-    inputs = []
+    tables = []
     with tempfile.TemporaryDirectory() as tmp:
         for seq in seqs:
             mot.write_results(Path(tmp) / f"{seq.name}.txt", results[seq.name])
-            rows = mot.read_results(Path(tmp) / f"{seq.name}.txt")
-            gt = mot.read_ground_truth(seq.gt_path)
-            inputs.append(SequenceInput(seq.name, crop_frames(gt, seq.first_frame,
-                                                              seq.last_frame),
-                                        crop_frames(rows, seq.first_frame, seq.last_frame),
-                                        seq.num_frames))
-    return evaluate_sequences(inputs, benchmark="MOT15"), timing
+            tables.append((seq.name, mot.read_ground_truth(seq.gt_path),
+                           mot.read_results(Path(tmp) / f"{seq.name}.txt"), seq.first_frame,
+                           seq.last_frame))
+    return score_tables(tables, benchmark="MOT15"), timing

@@ -17,9 +17,8 @@ import numpy as np
 from common import DATA, SPLITS, run_split
 
 from mptjax import config
-from mptjax.eval import evaluate_sequences
-from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
+from mptjax.runs import score_tables
 
 
 def run_sort(name, num_frames):
@@ -44,14 +43,10 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def score_sort(split):
-    inputs = []
-    for name, first, last in SPLITS[split]:
-        info = mot.read_seqinfo(DATA / name / "seqinfo.ini")
-        rows = run_sort(name, info.length)
-        gt = mot.read_ground_truth(DATA / name / "gt" / "gt.txt")
-        inputs.append(SequenceInput(name, crop_frames(gt, first, last),
-                                    crop_frames(rows, first, last), last - first + 1))
-    return evaluate_sequences(inputs, benchmark="MOT15")["COMBINED"]
+    tables = [(name, mot.read_ground_truth(DATA / name / "gt" / "gt.txt"),
+               run_sort(name, mot.read_seqinfo(DATA / name / "seqinfo.ini").length), first, last)
+              for name, first, last in SPLITS[split]]
+    return score_tables(tables, benchmark="MOT15")["COMBINED"]
 
 
 def main():

@@ -145,7 +145,7 @@ def cmd_eval(args):
         files = [results_dir / f"{name}.txt" for name in args.seqs]
     if not files:
         raise SequenceError(f"{results_dir}: no result files (*.txt)")
-    tables = []
+    frames, tables = _frames(args.frames), []
     for path in files:
         name = path.stem
         seq_dir = args.gt / name
@@ -154,8 +154,8 @@ def cmd_eval(args):
             raise SequenceError(f"no ground truth for {name}: {gt_path} does not exist")
         info = mot.read_seqinfo(seq_dir / "seqinfo.ini")
         tables.append((name, mot.read_ground_truth(gt_path), mot.read_results(path),
-                       info.length))
-    metrics = runs.score_tables(tables, _frames(args.frames), args.benchmark)
+                       *runs.frame_span(frames, info.length)))
+    metrics = runs.score_tables(tables, args.benchmark)
     print(format_table(metrics))
     if args.json:
         runs.write_json(args.json, metrics)
@@ -175,7 +175,7 @@ def cmd_demo(args):
     if args.out:
         mot.write_results(args.out / f"{seq.name}.txt", rows)
         rows = mot.read_results(args.out / f"{seq.name}.txt")   # score what was written
-    metrics = runs.score_tables([(seq.name, gt, rows, spec.num_frames)], None, "MOT15")
+    metrics = runs.score_tables([(seq.name, gt, rows, 1, spec.num_frames)], "MOT15")
     print(format_table(metrics))
     print(f"tracker: {timing.fps:.0f} frames/s (including JIT compilation)", file=sys.stderr)
     if args.out:

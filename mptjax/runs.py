@@ -66,14 +66,17 @@ def write_run_record(out_dir, cfg, command, **extra):
                                       **extra})
 
 
-def score_tables(named_tables, frames, benchmark="auto"):
-    """named_tables: [(name, gt, results, seq length)] -> metrics, cropped to ``frames``."""
-    inputs = []
-    for name, gt, res, length in named_tables:
-        first, last = frames or (1, length)
-        last = length if last is None else min(last, length)
-        inputs.append(SequenceInput(name, crop_frames(gt, first, last),
-                                    crop_frames(res, first, last), last - first + 1))
+def frame_span(frames, length):
+    """An optional (first, last or None) range -> (first, last) within 1..length."""
+    first, last = frames or (1, length)
+    return first, length if last is None else min(last, length)
+
+
+def score_tables(tables, benchmark="auto"):
+    """tables: [(name, gt, results, first, last)] -> metrics on frames first..last of each
+    (both tables cropped and renumbered so that ``first`` is frame 1)."""
+    inputs = [SequenceInput(name, crop_frames(gt, first, last), crop_frames(res, first, last),
+                            last - first + 1) for name, gt, res, first, last in tables]
     return evaluate_sequences(inputs, benchmark=benchmark)
 
 
@@ -114,10 +117,10 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
         record["interrupted"] = {"after_steps": timing.steps}
         score = False
     scored = [(s.name, mot.read_ground_truth(s.gt_path),
-               mot.read_results(out_dir / f"{s.name}.txt"), s.info.length)
+               mot.read_results(out_dir / f"{s.name}.txt"), s.first_frame, s.last_frame)
               for s in seqs if score and s.gt_path is not None]
     if scored:
-        record["metrics"] = score_tables(scored, frames)
+        record["metrics"] = score_tables(scored)
         write_json(out_dir / "metrics.json", record["metrics"])
     write_run_record(out_dir, cfg, command or sys.argv, **record)
     return record
