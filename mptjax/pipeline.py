@@ -102,6 +102,14 @@ def _progress(done, total, timing, stream):
         print(f"  frame {done}/{total}  {timing.fps:8.0f} stream-frames/s", end=end, file=stream)
 
 
+def _collect(rows, outputs, sequences):
+    """Append each stream's output rows, renumbered to the sequence's own frames."""
+    for acc, out, seq in zip(rows, outputs, sequences):
+        if len(out):
+            out[:, 0] += seq.first_frame - 1
+            acc.append(out)
+
+
 class _StopOnInterrupt:
     """While active, the first Ctrl-C only asks the loop to stop after the current frame
     (so the tracker is never left half-way through a step); a second one interrupts."""
@@ -173,16 +181,10 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
             timing.tracker_s += time.perf_counter() - start
             timing.steps += 1
             timing.frames += int(active.sum())
-            for i, seq in enumerate(sequences):
-                if len(out[i]):
-                    out[i][:, 0] += seq.first_frame - 1
-                    rows[i].append(out[i])
+            _collect(rows, out, sequences)
             _progress(k + 1, steps, timing, progress)
     start = time.perf_counter()
-    for i, out in enumerate(tracker.finish()):
-        if len(out):
-            out[:, 0] += sequences[i].first_frame - 1
-            rows[i].append(out)
+    _collect(rows, tracker.finish(), sequences)
     timing.tracker_s += time.perf_counter() - start
     merged = {seq.name: (np.concatenate(r) if r else np.zeros((0, 7)))
               for seq, r in zip(sequences, rows)}
