@@ -66,6 +66,7 @@ def main():
     parser.add_argument("--out", default="tests/data/ssdlite_golden.npz")
     parser.add_argument("--all-frames", metavar="DET_TXT")
     parser.add_argument("--last-frame", type=int, default=397)
+    parser.add_argument("--cv-resize", action="store_true", help="resize to 300x300 with OpenCV first, as the wheel's api.py does")
     args = parser.parse_args()
     session = load_graph(args.pb)
 
@@ -75,6 +76,8 @@ def main():
             if number > args.last_frame:
                 break
             h, w = frame.shape[:2]
+            if args.cv_resize:
+                frame = cv2.resize(frame, (300, 300))
             out = session.run(OUTPUTS, {"image_tensor:0": frame[None, :, :, ::-1]})
             for k in range(int(out["num_detections"][0])):
                 y0, x0, y1, x1 = out["detection_boxes"][0, k]

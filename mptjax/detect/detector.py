@@ -8,7 +8,6 @@ each original image, scores and classes, padded to a fixed K with a validity mas
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
 from functools import partial
 from typing import Protocol
 

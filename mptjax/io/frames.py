@@ -1,0 +1,97 @@
+"""Frame sources: a video file, a folder of images, or a MOTChallenge sequence folder.
+
+Frames are numbered from 1 in decode order (MOTChallenge's convention) and come as uint8
+BGR `[H, W, 3]`, as OpenCV decodes them. A sequence folder reads `img1/` (or the `imDir`
+of its `seqinfo.ini`) when present, else the video passed as `video`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from mptjax.io.mot import read_seqinfo
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
+VIDEO_SUFFIXES = (".avi", ".mp4", ".mkv", ".mov", ".webm", ".mpg", ".mpeg")
+
+
+class FrameSourceError(ValueError):
+    """A source with no readable frames; the message names the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class FrameSource:
+    """Where frames come from. `video` or `images` is set; `name` names the sequence."""
+
+    name: str
+    video: Path | None = None
+    images: tuple[Path, ...] = ()
+
+    def frames(self, first: int = 1, last: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
+        """Yields (frame number, BGR image) for frames first..last (1-based, inclusive)."""
+        if self.video is not None:
+            yield from _video_frames(self.video, first, last)
+            return
+        for number, path in enumerate(self.images, 1):
+            if number < first:
+                continue
+            if last is not None and number > last:
+                return
+            image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if image is None:
+                raise FrameSourceError(f"{path}: not a readable image")
+            yield number, image
+
+
+def _video_frames(path: Path, first: int, last: int | None):
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        raise FrameSourceError(f"{path}: not a readable video")
+    try:
+        number = 0
+        while last is None or number < last:
+            ok, image = capture.read()
+            if not ok:
+                if number == 0:
+                    raise FrameSourceError(f"{path}: no frame could be decoded")
+                return
+            number += 1
+            if number >= first:
+                yield number, image
+    finally:
+        capture.release()
+
+
+def _image_files(folder: Path) -> tuple[Path, ...]:
+    return tuple(sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES))
+
+
+def open_source(source: str | Path, video: str | Path | None = None) -> FrameSource:
+    """A video file, an image folder, or a sequence folder (img1/ or `video`)."""
+    source = Path(source)
+    if source.is_file():
+        if source.suffix.lower() not in VIDEO_SUFFIXES:
+            raise FrameSourceError(f"{source}: not a video file (expected one of {', '.join(VIDEO_SUFFIXES)})")
+        return FrameSource(source.stem, video=source)
+    if not source.is_dir():
+        raise FrameSourceError(f"{source}: no such file or folder")
+    if (source / "seqinfo.ini").is_file() or (source / "det").is_dir() or (source / "img1").is_dir():
+        im_dir = "img1"
+        if (source / "seqinfo.ini").is_file():
+            im_dir = read_seqinfo(source / "seqinfo.ini").im_dir
+        if (source / im_dir).is_dir() and _image_files(source / im_dir):
+            return FrameSource(source.name, images=_image_files(source / im_dir))
+        if video is not None:
+            if not Path(video).is_file():
+                raise FrameSourceError(f"{video}: no such video file")
+            return FrameSource(source.name, video=Path(video))
+        raise FrameSourceError(f"{source}: a sequence folder without {im_dir}/ images; pass --video PATH")
+    images = _image_files(source)
+    if not images:
+        raise FrameSourceError(f"{source}: no images ({', '.join(IMAGE_SUFFIXES)}) in the folder")
+    return FrameSource(source.name, images=images)
