@@ -207,7 +207,8 @@ def cmd_detect(args):
     count = write_det_file(args.out, rows, min_score=args.min_score)
     frames = timing.get("frames", 0)
     fps = frames / max(timing.get("detect", 0.0), 1e-9)
-    print(f"{source.name}: {frames} frames, {count} detections -> {args.out} ({fps:.1f} frames/s detecting)")
+    print(f"{source.name}: {frames} frames, {count} detections -> {args.out} "
+          f"({fps:.1f} frames/s detecting, JIT compilation included)")
     return 0
 
 

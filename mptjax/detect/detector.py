@@ -118,8 +118,9 @@ class SSDLiteDetector:
         out = [[], [], []]
         for start in range(0, len(stacked), self.batch_size):
             chunk = stacked[start : start + self.batch_size]
-            pad = self.batch_size - len(chunk)  # one compiled batch shape per image size
-            if pad and len(stacked) > self.batch_size:
+            # Pad to a power of two: a handful of compiled batch shapes per image size.
+            pad = min(1 << (len(chunk) - 1).bit_length(), self.batch_size) - len(chunk)
+            if pad > 0:
                 chunk = np.concatenate([chunk, np.repeat(chunk[-1:], pad, axis=0)])
             result = _ssdlite_forward(
                 self.params, jnp.asarray(chunk), self._anchors, self._model, tuple(self.meta["input_size"]),
