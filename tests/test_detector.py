@@ -153,3 +153,18 @@ def test_bad_sources_are_user_errors(tmp_path, capsys, ssdlite_cache, mot15):
         open_source(mot15 / "TUD-Campus")
     with pytest.raises(FrameSourceError, match="no images"):
         open_source(tmp_path)
+
+
+def test_weights_cli_converts_into_the_cache_and_refuses_foreign_graphs(tmp_path, monkeypatch, capsys):
+    from mptjax.detect.weights import installed_ssdlite_pb, load_weights
+
+    monkeypatch.setenv("MPTJAX_CACHE", str(tmp_path / "cache"))
+    assert main(["weights", "import-ssdlite"]) == 0  # finds the installed wheel's graph
+    params, meta = load_weights("ssdlite")
+    assert meta["source"] == str(installed_ssdlite_pb()) and meta["num_classes"] == 1
+    foreign = tmp_path / "foreign.pb"
+    foreign.write_bytes(b"\x00\x01garbage" * 100)
+    assert main(["weights", "import-ssdlite", "--pb", str(foreign)]) == 2
+    assert "foreign.pb" in capsys.readouterr().err
+    assert main(["weights", "import-ssdlite", "--pb", str(tmp_path / "nowhere.pb")]) == 2
+    assert "no such file" in capsys.readouterr().err
