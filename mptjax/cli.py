@@ -244,6 +244,40 @@ def cmd_eval_det(args):
     return 0
 
 
+def cmd_train_reid(args):
+    from mptjax.appearance import data as reid_data
+    from mptjax.appearance import train as reid_train
+    from mptjax.appearance.metrics import rank1_and_map, split_by_time
+
+    cfg = config.load(args.config, args.overrides, schema=reid_train.ReIDTrainConfig)
+    d = cfg.data
+    if d.market:
+        crops = reid_data.from_market_folder(Path(d.market))
+        held_out = None
+    else:
+        source = open_source(d.sequence, video=d.video or None)
+        gt = Path(d.sequence) / "gt" / "gt.txt"
+        crops = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.frames), d.min_height)
+        held_out = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.eval_frames), d.min_height)
+    print(f"{len(crops.crops)} crops of {crops.num_identities} identities", file=sys.stderr)
+    state = reid_train.train(cfg, crops, args.out, progress=None if args.quiet else sys.stderr)
+    variables = reid_train.net_variables(state)
+    meta = {"trained_on": d.market or f"{d.sequence} frames {d.frames}", "loss": cfg.train.loss,
+            "steps": cfg.train.steps, "seed": cfg.seed}
+    if held_out is not None:
+        first, last = parse_frame_range(d.eval_frames)
+        query, gallery = split_by_time(held_out.frames, held_out.labels, (first + (last or first)) // 2 + 1)
+        feats = reid_train.embed_crops(variables, held_out.crops)
+        rank1, mean_ap = rank1_and_map(feats[query], held_out.labels[query], feats[gallery], held_out.labels[gallery])
+        meta.update(eval_frames=d.eval_frames, rank1=rank1, mAP=mean_ap, queries=int(query.sum()),
+                    gallery=int(gallery.sum()))
+        print(f"held-out frames {d.eval_frames}: rank-1 {rank1:.3f}  mAP {mean_ap:.3f}")
+    reid_train.save_reid_weights(args.out / "reid.msgpack", variables, meta)
+    runs.write_json(args.out / "eval.json", meta)
+    print(f"weights -> {args.out / 'reid.msgpack'}")
+    return 0
+
+
 def cmd_demo(args):
     from mptjax.sim import SceneSpec, simulated_sequence
 
@@ -365,6 +399,16 @@ def build_parser():
     p.add_argument("--score-threshold", type=float, default=0.5, help="for recall/precision (default 0.5)")
     p.add_argument("--json", type=Path, help="also write the scores as JSON")
     p.set_defaults(func=cmd_eval_det)
+
+    p = sub.add_parser("train-reid", help="train the re-ID network (Table 1) on identity crops",
+                       description="Train on gt identity crops of a MOT sequence (or a Market-1501 "
+                       "folder) with optax; resumes from OUT/checkpoint.msgpack; writes metrics.jsonl, "
+                       "reid.msgpack and eval.json (rank-1 / mAP on held-out frames).")
+    p.add_argument("--config", type=Path, help="YAML training config (e.g. configs/reid.yaml)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train_reid)
 
     p = sub.add_parser("eval", help="score result files against ground truth (HOTA, CLEAR, IDF1)",
                        description="Score RESULTS_DIR/<seq>.txt against GT/<seq>/gt/gt.txt "

@@ -150,12 +150,15 @@ def _set_path(data, dotted, value):
     node[keys[-1]] = value
 
 
-def load(path=None, overrides=()):
+def load(path=None, overrides=(), schema=None):
     """Load a YAML config (or the defaults when ``path`` is None) and apply ``key=value`` overrides.
 
     Override values are parsed as YAML (``tracker.max_age=40``, ``association.gating_threshold=9``).
+    ``schema``: the dataclass to build (default ``Config``, the tracking config; training
+    configs pass their own).
     """
-    data = to_dict(Config())
+    schema = schema or Config
+    data = to_dict(schema())
     where = "config"
     if path is not None:
         path = Path(path)
@@ -172,7 +175,8 @@ def load(path=None, overrides=()):
         if not sep:
             raise ConfigError(f"--set {item!r}: expected key=value")
         _set_path(data, key.strip(), yaml.safe_load(raw))
-    return _validate(from_dict(Config, data, where))
+    cfg = from_dict(schema, data, where)
+    return _validate(cfg) if schema is Config else cfg
 
 
 def _merge(base, extra, where):

@@ -1,0 +1,241 @@
+"""Training the re-ID net: a pure `train_step` over a `TrainState`, cosine-softmax or triplet loss.
+
+    mptjax train-reid --config configs/reid.yaml [--set train.steps=200] [--out DIR]
+
+The run directory gets `config.yaml`, `metrics.jsonl` (one JSON object per logged step),
+`checkpoint.msgpack` (resumed from when present: same seed, same batches, same result) and,
+at the end, `reid.msgpack` (the network's variables only) and `eval.json` (rank-1, mAP).
+Batches are P identities x K crops drawn by a NumPy generator seeded with (seed, step), so a
+resumed run draws exactly the batches an uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Literal
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import serialization
+from flax.training import train_state
+
+from mptjax import config as config_lib
+from mptjax.appearance.data import IdentityCrops
+from mptjax.appearance.reid import FEATURE_DIM, ReIDNet
+from mptjax.io.atomic import write_bytes, write_text
+
+
+@dataclasses.dataclass(frozen=True)
+class ReIDData:
+    """Where identity crops come from: a MOT sequence with gt (frames from img1/ or video),
+    or a Market-1501-style folder (`market`)."""
+
+    sequence: str = "../shared/data/mot15/PETS09-S2L1"
+    video: str = "../shared/data/video/PETS09-S2L1.avi"
+    frames: str = "1-300"
+    eval_frames: str = "301-397"   # query/gallery split by time inside this range
+    market: str = ""               # a folder of <pid>_c<cam>*.jpg crops instead
+    min_height: float = 20.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ReIDOptim:
+    loss: Literal["cosine_softmax", "triplet"] = "cosine_softmax"
+    steps: int = 600
+    identities_per_batch: int = 8   # P
+    crops_per_identity: int = 4     # K
+    learning_rate: float = 1e-3
+    warmup_steps: int = 50
+    weight_decay: float = 1e-4
+    triplet_margin: float = 0.3
+    log_every: int = 20
+    checkpoint_every: int = 100
+
+
+@dataclasses.dataclass(frozen=True)
+class ReIDTrainConfig:
+    seed: int = 0
+    data: ReIDData = dataclasses.field(default_factory=ReIDData)
+    train: ReIDOptim = dataclasses.field(default_factory=ReIDOptim)
+
+
+class CosineSoftmaxHead(nn.Module):
+    """Logits = kappa * cos(feature, class direction), kappa learned (Wojke & Bewley 2018)."""
+
+    num_classes: int
+
+    @nn.compact
+    def __call__(self, features: jax.Array) -> jax.Array:
+        weights = self.param("weights", nn.initializers.normal(0.01), (features.shape[-1], self.num_classes))
+        raw_scale = self.param("raw_scale", nn.initializers.constant(3.0), ())
+        directions = weights / jnp.maximum(jnp.linalg.norm(weights, axis=0, keepdims=True), 1e-12)
+        return nn.softplus(raw_scale) * features @ directions
+
+
+class ReIDTrainer(nn.Module):
+    """The network plus its training head; only `net`'s variables ship."""
+
+    num_classes: int
+
+    def setup(self):
+        self.net = ReIDNet()
+        self.head = CosineSoftmaxHead(self.num_classes)
+
+    def __call__(self, crops, train: bool = False):
+        features = self.net(crops, train)
+        return features, self.head(features)
+
+
+class TrainState(train_state.TrainState):
+    batch_stats: dict
+
+
+def batch_hard_triplet(features, labels, margin):
+    """Hardest positive and negative per anchor, cosine distance; mean hinge loss."""
+    dist = 1.0 - features @ features.T
+    same = labels[:, None] == labels[None, :]
+    hardest_pos = jnp.max(jnp.where(same, dist, -jnp.inf), axis=1)
+    hardest_neg = jnp.min(jnp.where(same, jnp.inf, dist), axis=1)
+    return jnp.mean(jax.nn.relu(margin + hardest_pos - hardest_neg))
+
+
+def augment(key, crops):
+    """uint8 crops [N, H, W, 3] -> float [0, 1] with random flip, shift (+-4 px) and colour jitter."""
+    n, h, w, _ = crops.shape
+    k_flip, k_shift, k_gain, k_bias = jax.random.split(key, 4)
+    x = crops.astype(jnp.float32) / 255.0
+    flip = jax.random.bernoulli(k_flip, 0.5, (n,))
+    x = jnp.where(flip[:, None, None, None], x[:, :, ::-1], x)
+    padded = jnp.pad(x, ((0, 0), (4, 4), (4, 4), (0, 0)), mode="edge")
+    offsets = jax.random.randint(k_shift, (n, 2), 0, 9)
+    x = jax.vmap(lambda img, o: jax.lax.dynamic_slice(img, (o[0], o[1], 0), (h, w, 3)))(padded, offsets)
+    gain = jax.random.uniform(k_gain, (n, 1, 1, 3), minval=0.7, maxval=1.3)
+    bias = jax.random.uniform(k_bias, (n, 1, 1, 1), minval=-0.1, maxval=0.1)
+    return jnp.clip(x * gain + bias, 0.0, 1.0)
+
+
+def create_state(cfg: ReIDTrainConfig, num_classes: int, key) -> TrainState:
+    model = ReIDTrainer(num_classes)
+    variables = model.init(key, jnp.zeros((2, 128, 64, 3)), train=False)
+    o = cfg.train
+    schedule = optax.warmup_cosine_decay_schedule(0.0, o.learning_rate, o.warmup_steps, max(o.steps, o.warmup_steps + 1))
+    tx = optax.adamw(schedule, weight_decay=o.weight_decay)
+    return TrainState.create(apply_fn=model.apply, params=variables["params"], tx=tx,
+                             batch_stats=variables["batch_stats"])
+
+
+def train_step(state: TrainState, crops, labels, key, loss: str, margin: float):
+    """One optimiser step on uint8 crops [N, 128, 64, 3] and labels [N] -> (state, metrics)."""
+    k_aug, k_drop = jax.random.split(key)
+    x = augment(k_aug, crops)
+
+    def objective(params):
+        (features, logits), updates = state.apply_fn(
+            {"params": params, "batch_stats": state.batch_stats}, x, train=True,
+            rngs={"dropout": k_drop}, mutable=["batch_stats"])
+        if loss == "triplet":
+            value = batch_hard_triplet(features, labels, margin)
+        else:
+            value = optax.softmax_cross_entropy_with_integer_labels(logits, labels).mean()
+        accuracy = jnp.mean(jnp.argmax(logits, -1) == labels)
+        return value, (updates["batch_stats"], accuracy)
+
+    (value, (batch_stats, accuracy)), grads = jax.value_and_grad(objective, has_aux=True)(state.params)
+    state = state.apply_gradients(grads=grads, batch_stats=batch_stats)
+    return state, {"loss": value, "accuracy": accuracy}
+
+
+_train_step = jax.jit(train_step, static_argnames=("loss", "margin"))
+
+
+def sample_batch(data: IdentityCrops, seed: int, step: int, p: int, k: int) -> np.ndarray:
+    """Indices of P identities x K crops (with replacement where an identity has < K)."""
+    rng = np.random.default_rng([seed, step])
+    ids = rng.choice(data.num_identities, size=min(p, data.num_identities), replace=False)
+    out = []
+    for i in ids:
+        members = np.flatnonzero(data.labels == i)
+        out.append(rng.choice(members, size=k, replace=len(members) < k))
+    return np.concatenate(out)
+
+
+def net_variables(state: TrainState) -> dict:
+    """The shippable part: the network's params and batch statistics."""
+    return {"params": state.params["net"], "batch_stats": state.batch_stats["net"]}
+
+
+@jax.jit
+def _embed_apply(variables, crops):
+    return ReIDNet().apply(variables, crops.astype(jnp.float32) / 255.0, train=False)
+
+
+def embed_crops(variables: dict, crops: np.ndarray, batch: int = 64) -> np.ndarray:
+    """uint8 RGB crops [N, 128, 64, 3] -> unit features [N, 128] (inference mode)."""
+    out = [np.asarray(_embed_apply(variables, jnp.asarray(crops[i : i + batch])))
+           for i in range(0, len(crops), batch)]
+    return np.concatenate(out) if out else np.zeros((0, FEATURE_DIM), np.float32)
+
+
+def save_checkpoint(path: Path, state: TrainState, step: int):
+    payload = {"step": step, "params": state.params, "batch_stats": state.batch_stats, "opt_state": state.opt_state}
+    write_bytes(path, serialization.to_bytes(payload))
+
+
+def restore_checkpoint(path: Path, state: TrainState) -> tuple[TrainState, int]:
+    template = {"step": 0, "params": state.params, "batch_stats": state.batch_stats, "opt_state": state.opt_state}
+    payload = serialization.from_bytes(template, path.read_bytes())
+    state = state.replace(params=payload["params"], batch_stats=payload["batch_stats"],
+                          opt_state=payload["opt_state"], step=int(payload["step"]))
+    return state, int(payload["step"])
+
+
+def save_reid_weights(path: Path, variables: dict, meta: dict):
+    """The network's variables as float16 msgpack (half the size; features change < 1e-3)."""
+    half = jax.tree.map(lambda a: np.asarray(a, np.float16), variables)
+    write_bytes(path, serialization.msgpack_serialize({"variables": half, "meta": meta}))
+
+
+def load_reid_weights(path: Path) -> tuple[dict, dict]:
+    payload = serialization.msgpack_restore(Path(path).read_bytes())
+    return jax.tree.map(lambda a: np.asarray(a, np.float32), payload["variables"]), payload["meta"]
+
+
+def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.stderr) -> TrainState:
+    """Trains (or resumes) into `out`; returns the final state. Writes metrics as it goes."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "config.yaml", config_lib.dump(cfg))
+    o = cfg.train
+    state = create_state(cfg, data.num_identities, jax.random.key(cfg.seed))
+    checkpoint, start = out / "checkpoint.msgpack", 0
+    if checkpoint.is_file():
+        state, start = restore_checkpoint(checkpoint, state)
+    log = open(out / "metrics.jsonl", "a" if start else "w")
+    began = time.perf_counter()
+    try:
+        for step in range(start, o.steps):
+            idx = sample_batch(data, cfg.seed, step, o.identities_per_batch, o.crops_per_identity)
+            key = jax.random.fold_in(jax.random.key(cfg.seed), step)
+            state, metrics = _train_step(state, jnp.asarray(data.crops[idx]), jnp.asarray(data.labels[idx]), key,
+                                         o.loss, o.triplet_margin)
+            if (step + 1) % o.log_every == 0 or step + 1 == o.steps:
+                record = {"step": step + 1, **{k: float(v) for k, v in metrics.items()},
+                          "seconds": round(time.perf_counter() - began, 2)}
+                log.write(json.dumps(record) + "\n")
+                log.flush()
+                if progress is not None:
+                    print(f"\rstep {step + 1}/{o.steps}  loss {record['loss']:.3f}  "
+                          f"acc {record['accuracy']:.2f}", end="", file=progress, flush=True)
+            if (step + 1) % o.checkpoint_every == 0 or step + 1 == o.steps:
+                save_checkpoint(checkpoint, state, step + 1)
+    finally:
+        log.close()
+        if progress is not None:
+            print(file=progress)
+    return state
