@@ -17,6 +17,7 @@ import jax
 import numpy as np
 
 from mptjax import config, runs
+from mptjax.appearance.describe import AppearanceError
 from mptjax.config import ConfigError
 from mptjax.detect import DETECTORS, ImageError, WeightsError, load_detector
 from mptjax.detect.graphdef import GraphDefError
@@ -31,7 +32,7 @@ from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
 from mptjax.tracker import use_synchronous_cpu_dispatch
 
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError, WeightsError,
-               GraphDefError, FrameSourceError, ImageError)
+               GraphDefError, FrameSourceError, ImageError, AppearanceError)
 
 EXAMPLES = """examples:
   mptjax demo
@@ -74,7 +75,8 @@ def cmd_track(args):
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
     record = runs.track_run(args.seq_dirs, cfg, args.out, _frames(args.frames), args.eval,
-                            progress=None if args.quiet else sys.stderr, devices=devices)
+                            progress=None if args.quiet else sys.stderr, devices=devices,
+                            video=args.video)
     t = record["timing"]
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
           f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
@@ -325,6 +327,8 @@ def build_parser():
     p.add_argument("--eval", action="store_true",
                    help="score against SEQ_DIR/gt/gt.txt where it exists; writes metrics.json")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--video", type=Path, help="the frames of a SEQ_DIR without img1/ (needed by "
+                   "appearance configs), e.g. ../shared/data/video/PETS09-S2L1.avi")
     p.add_argument("--shard", action="store_true",
                    help="shard the streams over all local JAX devices (their number must "
                    "divide the number of sequences)")

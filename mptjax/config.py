@@ -56,6 +56,19 @@ class Linking:
 
 
 @dataclass(frozen=True)
+class Appearance:
+    """Where appearance comes from when the association weighs it.
+
+    Re-ID features: from the detection files' extra columns (``reid_weights: ""``), or computed
+    from the frames by the re-ID net (``builtin``: the weights shipped with mptjax, trained
+    on PETS09-S2L1 frames 1-300; or a path to a ``reid.msgpack``). Hand-made cues are always
+    computed from the frames, for the cues ``association.cues`` weighs or gates.
+    """
+
+    reid_weights: str = ""
+
+
+@dataclass(frozen=True)
 class Config:
     """Everything that determines a tracking run."""
 
@@ -64,6 +77,7 @@ class Config:
     tracker: TrackerParams = field(default_factory=TrackerParams)
     association: StepParams = field(default_factory=StepParams)
     linking: Linking = field(default_factory=Linking)
+    appearance: Appearance = field(default_factory=Appearance)
 
 
 def _check_value(value, annotation, where):
@@ -129,6 +143,9 @@ def _validate(cfg):
         (min(a.weight_motion, a.weight_iou, a.weight_appearance) >= 0,
          "association.weight_* must be >= 0"),
         (a.kalman.min_height > 0, "association.kalman.min_height must be > 0"),
+        (0.0 <= a.cues.momentum < 1.0, "association.cues.momentum must be in [0, 1)"),
+        (min(getattr(a.cues, f.name) for f in dataclasses.fields(a.cues)) >= 0,
+         "association.cues.* must be >= 0"),
         (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
         (cfg.linking.max_gap >= 1, "linking.max_gap must be >= 1"),
     ]

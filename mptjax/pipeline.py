@@ -16,6 +16,7 @@ import numpy as np
 
 from mptjax.detections import filter_detections
 from mptjax.io import mot
+from mptjax.io.frames import FrameSource, FrameSourceError, open_source
 from mptjax.linking import link
 from mptjax.tracker import Tracker
 
@@ -32,6 +33,7 @@ class MotSequence:
     gt_path: Path | None
     first_frame: int = 1
     last_frame: int = 0          # inclusive; 0 until set from the sequence length
+    images: FrameSource | None = None   # the frames (img1/ or a video), when there are any
 
     @property
     def num_frames(self):
@@ -51,11 +53,12 @@ def parse_frame_range(text):
     return first, last
 
 
-def load_sequence(seq_dir, frames=None, detections=None):
+def load_sequence(seq_dir, frames=None, detections=None, video=None):
     """Read a MOTChallenge sequence folder.
 
     frames: optional (first, last) to track a part of the sequence (last None: to the end).
     detections: optional path to a det file other than ``SEQ_DIR/det/det.txt``.
+    video: the sequence's frames as a video, for folders without ``img1/`` (appearance).
     """
     seq_dir = Path(seq_dir)
     if not seq_dir.is_dir():
@@ -76,8 +79,14 @@ def load_sequence(seq_dir, frames=None, detections=None):
     if first > last:
         raise SequenceError(f"{seq_dir}: frames {first}-{last} are outside 1-{info.length}")
     gt = seq_dir / "gt" / "gt.txt"
+    try:
+        images = open_source(seq_dir, video=video)
+    except FrameSourceError:
+        if video is not None:
+            raise
+        images = None   # motion-only tracking needs no frames
     return MotSequence(info.name or seq_dir.name, info, dets, gt if gt.is_file() else None,
-                       first, last)
+                       first, last, images)
 
 
 @dataclass
@@ -136,7 +145,52 @@ class _StopOnInterrupt:
         return False
 
 
-def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
+def appearance_inputs(sequences, cfg):
+    """Per sequence the feature rows [N, F + C] the config asks for, or None; and (F, C).
+
+    Re-ID features come from the det files, or from the frames with ``appearance.reid_weights``;
+    cues always from the frames. A config that needs frames a sequence lacks is an error.
+    """
+    from mptjax.appearance import describe
+    from mptjax.core.cues import CUE_DIM
+
+    a = cfg.association
+    with_cues = bool(a.cues.used())
+    compute_reid = a.weight_appearance > 0 and cfg.appearance.reid_weights != ""
+    file_features = a.weight_appearance > 0 and not compute_reid
+    if file_features:
+        missing = [s.name for s in sequences if s.detections.features is None]
+        if missing:
+            warnings.warn(f"association.weight_appearance > 0, but the detections of "
+                          f"{', '.join(missing)} carry no features (and appearance.reid_weights is "
+                          "empty): tracking without re-ID features", stacklevel=3)
+            file_features = False
+        dims = {s.detections.features.shape[1] for s in sequences} if file_features else set()
+        if len(dims) > 1:
+            raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")
+    if not (with_cues or compute_reid or file_features):
+        return None, 0, 0
+    if with_cues or compute_reid:
+        no_frames = [s.name for s in sequences if s.images is None]
+        if no_frames:
+            raise SequenceError(f"this config uses appearance from frames, but {', '.join(no_frames)} "
+                                "has no img1/ folder: pass --video PATH")
+    variables = describe.reid_variables(cfg.appearance.reid_weights) if compute_reid else None
+    rows = []
+    for s in sequences:
+        d = s.detections
+        parts = [d.features] if file_features else []
+        if with_cues or compute_reid:
+            wanted = (d.scores >= cfg.detections.min_confidence) & (d.frames >= s.first_frame) \
+                & (d.frames <= s.last_frame)
+            parts.append(describe.describe_detections(s.images, d.frames, d.tlwh, wanted, s.first_frame,
+                                                      s.last_frame, variables, with_cues))
+        rows.append(np.concatenate(parts, axis=1).astype(np.float32))
+    cue_dim = CUE_DIM if with_cues else 0
+    return rows, rows[0].shape[1] - cue_dim, cue_dim
+
+
+def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearance=None):
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
     Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers; with
@@ -144,20 +198,12 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
     after the current frame and returns what was tracked so far (``Timing.interrupted``);
     a second Ctrl-C interrupts at once.
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
+    appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
     """
-    features = [s.detections.features for s in sequences]
-    wants_features = cfg.association.weight_appearance > 0
-    use_features = wants_features and all(f is not None for f in features)
-    if wants_features and not use_features:
-        missing = [s.name for s, f in zip(sequences, features) if f is None]
-        warnings.warn(f"association.weight_appearance > 0, but the detections of "
-                      f"{', '.join(missing)} carry no features: tracking on motion only",
-                      stacklevel=2)
-    dims = {f.shape[1] for f in features if f is not None}
-    if use_features and len(dims) > 1:
-        raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")
+    features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg)
+    use_features = features is not None
     tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences),
-                      feature_dim=dims.pop() if use_features else 0, devices=devices)
+                      feature_dim=feature_dim, cue_dim=cue_dim, devices=devices)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(s.num_frames for s in sequences)
     rows = [[] for _ in sequences]
@@ -175,7 +221,7 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None):
                 d = seq.detections
                 dets, kept = filter_detections(np.c_[d.tlwh[sl], d.scores[sl]], cfg.detections)
                 batch.append(dets)
-                feats.append(d.features[sl][kept] if use_features else None)
+                feats.append(features[i][sl][kept] if use_features else None)
             start = time.perf_counter()
             out = tracker.step(batch, feats if use_features else None, active)
             timing.tracker_s += time.perf_counter() - start

@@ -81,7 +81,7 @@ def score_tables(tables, benchmark="auto"):
 
 
 def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, devices=None,
-              command=None, group_size=None, ray_address=None):
+              command=None, group_size=None, ray_address=None, video=None):
     """Track sequence folders and write a run directory.
 
     All sequences run as one batch of streams, or with ``group_size`` in groups of that
@@ -90,9 +90,12 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json and, with ``score`` and ground
     truth present, OUT/metrics.json (scored from the written files). Returns the run record.
     A run stopped by Ctrl-C writes its partial results and says so in run.json, unscored.
+    ``video``: the frames of the one sequence folder given, when it has no ``img1/``.
     """
     out_dir = Path(out_dir)
-    seqs = [load_sequence(d, frames) for d in seq_dirs]
+    if video is not None and len(seq_dirs) != 1:
+        raise SequenceError(f"--video names the frames of one sequence; {len(seq_dirs)} were given")
+    seqs = [load_sequence(d, frames, video=video) for d in seq_dirs]
     names = [s.name for s in seqs]
     if len(set(names)) != len(names):
         raise SequenceError(f"two sequences share a name: {names}")
@@ -105,7 +108,8 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     for seq in seqs:
         mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
     record = {"sequences": {s.name: {"dir": str(Path(d).resolve()),
-                                     "frames": [s.first_frame, s.last_frame]}
+                                     "frames": [s.first_frame, s.last_frame],
+                                     "video": str(Path(video).resolve()) if video else None}
                             for s, d in zip(seqs, seq_dirs)},
               "frames": list(frames) if frames else None,
               "group_size": group_size, "ray_address": ray_address,
@@ -145,9 +149,10 @@ def rerun(run_dir, out_dir, progress=None):
     old = read_run(run_dir)
     cfg = config.load(Path(run_dir) / "config.yaml")
     seq_dirs = [v["dir"] for v in old["sequences"].values()]
+    videos = [v.get("video") for v in old["sequences"].values()]
     frames = tuple(old["frames"]) if old.get("frames") else None
     new = track_run(seq_dirs, cfg, out_dir, frames, score="metrics" in old, progress=progress,
-                    command=sys.argv)
+                    command=sys.argv, video=videos[0] if len(videos) == 1 else None)
     return old, new
 
 

@@ -114,20 +114,22 @@ class Tracker:
       params: life cycle and output (``TrackerParams``).
       association: jitted-step parameters (``StepParams``).
       num_streams: S.
-      feature_dim: F, the appearance feature size, or 0 for motion only.
+      feature_dim: F, the re-ID feature size, or 0 for none (features are made unit norm).
+      cue_dim: C, the hand-made cue vector size (``core.cues.CUE_DIM``), or 0 for none;
+        each detection's features row is then its F re-ID values followed by its C cues.
       capacity: initial track slots per stream (grows by doubling when needed).
       devices: optional list of JAX devices to shard the stream axis over (S must be a
         multiple of their number); results are the same as unsharded.
     """
 
     def __init__(self, params=TrackerParams(), association=StepParams(), num_streams=1,
-                 feature_dim=0, capacity=32, devices=None):
+                 feature_dim=0, capacity=32, devices=None, cue_dim=0):
         self.params, self.association = params, association
-        self.num_streams, self.feature_dim = num_streams, feature_dim
+        self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
         budget = params.budget if feature_dim else 0
         self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
-                                                         feature_dim))
+                                                         feature_dim, cue_dim))
         self.life = Lifecycle.empty(num_streams, capacity)
         self.next_id = np.ones(num_streams, np.int64)
         self.frame = np.zeros(num_streams, np.int64)
@@ -167,28 +169,30 @@ class Tracker:
         boxes = np.zeros((self.num_streams, size, 4))   # float64 on the host: outputs keep
         scores = np.zeros((self.num_streams, size))     # the input's digits; device gets float32
         mask = np.zeros((self.num_streams, size), bool)
-        feats = np.zeros((self.num_streams, size, self.feature_dim), np.float32)
+        width = self.feature_dim + self.cue_dim
+        feats = np.zeros((self.num_streams, size, width), np.float32)
         for s, d in enumerate(dets):
             boxes[s, :len(d)], scores[s, :len(d)], mask[s, :len(d)] = d[:, :4], d[:, 4], True
-            if self.feature_dim:
+            if width:
                 f = np.asarray(features[s], np.float32)
-                if f.shape != (len(d), self.feature_dim) and not (len(d) == 0 and f.size == 0):
-                    raise ValueError(f"stream {s}: features must be [{len(d)}, "
-                                     f"{self.feature_dim}] (one row per detection), "
-                                     f"got shape {f.shape}")
+                if f.shape != (len(d), width) and not (len(d) == 0 and f.size == 0):
+                    raise ValueError(f"stream {s}: features must be [{len(d)}, {width}] "
+                                     f"(one row per detection), got shape {f.shape}")
                 if not np.isfinite(f).all():
                     raise ValueError(f"stream {s}: features of detection "
                                      f"{int(np.argwhere(~np.isfinite(f))[0, 0])} are not finite")
-                f = f.reshape(len(d), self.feature_dim)
-                norm = np.linalg.norm(f, axis=1, keepdims=True)
-                feats[s, :len(d)] = f / np.maximum(norm, 1e-12)
+                f = f.reshape(len(d), width)
+                embedding = f[:, :self.feature_dim]
+                norm = np.linalg.norm(embedding, axis=1, keepdims=True)
+                feats[s, :len(d), :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
+                feats[s, :len(d), self.feature_dim:] = f[:, self.feature_dim:]
         return boxes, scores, mask, feats
 
     def step(self, detections, features=None, active=None):
         """Advance every stream by one frame.
 
         detections: S arrays [D_s, 5] (x, y, w, h, score; px), possibly empty.
-        features: S arrays [D_s, F] when ``feature_dim`` > 0, else None.
+        features: S arrays [D_s, F + C] when ``feature_dim`` or ``cue_dim`` > 0, else None.
         active: optional [S] bool; inactive streams (ended, or not started) are left untouched.
         Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score) that became
         final in this step. Rows carry their frame number: with ``emit_tentative`` and
@@ -198,10 +202,11 @@ class Tracker:
         if len(detections) != self.num_streams:
             raise ValueError(f"expected detections for {self.num_streams} streams, "
                              f"got {len(detections)}")
-        if self.feature_dim and features is None:
-            raise ValueError("this tracker was built with feature_dim > 0: pass features")
-        if not self.feature_dim and features is not None:
-            raise ValueError("features given, but this tracker was built with feature_dim=0")
+        wants = self.feature_dim + self.cue_dim
+        if wants and features is None:
+            raise ValueError("this tracker was built with feature_dim or cue_dim > 0: pass features")
+        if not wants and features is not None:
+            raise ValueError("features given, but this tracker was built with feature_dim=0, cue_dim=0")
         active = np.ones(self.num_streams, bool) if active is None else np.asarray(active, bool)
         boxes, scores, det_mask, feats = self._pad_inputs(detections, features)
         det_mask &= active[:, None]

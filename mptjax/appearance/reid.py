@@ -32,7 +32,7 @@ class ResidualBlock(nn.Module):
 
     @nn.compact
     def __call__(self, x: jax.Array, train: bool) -> jax.Array:
-        norm = lambda name: nn.BatchNorm(use_running_average=not train, momentum=0.9, name=name)  # noqa: E731
+        norm = lambda name: nn.BatchNorm(use_running_average=not train, momentum=0.9, name=name)
         y = nn.elu(norm("bn_1")(x))
         shortcut = x
         if self.stride != 1 or x.shape[-1] != self.features:
@@ -52,7 +52,7 @@ class ReIDNet(nn.Module):
 
     @nn.compact
     def __call__(self, crops: jax.Array, train: bool = False) -> jax.Array:
-        norm = lambda name: nn.BatchNorm(use_running_average=not train, momentum=0.9, name=name)  # noqa: E731
+        norm = lambda name: nn.BatchNorm(use_running_average=not train, momentum=0.9, name=name)
         x = crops - 0.5
         x = nn.elu(norm("bn_conv_1")(nn.Conv(32, (3, 3), padding="SAME", use_bias=False, name="conv_1")(x)))
         x = nn.elu(norm("bn_conv_2")(nn.Conv(32, (3, 3), padding="SAME", use_bias=False, name="conv_2")(x)))

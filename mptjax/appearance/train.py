@@ -216,26 +216,25 @@ def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.std
     checkpoint, start = out / "checkpoint.msgpack", 0
     if checkpoint.is_file():
         state, start = restore_checkpoint(checkpoint, state)
-    log = open(out / "metrics.jsonl", "a" if start else "w")
     began = time.perf_counter()
-    try:
-        for step in range(start, o.steps):
-            idx = sample_batch(data, cfg.seed, step, o.identities_per_batch, o.crops_per_identity)
-            key = jax.random.fold_in(jax.random.key(cfg.seed), step)
-            state, metrics = _train_step(state, jnp.asarray(data.crops[idx]), jnp.asarray(data.labels[idx]), key,
-                                         o.loss, o.triplet_margin)
-            if (step + 1) % o.log_every == 0 or step + 1 == o.steps:
-                record = {"step": step + 1, **{k: float(v) for k, v in metrics.items()},
-                          "seconds": round(time.perf_counter() - began, 2)}
-                log.write(json.dumps(record) + "\n")
-                log.flush()
-                if progress is not None:
-                    print(f"\rstep {step + 1}/{o.steps}  loss {record['loss']:.3f}  "
-                          f"acc {record['accuracy']:.2f}", end="", file=progress, flush=True)
-            if (step + 1) % o.checkpoint_every == 0 or step + 1 == o.steps:
-                save_checkpoint(checkpoint, state, step + 1)
-    finally:
-        log.close()
-        if progress is not None:
-            print(file=progress)
+    with open(out / "metrics.jsonl", "a" if start else "w") as log:
+        try:
+            for step in range(start, o.steps):
+                idx = sample_batch(data, cfg.seed, step, o.identities_per_batch, o.crops_per_identity)
+                key = jax.random.fold_in(jax.random.key(cfg.seed), step)
+                state, metrics = _train_step(state, jnp.asarray(data.crops[idx]), jnp.asarray(data.labels[idx]),
+                                             key, o.loss, o.triplet_margin)
+                if (step + 1) % o.log_every == 0 or step + 1 == o.steps:
+                    record = {"step": step + 1, **{k: float(v) for k, v in metrics.items()},
+                              "seconds": round(time.perf_counter() - began, 2)}
+                    log.write(json.dumps(record) + "\n")
+                    log.flush()
+                    if progress is not None:
+                        print(f"\rstep {step + 1}/{o.steps}  loss {record['loss']:.3f}  "
+                              f"acc {record['accuracy']:.2f}", end="", file=progress, flush=True)
+                if (step + 1) % o.checkpoint_every == 0 or step + 1 == o.steps:
+                    save_checkpoint(checkpoint, state, step + 1)
+        finally:
+            if progress is not None:
+                print(file=progress)
     return state

@@ -11,10 +11,10 @@ from flax import struct
 
 @struct.dataclass
 class TrackState:
-    """Shapes: S streams, T track slots, B gallery budget, F feature size.
+    """Shapes: S streams, T track slots, B gallery budget, F feature size, C cue size.
 
     Motion-only trackers (B or F zero) carry no gallery: its three fields are None, so the
-    jitted functions neither take nor copy them.
+    jitted functions neither take nor copy them; likewise `cues` without hand-made cues.
     """
 
     mean: jnp.ndarray                 # [S, T, 8]    Kalman mean (cx, cy, a, h, velocities)
@@ -22,10 +22,15 @@ class TrackState:
     gallery: jnp.ndarray | None       # [S, T, B, F] last B appearance features (unit norm)
     gallery_len: jnp.ndarray | None   # [S, T] int32, features stored (<= B)
     gallery_pos: jnp.ndarray | None   # [S, T] int32, next ring-buffer slot to write
+    cues: jnp.ndarray | None = None   # [S, T, C] running hand-made cues (``core.cues`` layout)
 
     @property
     def has_gallery(self):
         return self.gallery is not None
+
+    @property
+    def has_cues(self):
+        return self.cues is not None
 
     @property
     def shape(self):
@@ -39,17 +44,18 @@ class TrackState:
         return jnp.arange(budget) < self.gallery_len[..., None]
 
 
-def empty_state(num_streams, capacity, budget=0, feature_dim=0):
+def empty_state(num_streams, capacity, budget=0, feature_dim=0, cue_dim=0):
     """All slots free. Covariances are identities so that padding is always well-posed."""
     s, t = num_streams, capacity
-    motion = TrackState(mean=jnp.zeros((s, t, 8), jnp.float32),
-                        cov=jnp.broadcast_to(jnp.eye(8, dtype=jnp.float32), (s, t, 8, 8)),
-                        gallery=None, gallery_len=None, gallery_pos=None)
+    state = TrackState(mean=jnp.zeros((s, t, 8), jnp.float32),
+                       cov=jnp.broadcast_to(jnp.eye(8, dtype=jnp.float32), (s, t, 8, 8)),
+                       gallery=None, gallery_len=None, gallery_pos=None,
+                       cues=jnp.zeros((s, t, cue_dim), jnp.float32) if cue_dim else None)
     if budget == 0 or feature_dim == 0:
-        return motion
-    return motion.replace(gallery=jnp.zeros((s, t, budget, feature_dim), jnp.float32),
-                          gallery_len=jnp.zeros((s, t), jnp.int32),
-                          gallery_pos=jnp.zeros((s, t), jnp.int32))
+        return state
+    return state.replace(gallery=jnp.zeros((s, t, budget, feature_dim), jnp.float32),
+                         gallery_len=jnp.zeros((s, t), jnp.int32),
+                         gallery_pos=jnp.zeros((s, t), jnp.int32))
 
 
 def grow(state, capacity):
@@ -58,8 +64,9 @@ def grow(state, capacity):
     if extra <= 0:
         return state
     budget, dim = state.gallery.shape[2:] if state.has_gallery else (0, 0)
-    fresh = empty_state(state.shape[0], extra, budget, dim)
+    cue_dim = state.cues.shape[-1] if state.has_cues else 0
+    fresh = empty_state(state.shape[0], extra, budget, dim, cue_dim)
     fields = ("mean", "cov") + (("gallery", "gallery_len", "gallery_pos")
-                                if state.has_gallery else ())
+                                if state.has_gallery else ()) + (("cues",) if state.has_cues else ())
     return state.replace(**{f: jnp.concatenate([getattr(state, f), getattr(fresh, f)], axis=1)
                             for f in fields})

@@ -13,9 +13,35 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from mptjax.core import costs, kalman
+from mptjax.core import costs, cues, kalman
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
+
+
+@dataclass(frozen=True)
+class CueParams:
+    """Hand-made cue terms (``core.cues``): weight in the fused cascade cost (0: unused) and
+    gate (a pair whose term exceeds it is infeasible; 0: no gate), and how fast the track's
+    running cues follow its detections."""
+
+    weight_rgb: float = 0.0
+    gate_rgb: float = 0.0
+    weight_hsv: float = 0.0
+    gate_hsv: float = 0.0
+    weight_cbtf: float = 0.0
+    gate_cbtf: float = 0.0
+    weight_colour: float = 0.0
+    gate_colour: float = 0.0
+    weight_area: float = 0.0
+    gate_area: float = 0.0
+    weight_neighbours: float = 0.0
+    gate_neighbours: float = 0.0
+    momentum: float = 0.8          # running cue = momentum * running + (1 - momentum) * detection
+
+    def used(self):
+        """Names of the cues with a weight or a gate."""
+        return tuple(name for name in cues.COST_NAMES
+                     if getattr(self, f"weight_{name}") > 0 or getattr(self, f"gate_{name}") > 0)
 
 
 @dataclass(frozen=True)
@@ -31,6 +57,7 @@ class StepParams:
     min_iou: float = 0.05                           # cascade gate: IoU > this (0: no gate)
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
+    cues: CueParams = field(default_factory=CueParams)
 
 
 @partial(jax.jit, static_argnames="params")
@@ -38,7 +65,8 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
-    features [S, D, F] (F may be 0).
+    features [S, D, F + C]: re-ID features (F = the gallery's, may be 0) then cues (C = the
+    state's cue size, may be 0).
     Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
     pairs are ``costs.INFEASIBLE``.
     """
@@ -53,13 +81,27 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
     allowed = pairs & (d2 <= params.gating_threshold)
     if params.min_iou > 0:
         allowed &= iou_cost < 1.0 - params.min_iou
-    if state.has_gallery and features.shape[-1] > 0:
-        app = costs.appearance_cost(state.gallery, state.gallery_mask, features)
+    embedding, det_cues = split_features(state, features)
+    if state.has_gallery and embedding.shape[-1] > 0:
+        app = costs.appearance_cost(state.gallery, state.gallery_mask, embedding)
         terms["appearance"], weights["appearance"] = app, params.weight_appearance
         allowed &= app <= params.max_appearance_distance
+    if state.has_cues:
+        for name, term in cues.cue_costs(state.cues, det_cues, params.cues.used()).items():
+            terms[name], weights[name] = term, getattr(params.cues, f"weight_{name}")
+            gate_at = getattr(params.cues, f"gate_{name}")
+            if gate_at > 0:
+                allowed &= term <= gate_at
     cascade = costs.gate(costs.fuse(terms, weights), allowed)
     iou_stage = costs.gate(iou_cost, pairs & (iou_cost <= params.max_iou_distance))
     return state.replace(mean=mean, cov=cov), cascade, iou_stage
+
+
+def split_features(state, features):
+    """[..., D, F + C] -> (re-ID part [..., D, F], cue part [..., D, C]), sizes from the state."""
+    cue_dim = state.cues.shape[-1] if state.has_cues else 0
+    split = features.shape[-1] - cue_dim
+    return features[..., :split], features[..., split:]
 
 
 @partial(jax.jit, static_argnames="params")
@@ -80,7 +122,13 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
-    if not state.has_gallery or features.shape[-1] == 0:
+    embedding, det_cues = split_features(state, features)
+    if state.has_cues:
+        m = params.cues.momentum
+        seen = gather(det_cues, matched_det)
+        running = jnp.where(matched[..., None], m * state.cues + (1 - m) * seen, state.cues)
+        state = state.replace(cues=jnp.where(started[..., None], gather(det_cues, new_det), running))
+    if not state.has_gallery or embedding.shape[-1] == 0:
         return state
 
     # Galleries are ring buffers of the last B features; a new track starts an empty one.
@@ -89,7 +137,7 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     length = jnp.where(started, 0, state.gallery_len)
     pos = jnp.where(started, 0, state.gallery_pos)
     budget = state.gallery.shape[2]
-    row = gather(features, source)                                          # [S, T, F]
+    row = gather(embedding, source)                                         # [S, T, F]
     slot = jax.nn.one_hot(pos, budget, dtype=bool) & writes[..., None]      # [S, T, B]
     gallery = jnp.where(slot[..., None], row[..., None, :], state.gallery)
     return state.replace(

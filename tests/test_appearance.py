@@ -1,0 +1,216 @@
+"""Appearance: the re-ID net's Table 1 shapes, crops, the hand-made cues on hand-made crops,
+cue fusion in the jitted step, training (loss falls, seed-determinism, resume) and metrics."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mptjax.appearance.crops import extract_crops
+from mptjax.appearance.data import IdentityCrops
+from mptjax.appearance.metrics import rank1_and_map, split_by_time
+from mptjax.appearance.reid import ReIDNet
+from mptjax.appearance.train import (
+    ReIDOptim,
+    ReIDTrainConfig,
+    load_reid_weights,
+    net_variables,
+    save_reid_weights,
+    train,
+)
+from mptjax.core import cues, step
+from mptjax.core import state as track_state
+from mptjax.core.costs import INFEASIBLE
+from mptjax.core.step import CueParams, StepParams
+
+
+def test_reid_net_follows_table_1():
+    net = ReIDNet()
+    x = jnp.zeros((2, 128, 64, 3))
+    variables = net.init(jax.random.key(0), x)
+    shapes = {}
+    captured = net.apply(variables, x, capture_intermediates=True, mutable=["intermediates"])[1]
+    inter = captured["intermediates"]
+    for name in ("conv_1", "conv_2"):
+        shapes[name] = inter[name]["__call__"][0].shape
+    for i in range(4, 10):
+        shapes[f"residual_{i}"] = inter[f"residual_{i}"]["__call__"][0].shape
+    assert shapes["conv_1"] == shapes["conv_2"] == (2, 128, 64, 32)
+    assert shapes["residual_4"] == shapes["residual_5"] == (2, 64, 32, 32)   # after max-pool /2
+    assert shapes["residual_6"] == shapes["residual_7"] == (2, 32, 16, 64)
+    assert shapes["residual_8"] == shapes["residual_9"] == (2, 16, 8, 128)
+    assert variables["params"]["dense_10"]["kernel"].shape == (16 * 8 * 128, 128)
+    assert "bn_dense" in variables["batch_stats"]
+
+
+def test_features_are_unit_norm():
+    net = ReIDNet()
+    crops = jax.random.uniform(jax.random.key(1), (5, 128, 64, 3))
+    variables = net.init(jax.random.key(0), crops)
+    feats = net.apply(variables, crops)
+    np.testing.assert_allclose(np.linalg.norm(feats, axis=1), 1.0, atol=1e-5)
+
+
+def test_crops_cover_the_box_and_survive_boxes_outside_the_frame():
+    frame = np.zeros((100, 200, 3), np.uint8)
+    frame[20:60, 50:70] = (0, 0, 255)   # a red (BGR) person-shaped block
+    crop = np.asarray(extract_crops(frame, np.array([[50, 20, 20, 40]], np.float32)))[0]
+    assert crop.shape == (128, 64, 3)
+    assert crop[64, 32, 0] > 0.9 and crop[64, 32, 2] < 0.1           # RGB: red in the middle
+    outside = np.asarray(extract_crops(frame, np.array([[-50, -30, 40, 80], [190, 90, 0, 0]], np.float32)))
+    assert np.isfinite(outside).all() and outside.min() >= 0 and outside.max() <= 1
+
+
+def _solid(rgb, n=1, size=(128, 64)):
+    return jnp.broadcast_to(jnp.asarray(rgb, jnp.float32), (n, *size, 3))
+
+
+def _cue_vectors(crops):
+    tlwh = jnp.tile(jnp.asarray([[10.0, 10.0, 32.0, 64.0]]), (len(crops), 1))
+    return cues.describe(crops, tlwh, jnp.ones(len(crops), bool))
+
+
+def test_histogram_and_colour_cues_tell_colours_apart():
+    rng = np.random.default_rng(0)
+    noise = lambda: jnp.asarray(rng.normal(0, 0.03, (1, 128, 64, 3)), jnp.float32)
+    red_a, red_b = jnp.clip(_solid((0.8, 0.1, 0.1)) + noise(), 0, 1), jnp.clip(_solid((0.8, 0.1, 0.1)) + noise(), 0, 1)
+    blue = jnp.clip(_solid((0.1, 0.2, 0.8)) + noise(), 0, 1)
+    track = _cue_vectors(red_a)
+    dets = _cue_vectors(jnp.concatenate([red_b, blue]))
+    for name in ("rgb", "hsv", "cbtf", "colour"):
+        same, other = np.asarray(cues.COSTS[name](track, dets))[0]
+        assert same < other, name
+    dominant = np.asarray(dets[:, cues.CUE_SLICES["dominant"]])
+    names = list(cues.NAMED_COLOURS)
+    assert [names[i] for i in np.asarray(cues.nearest_named_colour(dominant))] == ["red", "blue"]
+
+
+def test_cbtf_makes_a_darkened_copy_match_its_original():
+    ramp = jnp.linspace(0.2, 0.9, 128)[None, :, None, None] * jnp.asarray([1.0, 0.7, 0.4])
+    original = jnp.broadcast_to(ramp, (1, 128, 64, 3))
+    darker = original * 0.55
+    track, det = _cue_vectors(original), _cue_vectors(darker)
+    plain = float(cues.histogram_cost(track, det, "rgb")[0, 0])
+    transferred = float(cues.cbtf_cost(track, det)[0, 0])
+    assert transferred < 0.35 * plain
+    # and a different colour stays far after the transfer
+    other = _cue_vectors(jnp.broadcast_to(ramp[..., ::-1], (1, 128, 64, 3)) * 0.55)
+    assert float(cues.cbtf_cost(track, other)[0, 0]) > 2 * transferred
+
+
+def test_area_and_neighbour_cues():
+    boxes = jnp.asarray([[0, 0, 20, 40], [30, 0, 20, 40], [300, 0, 20, 40]], jnp.float32)
+    pattern = cues.neighbour_pattern(boxes, jnp.ones(3, bool))
+    np.testing.assert_allclose(pattern[0], [30 / 40, cues.FAR, cues.FAR], rtol=1e-5)
+    alone = cues.neighbour_pattern(boxes[:1], jnp.ones(1, bool))
+    np.testing.assert_allclose(alone, [[cues.FAR] * 3])
+    crops = _solid((0.5, 0.5, 0.5), 3)
+    vectors = cues.describe(crops, boxes, jnp.ones(3, bool))
+    np.testing.assert_allclose(vectors[:, cues.CUE_SLICES["area"]][:, 0], 800.0)
+    bigger = vectors.at[1, cues.CUE_SLICES["area"]].set(3200.0)
+    area = np.asarray(cues.area_cost(vectors[:1], bigger))[0]
+    np.testing.assert_allclose(area[:2], [0.0, np.log(4.0)], atol=1e-6)
+
+
+def test_fused_cost_is_the_weighted_sum_of_its_terms():
+    rng = np.random.default_rng(3)
+    s, t, d = 1, 3, 2
+    state = track_state.empty_state(s, t, 0, 0, cues.CUE_DIM)
+    boxes = np.array([[[100, 100, 30, 60], [108, 102, 30, 60]]], np.float32)
+    track_cues = rng.uniform(0.01, 1, (s, t, cues.CUE_DIM)).astype(np.float32)
+    det_cues = rng.uniform(0.01, 1, (s, d, cues.CUE_DIM)).astype(np.float32)
+    state = state.replace(cues=jnp.asarray(track_cues))
+    from mptjax.core.boxes import tlwh_to_xyah
+
+    mean = np.zeros((s, t, 8), np.float32)
+    mean[..., :4] = np.asarray(tlwh_to_xyah(jnp.asarray(np.repeat(boxes[:, :1], t, axis=1))))
+    state = state.replace(mean=jnp.asarray(mean))
+    valid, mask = np.ones((s, t), bool), np.ones((s, d), bool)
+    weights = {"weight_rgb": 0.3, "weight_cbtf": 0.2, "weight_area": 0.7, "weight_neighbours": 0.1}
+    base = StepParams(min_iou=0.0)
+    with_cues = StepParams(min_iou=0.0, cues=CueParams(**weights))
+    _, plain, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, base)
+    _, fused, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, with_cues)
+    terms = cues.cue_costs(state.cues, jnp.asarray(det_cues))
+    expected = np.asarray(plain) + sum(w * np.asarray(terms[k.removeprefix("weight_")]) for k, w in weights.items())
+    feasible = np.asarray(plain) < INFEASIBLE
+    assert feasible.any()
+    np.testing.assert_allclose(np.asarray(fused)[feasible], expected[feasible], rtol=1e-5)
+    # a gate turns pairs whose term exceeds it infeasible
+    gated = StepParams(min_iou=0.0, cues=CueParams(gate_area=1e-9))
+    _, cost, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, gated)
+    assert (np.asarray(cost)[np.asarray(terms["area"]) > 1e-9] >= INFEASIBLE).all()
+
+
+def _toy_identities(n_ids=4, per_id=6):
+    rng = np.random.default_rng(0)
+    colours = rng.uniform(0, 255, (n_ids, 3))
+    crops = np.clip(colours[:, None, None, None, :] + rng.normal(0, 20, (n_ids, per_id, 128, 64, 3)), 0, 255)
+    labels = np.repeat(np.arange(n_ids), per_id)
+    frames = np.tile(np.arange(1, per_id + 1), n_ids)
+    return IdentityCrops(crops.reshape(-1, 128, 64, 3).astype(np.uint8), labels, frames)
+
+
+@pytest.mark.parametrize("loss", ["cosine_softmax", "triplet"])
+def test_training_lowers_the_loss_and_is_deterministic(tmp_path, loss):
+    data = _toy_identities()
+    cfg = ReIDTrainConfig(train=ReIDOptim(loss=loss, steps=6, identities_per_batch=4, crops_per_identity=2,
+                                          warmup_steps=1, learning_rate=3e-3, log_every=1, checkpoint_every=3))
+    state = train(cfg, data, tmp_path / "a", progress=None)
+    log = [__import__("json").loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    assert len(log) == 6
+    assert np.mean([r["loss"] for r in log[-2:]]) < np.mean([r["loss"] for r in log[:2]])
+    again = train(cfg, data, tmp_path / "b", progress=None)
+    same = jax.tree.map(lambda a, b: bool(np.array_equal(a, b)), net_variables(state), net_variables(again))
+    assert all(jax.tree.leaves(same))
+
+
+def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatch):
+    from mptjax.appearance import train as train_module
+
+    data = _toy_identities()
+    cfg = ReIDTrainConfig(train=ReIDOptim(steps=4, identities_per_batch=4, crops_per_identity=2,
+                                          warmup_steps=1, checkpoint_every=2, log_every=1))
+    whole = train(cfg, data, tmp_path / "whole", progress=None)
+    real_step, calls = train_module._train_step, []
+
+    def crash_on_third(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # killed after the step-2 checkpoint
+        return real_step(*args, **kwargs)
+
+    monkeypatch.setattr(train_module, "_train_step", crash_on_third)
+    with pytest.raises(KeyboardInterrupt):
+        train(cfg, data, tmp_path / "resumed", progress=None)
+    monkeypatch.setattr(train_module, "_train_step", real_step)
+    resumed = train(cfg, data, tmp_path / "resumed", progress=None)
+    assert int(resumed.step) == int(whole.step) == 4
+    same = jax.tree.map(lambda x, y: bool(np.array_equal(x, y)), net_variables(whole), net_variables(resumed))
+    assert all(jax.tree.leaves(same))
+    steps = [__import__("json").loads(line)["step"]
+             for line in (tmp_path / "resumed" / "metrics.jsonl").read_text().splitlines()]
+    assert steps == [1, 2, 3, 4]
+
+
+def test_weights_round_trip_in_half_precision(tmp_path):
+    net = ReIDNet()
+    crops = jax.random.uniform(jax.random.key(1), (3, 128, 64, 3))
+    variables = net.init(jax.random.key(0), crops)
+    save_reid_weights(tmp_path / "w.msgpack", variables, {"note": "test"})
+    loaded, meta = load_reid_weights(tmp_path / "w.msgpack")
+    assert meta == {"note": "test"}
+    np.testing.assert_allclose(net.apply(loaded, crops), net.apply(variables, crops), atol=2e-3)
+
+
+def test_rank1_and_map_on_a_hand_case():
+    q = np.array([[1.0, 0.0], [0.0, 1.0]])
+    g = np.array([[0.9, 0.1], [0.1, 0.9], [0.95, 0.05]])
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    rank1, mean_ap = rank1_and_map(q, np.array([0, 1]), g, np.array([0, 1, 1]))
+    # query 0 (label 0): g2 (label 1) ranks first, g0 second: AP 1/2.
+    # query 1 (label 1): g1 (hit), g0 (miss), g2 (hit): AP (1 + 2/3) / 2 = 5/6.
+    assert rank1 == 0.5 and mean_ap == pytest.approx((0.5 + 5 / 6) / 2)
+    query, gallery = split_by_time(np.array([1, 2, 8, 9, 3]), np.array([0, 1, 0, 1, 2]), 5)
+    assert query.tolist() == [True, True, False, False, False]
+    assert gallery.tolist() == [False, False, True, True, False]
