@@ -32,19 +32,14 @@ association:
   min_iou: 0.05              # cascade gate: IoU with the predicted box > 0.05 (0: no gate)
   max_appearance_distance: 0.2
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)
-  cues:                      # hand-made cues (need frames): weight 0 and gate 0 = unused
-    weight_rgb: 0.0          # Bhattacharyya distance of RGB histograms
-    gate_rgb: 0.0
-    weight_hsv: 0.0          # ... of HSV histograms
-    gate_hsv: 0.0
-    weight_cbtf: 0.0         # RGB histograms after the cumulative brightness transfer
-    gate_cbtf: 0.0
-    weight_colour: 0.0       # dominant colour and its nearest named colour
-    gate_colour: 0.0
-    weight_area: 0.0         # |log area ratio| to the track's running area
-    gate_area: 0.0
-    weight_neighbours: 0.0   # distances to the nearest people, in box heights
-    gate_neighbours: 0.0
+  iou_stage_appearance: false  # also apply max_appearance_distance in the IoU stage
+  cues:                      # hand-made cues (need frames); weight 0 and gate 0: unused
+    rgb: {weight: 0.0, gate: 0.0}         # Bhattacharyya distance of RGB histograms
+    hsv: {weight: 0.0, gate: 0.0}         # ... of HSV histograms
+    cbtf: {weight: 0.0, gate: 0.0}        # RGB histograms after the brightness transfer
+    colour: {weight: 0.0, gate: 0.0}      # dominant colour and its nearest named colour
+    area: {weight: 0.0, gate: 0.0}        # |log area ratio| to the track's running area
+    neighbours: {weight: 0.0, gate: 0.0}  # distances to the nearest people, in box heights
     momentum: 0.8            # running cues follow detections at 1 - momentum
 linking:                   # offline tracklet linking after tracking (off: see README)
   enabled: false

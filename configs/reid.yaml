@@ -9,6 +9,8 @@ data:
   eval_frames: 301-397
   market: ''
   min_height: 20.0
+  copies: 3              # each gt box plus 2 jittered copies (detector-like boxes)
+  box_jitter: 0.15
 train:
   loss: cosine_softmax
   steps: 400

@@ -259,7 +259,8 @@ def cmd_train_reid(args):
     else:
         source = open_source(d.sequence, video=d.video or None)
         gt = Path(d.sequence) / "gt" / "gt.txt"
-        crops = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.frames), d.min_height)
+        crops = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.frames), d.min_height,
+                                            copies=d.copies, box_jitter=d.box_jitter, seed=cfg.seed)
         held_out = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.eval_frames), d.min_height)
     print(f"{len(crops.crops)} crops of {crops.num_identities} identities", file=sys.stderr)
     state = reid_train.train(cfg, crops, args.out, progress=None if args.quiet else sys.stderr)

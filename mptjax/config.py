@@ -144,8 +144,8 @@ def _validate(cfg):
          "association.weight_* must be >= 0"),
         (a.kalman.min_height > 0, "association.kalman.min_height must be > 0"),
         (0.0 <= a.cues.momentum < 1.0, "association.cues.momentum must be in [0, 1)"),
-        (min(getattr(a.cues, f.name) for f in dataclasses.fields(a.cues)) >= 0,
-         "association.cues.* must be >= 0"),
+        (all(min(getattr(a.cues, n).weight, getattr(a.cues, n).gate) >= 0 for n in a.cues.used()),
+         "association.cues.*.weight and .gate must be >= 0"),
         (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
         (cfg.linking.max_gap >= 1, "linking.max_gap must be >= 1"),
     ]

@@ -21,7 +21,7 @@ from mptjax.appearance.train import (
 from mptjax.core import cues, step
 from mptjax.core import state as track_state
 from mptjax.core.costs import INFEASIBLE
-from mptjax.core.step import CueParams, StepParams
+from mptjax.core.step import CueParams, CueTerm, StepParams
 
 
 def test_reid_net_follows_table_1():
@@ -126,18 +126,18 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     mean[..., :4] = np.asarray(tlwh_to_xyah(jnp.asarray(np.repeat(boxes[:, :1], t, axis=1))))
     state = state.replace(mean=jnp.asarray(mean))
     valid, mask = np.ones((s, t), bool), np.ones((s, d), bool)
-    weights = {"weight_rgb": 0.3, "weight_cbtf": 0.2, "weight_area": 0.7, "weight_neighbours": 0.1}
+    weights = {"rgb": 0.3, "cbtf": 0.2, "area": 0.7, "neighbours": 0.1}
     base = StepParams(min_iou=0.0)
-    with_cues = StepParams(min_iou=0.0, cues=CueParams(**weights))
+    with_cues = StepParams(min_iou=0.0, cues=CueParams(**{k: CueTerm(weight=w) for k, w in weights.items()}))
     _, plain, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, base)
     _, fused, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, with_cues)
     terms = cues.cue_costs(state.cues, jnp.asarray(det_cues))
-    expected = np.asarray(plain) + sum(w * np.asarray(terms[k.removeprefix("weight_")]) for k, w in weights.items())
+    expected = np.asarray(plain) + sum(w * np.asarray(terms[k]) for k, w in weights.items())
     feasible = np.asarray(plain) < INFEASIBLE
     assert feasible.any()
     np.testing.assert_allclose(np.asarray(fused)[feasible], expected[feasible], rtol=1e-5)
     # a gate turns pairs whose term exceeds it infeasible
-    gated = StepParams(min_iou=0.0, cues=CueParams(gate_area=1e-9))
+    gated = StepParams(min_iou=0.0, cues=CueParams(area=CueTerm(gate=1e-9)))
     _, cost, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, gated)
     assert (np.asarray(cost)[np.asarray(terms["area"]) > 1e-9] >= INFEASIBLE).all()
 
@@ -214,3 +214,22 @@ def test_rank1_and_map_on_a_hand_case():
     query, gallery = split_by_time(np.array([1, 2, 8, 9, 3]), np.array([0, 1, 0, 1, 2]), 5)
     assert query.tolist() == [True, True, False, False, False]
     assert gallery.tolist() == [False, False, True, True, False]
+
+
+def test_track_with_appearance_needs_frames_and_uses_the_video(tmp_path, mot15, pets_video, capsys):
+    from mptjax.cli import main
+    from mptjax.io import mot
+
+    pets = mot15 / "PETS09-S2L1"
+    appearance = ["--config", "configs/appearance.yaml"]
+    assert main(["track", str(pets), "--frames", "1-20", "--out", str(tmp_path / "a"), "--quiet", *appearance]) == 2
+    assert "pass --video" in capsys.readouterr().err
+    assert main(["track", str(pets), "--frames", "1-20", "--video", str(pets_video), "--out", str(tmp_path / "b"),
+                 "--quiet", *appearance, "--set", "association.cues.area.weight=0.5"]) == 0
+    rows = mot.read_results(tmp_path / "b" / "PETS09-S2L1.txt")
+    assert len(rows) > 50 and set(rows[:, 0].astype(int)) <= set(range(1, 21))
+    record = __import__("json").loads((tmp_path / "b" / "run.json").read_text())
+    assert record["sequences"]["PETS09-S2L1"]["video"].endswith("PETS09-S2L1.avi")
+    assert main(["track", str(pets), "--video", str(tmp_path / "none.avi"), "--out", str(tmp_path / "c"),
+                 "--quiet", *appearance]) == 2
+    assert "none.avi" in capsys.readouterr().err

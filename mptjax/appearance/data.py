@@ -53,9 +53,21 @@ def crops_of_boxes(source: FrameSource, frames: np.ndarray, tlwh: np.ndarray, fi
     return out
 
 
+def jitter_boxes(tlwh: np.ndarray, amount: float, rng: np.random.Generator) -> np.ndarray:
+    """Moves each box's centre and scales its size by up to `amount` of its size: detector-like
+    boxes from gt boxes, so that the net learns from crops as loose as those it will see."""
+    centre = tlwh[:, :2] + tlwh[:, 2:] / 2 + rng.uniform(-amount, amount, (len(tlwh), 2)) * tlwh[:, 2:]
+    size = tlwh[:, 2:] * np.exp(rng.uniform(-amount, amount, (len(tlwh), 2)))
+    return np.concatenate([centre - size / 2, size], axis=1)
+
+
 def from_mot_sequence(source: FrameSource, gt_path: Path, first: int, last: int, min_height: float = 20.0,
-                      min_visible: float = 0.0) -> IdentityCrops:
-    """Crops of the gt boxes of frames first..last (flag != 0, height >= min_height)."""
+                      min_visible: float = 0.0, copies: int = 1, box_jitter: float = 0.0,
+                      seed: int = 0) -> IdentityCrops:
+    """Crops of the gt boxes of frames first..last (flag != 0, height >= min_height).
+
+    `copies` > 1 adds jittered copies of every box (`jitter_boxes`, seeded by `seed`).
+    """
     gt = mot.read_ground_truth(gt_path)
     keep = (gt[:, 0] >= first) & (gt[:, 0] <= last) & (gt[:, 6] != 0) & (gt[:, 5] >= min_height)
     if gt.shape[1] > 8 and min_visible > 0:
@@ -63,9 +75,11 @@ def from_mot_sequence(source: FrameSource, gt_path: Path, first: int, last: int,
     gt = gt[keep]
     if len(gt) == 0:
         raise FrameSourceError(f"{gt_path}: no usable gt boxes in frames {first}-{last}")
-    frames = gt[:, 0].astype(int)
-    crops = crops_of_boxes(source, frames, gt[:, 2:6], first, last)
-    _, labels = np.unique(gt[:, 1].astype(int), return_inverse=True)
+    rng = np.random.default_rng(seed)
+    boxes = [gt[:, 2:6]] + [jitter_boxes(gt[:, 2:6], box_jitter, rng) for _ in range(copies - 1)]
+    frames = np.tile(gt[:, 0].astype(int), copies)
+    crops = crops_of_boxes(source, frames, np.concatenate(boxes), first, last)
+    _, labels = np.unique(np.tile(gt[:, 1].astype(int), copies), return_inverse=True)
     return IdentityCrops(crops, labels, frames)
 
 

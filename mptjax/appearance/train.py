@@ -43,6 +43,8 @@ class ReIDData:
     eval_frames: str = "301-397"   # query/gallery split by time inside this range
     market: str = ""               # a folder of <pid>_c<cam>*.jpg crops instead
     min_height: float = 20.0
+    copies: int = 1                # crops per gt box: the box itself plus jittered copies
+    box_jitter: float = 0.0        # jitter of the copies, as a fraction of the box size
 
 
 @dataclasses.dataclass(frozen=True)

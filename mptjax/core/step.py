@@ -19,29 +19,37 @@ from mptjax.core.kalman import CHI2INV95, KalmanParams
 
 
 @dataclass(frozen=True)
-class CueParams:
-    """Hand-made cue terms (``core.cues``): weight in the fused cascade cost (0: unused) and
-    gate (a pair whose term exceeds it is infeasible; 0: no gate), and how fast the track's
-    running cues follow its detections."""
+class CueTerm:
+    """One hand-made cue in the association: its weight in the fused cascade cost (0: not
+    added) and its gate (pairs whose term exceeds it are infeasible; 0: no gate)."""
 
-    weight_rgb: float = 0.0
-    gate_rgb: float = 0.0
-    weight_hsv: float = 0.0
-    gate_hsv: float = 0.0
-    weight_cbtf: float = 0.0
-    gate_cbtf: float = 0.0
-    weight_colour: float = 0.0
-    gate_colour: float = 0.0
-    weight_area: float = 0.0
-    gate_area: float = 0.0
-    weight_neighbours: float = 0.0
-    gate_neighbours: float = 0.0
-    momentum: float = 0.8          # running cue = momentum * running + (1 - momentum) * detection
+    weight: float = 0.0
+    gate: float = 0.0
+
+    @property
+    def used(self):
+        return self.weight > 0 or self.gate > 0
+
+
+def _term():
+    return field(default_factory=CueTerm)
+
+
+@dataclass(frozen=True)
+class CueParams:
+    """The cues of ``core.cues``, each a ``CueTerm``, and how fast the running cues follow."""
+
+    rgb: CueTerm = _term()          # Bhattacharyya distance of RGB histograms
+    hsv: CueTerm = _term()          # ... of HSV histograms
+    cbtf: CueTerm = _term()         # RGB histograms after the cumulative brightness transfer
+    colour: CueTerm = _term()       # dominant colour and its nearest named colour
+    area: CueTerm = _term()         # |log area ratio| to the track's running area
+    neighbours: CueTerm = _term()   # distances to the nearest people, in box heights
+    momentum: float = 0.8           # running cue = momentum * running + (1 - momentum) * detection
 
     def used(self):
         """Names of the cues with a weight or a gate."""
-        return tuple(name for name in cues.COST_NAMES
-                     if getattr(self, f"weight_{name}") > 0 or getattr(self, f"gate_{name}") > 0)
+        return tuple(name for name in cues.COST_NAMES if getattr(self, name).used)
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,7 @@ class StepParams:
     min_iou: float = 0.05                           # cascade gate: IoU > this (0: no gate)
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
+    iou_stage_appearance: bool = False              # also apply the appearance gate there
     cues: CueParams = field(default_factory=CueParams)
 
 
@@ -88,12 +97,15 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
         allowed &= app <= params.max_appearance_distance
     if state.has_cues:
         for name, term in cues.cue_costs(state.cues, det_cues, params.cues.used()).items():
-            terms[name], weights[name] = term, getattr(params.cues, f"weight_{name}")
-            gate_at = getattr(params.cues, f"gate_{name}")
-            if gate_at > 0:
-                allowed &= term <= gate_at
+            setting = getattr(params.cues, name)
+            terms[name], weights[name] = term, setting.weight
+            if setting.gate > 0:
+                allowed &= term <= setting.gate
     cascade = costs.gate(costs.fuse(terms, weights), allowed)
-    iou_stage = costs.gate(iou_cost, pairs & (iou_cost <= params.max_iou_distance))
+    iou_allowed = pairs & (iou_cost <= params.max_iou_distance)
+    if params.iou_stage_appearance and "appearance" in terms:
+        iou_allowed &= terms["appearance"] <= params.max_appearance_distance
+    iou_stage = costs.gate(iou_cost, iou_allowed)
     return state.replace(mean=mean, cov=cov), cascade, iou_stage
 
 

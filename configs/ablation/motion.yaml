@@ -1,0 +1,1 @@
+# Ablation: motion only (= configs/default.yaml).

@@ -1,0 +1,16 @@
+# Full appearance: re-ID features (the shipped weights) + all hand-made cues, computed from
+# the frames (img1/ or --video). Chosen on PETS09-S2L1 frames 1-300 only, with
+# `python3 experiments/appearance.py --tune` and the probes in README "Appearance".
+appearance:
+  reid_weights: builtin
+association:
+  weight_appearance: 1.0
+  max_appearance_distance: 0.3   # cosine distance gate (re-ID trained with box jitter)
+  iou_stage_appearance: true     # the gate also guards the IoU stage (1-frame gaps, tentatives)
+  cues:
+    rgb: {weight: 0.2, gate: 0.0}
+    hsv: {weight: 0.2, gate: 0.0}
+    cbtf: {weight: 0.2, gate: 0.0}
+    colour: {weight: 0.2, gate: 0.0}
+    area: {weight: 1.0, gate: 0.5}       # |log area ratio| <= 0.5
+    neighbours: {weight: 0.5, gate: 0.0}

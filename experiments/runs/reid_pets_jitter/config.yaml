@@ -1,0 +1,21 @@
+seed: 0
+data:
+  sequence: ../shared/data/mot15/PETS09-S2L1
+  video: ../shared/data/video/PETS09-S2L1.avi
+  frames: 1-300
+  eval_frames: 301-397
+  market: ''
+  min_height: 20.0
+  copies: 3
+  box_jitter: 0.15
+train:
+  loss: cosine_softmax
+  steps: 400
+  identities_per_batch: 8
+  crops_per_identity: 4
+  learning_rate: 0.001
+  warmup_steps: 50
+  weight_decay: 0.0001
+  triplet_margin: 0.3
+  log_every: 20
+  checkpoint_every: 50
