@@ -81,7 +81,8 @@ def full_appearance(seq, reid_weights="builtin"):
                                 ("rgb", "hsv", "cbtf", "colour", "area", "neighbours")])
     start = time.perf_counter()
     rows, _, _ = appearance_inputs([seq], everything)
-    wanted = int((seq.detections.scores >= everything.detections.min_confidence).sum())
+    d = seq.detections
+    wanted = int(((d.scores >= everything.detections.min_confidence) & (d.frames <= seq.last_frame)).sum())
     return rows[0], time.perf_counter() - start, wanted
 
 

@@ -84,7 +84,7 @@ def test_empty_detections_still_run(tmp_path):
 
 
 def test_appearance_config_without_features_warns(tmp_path, mot15):
-    with pytest.warns(UserWarning, match="carry no features: tracking on motion only"):
+    with pytest.warns(UserWarning, match="carry no features.*tracking without re-ID features"):
         assert main(["track", str(mot15 / "TUD-Campus"), "--config", "configs/deepsort.yaml",
                      "--out", str(tmp_path / "o"), "--quiet"]) == 0
 
