@@ -7,7 +7,9 @@ data:
   video: ../shared/data/video/PETS09-S2L1.avi
   frames: 1-300
   eval_frames: 301-397
-  market: ''
+  market: ''             # or a Market-1501-style folder of <pid>_c<cam>*.jpg crops
+  tracklets: ''          # or, self-supervised, a results file of ours on this sequence
+  min_track_length: 10
   min_height: 20.0
   copies: 3              # each gt box plus 2 jittered copies (detector-like boxes)
   box_jitter: 0.15

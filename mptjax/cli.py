@@ -253,19 +253,25 @@ def cmd_train_reid(args):
 
     cfg = config.load(args.config, args.overrides, schema=reid_train.ReIDTrainConfig)
     d = cfg.data
+    held_out = None
     if d.market:
         crops = reid_data.from_market_folder(Path(d.market))
-        held_out = None
     else:
         source = open_source(d.sequence, video=d.video or None)
         gt = Path(d.sequence) / "gt" / "gt.txt"
-        crops = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.frames), d.min_height,
-                                            copies=d.copies, box_jitter=d.box_jitter, seed=cfg.seed)
-        held_out = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.eval_frames), d.min_height)
+        first, last = parse_frame_range(d.frames)
+        if d.tracklets:
+            crops = reid_data.from_tracklets(source, mot.read_results(d.tracklets), first, last or 10**9,
+                                             d.min_track_length)
+        else:
+            crops = reid_data.from_mot_sequence(source, gt, first, last, d.min_height,
+                                                copies=d.copies, box_jitter=d.box_jitter, seed=cfg.seed)
+        if gt.is_file() and d.eval_frames:
+            held_out = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.eval_frames), d.min_height)
     print(f"{len(crops.crops)} crops of {crops.num_identities} identities", file=sys.stderr)
     state = reid_train.train(cfg, crops, args.out, progress=None if args.quiet else sys.stderr)
     variables = reid_train.net_variables(state)
-    meta = {"trained_on": d.market or f"{d.sequence} frames {d.frames}", "loss": cfg.train.loss,
+    meta = {"trained_on": d.market or d.tracklets or f"{d.sequence} frames {d.frames}", "loss": cfg.train.loss,
             "steps": cfg.train.steps, "seed": cfg.seed}
     if held_out is not None:
         first, last = parse_frame_range(d.eval_frames)

@@ -233,3 +233,39 @@ def test_track_with_appearance_needs_frames_and_uses_the_video(tmp_path, mot15, 
     assert main(["track", str(pets), "--video", str(tmp_path / "none.avi"), "--out", str(tmp_path / "c"),
                  "--quiet", *appearance]) == 2
     assert "none.avi" in capsys.readouterr().err
+
+
+def test_identity_sources_market_folder_and_tracklets(tmp_path, pets_video):
+    import cv2
+
+    from mptjax.appearance.data import from_market_folder, from_tracklets
+    from mptjax.io.frames import open_source
+
+    for name, colour in (("0002_c1s1_000451_03.jpg", 40), ("0002_c2s1_000301_01.jpg", 60),
+                         ("0007_c1s1_000551_01.jpg", 200), ("-1_c1s1_000401_03.jpg", 90)):
+        cv2.imwrite(str(tmp_path / name), np.full((128, 64, 3), colour, np.uint8))
+    market = from_market_folder(tmp_path)
+    assert market.crops.shape == (3, 128, 64, 3) and market.labels.tolist() == [0, 0, 1]
+    # two of our own tracks over frames 1-12; only the one lasting >= 10 frames is kept
+    rows = [[f, 1, 100, 100, 30, 80, 1] for f in range(1, 13)] + [[f, 2, 300, 120, 30, 80, 1] for f in range(1, 5)]
+    crops = from_tracklets(open_source(pets_video), np.array(rows, float), 1, 12, min_length=10)
+    assert len(crops.crops) == 12 and crops.num_identities == 1 and crops.frames.tolist() == list(range(1, 13))
+    assert crops.crops.std() > 0  # real pixels from the video
+
+
+def test_train_reid_cli_writes_a_run_directory(tmp_path, mot15, pets_video):
+    import json
+
+    from mptjax.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train-reid", "--config", "configs/reid.yaml", "--out", str(out), "--quiet",
+                 "--set", f"data.sequence={mot15 / 'PETS09-S2L1'}", "--set", f"data.video={pets_video}",
+                 "--set", "data.frames=1-40", "--set", "data.eval_frames=41-80", "--set", "data.copies=1",
+                 "--set", "train.steps=2", "--set", "train.log_every=1"]) == 0
+    for name in ("config.yaml", "metrics.jsonl", "checkpoint.msgpack", "reid.msgpack", "eval.json"):
+        assert (out / name).is_file(), name
+    result = json.loads((out / "eval.json").read_text())
+    assert 0.0 <= result["rank1"] <= 1.0 and result["queries"] > 0
+    variables, meta = load_reid_weights(out / "reid.msgpack")
+    assert meta["steps"] == 2 and "net" not in variables["params"]

@@ -34,14 +34,17 @@ from mptjax.io.atomic import write_bytes, write_text
 
 @dataclasses.dataclass(frozen=True)
 class ReIDData:
-    """Where identity crops come from: a MOT sequence with gt (frames from img1/ or video),
-    or a Market-1501-style folder (`market`)."""
+    """Where identity crops come from: a MOT sequence's gt (frames from img1/ or video), a
+    Market-1501-style folder (`market`), or -- self-supervised -- the tracks of our own results
+    file on that sequence's frames (`tracklets`, no gt needed)."""
 
     sequence: str = "../shared/data/mot15/PETS09-S2L1"
     video: str = "../shared/data/video/PETS09-S2L1.avi"
     frames: str = "1-300"
     eval_frames: str = "301-397"   # query/gallery split by time inside this range
     market: str = ""               # a folder of <pid>_c<cam>*.jpg crops instead
+    tracklets: str = ""            # or a results file of ours: each long track is an identity
+    min_track_length: int = 10     # frames a track needs to count as an identity
     min_height: float = 20.0
     copies: int = 1                # crops per gt box: the box itself plus jittered copies
     box_jitter: float = 0.0        # jitter of the copies, as a fraction of the box size
