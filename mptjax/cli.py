@@ -59,7 +59,8 @@ def _add_config_args(p):
 def _add_run_args(p):
     """What every command that tracks sequence folders takes."""
     p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
-                   help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt)")
+                   help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt); `track` also "
+                   "takes video files and image folders (people found by --detector)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     _add_config_args(p)
     p.add_argument("--frames", help="track only frames FIRST-LAST (e.g. 1-397)")
@@ -74,9 +75,13 @@ def cmd_track(args):
     devices = jax.local_devices() if args.shard else None
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
+    detector = None
+    raw_frames = any(not (Path(d) / "seqinfo.ini").is_file() for d in args.seq_dirs)
+    if args.detector or args.detect_every != 1 or args.tiles or raw_frames:
+        detector = runs.DetectorSpec(args.detector or "ssdlite", args.tiles, args.detect_every)
     record = runs.track_run(args.seq_dirs, cfg, args.out, _frames(args.frames), args.eval,
                             progress=None if args.quiet else sys.stderr, devices=devices,
-                            video=args.video)
+                            video=args.video, detector=detector)
     t = record["timing"]
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
           f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
@@ -335,7 +340,12 @@ def build_parser():
                    help="score against SEQ_DIR/gt/gt.txt where it exists; writes metrics.json")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--video", type=Path, help="the frames of a SEQ_DIR without img1/ (needed by "
-                   "appearance configs), e.g. ../shared/data/video/PETS09-S2L1.avi")
+                   "appearance configs and --detector), e.g. ../shared/data/video/PETS09-S2L1.avi")
+    p.add_argument("--detector", choices=DETECTORS, help="detect people in the frames instead of "
+                   "reading det/det.txt (default for video files and image folders: ssdlite)")
+    p.add_argument("--tiles", type=_tiles, metavar="RxC", help="with --detector: also detect on tiles")
+    p.add_argument("--detect-every", type=int, default=1, metavar="N",
+                   help="with --detector: detect every N-th frame, interpolate the boxes in between")
     p.add_argument("--shard", action="store_true",
                    help="shard the streams over all local JAX devices (their number must "
                    "divide the number of sequences)")

@@ -17,7 +17,7 @@ import numpy as np
 from mptjax.detections import filter_detections
 from mptjax.io import mot
 from mptjax.io.frames import FrameSource, FrameSourceError, open_source
-from mptjax.linking import link
+from mptjax.linking import interpolate, link
 from mptjax.tracker import Tracker
 
 
@@ -34,6 +34,7 @@ class MotSequence:
     first_frame: int = 1
     last_frame: int = 0          # inclusive; 0 until set from the sequence length
     images: FrameSource | None = None   # the frames (img1/ or a video), when there are any
+    frame_step: int = 1          # detections every frame_step-th frame (see detected_sequence)
 
     @property
     def num_frames(self):
@@ -94,6 +95,7 @@ class Timing:
     frames: int = 0          # stream-frames processed
     steps: int = 0           # tracker steps (each advances all streams)
     tracker_s: float = 0.0   # time inside Tracker.step
+    appearance_s: float = 0.0  # re-ID features and cues from the frames, before tracking
     interrupted: bool = False  # Ctrl-C stopped the run after ``steps`` steps
 
     @property
@@ -112,11 +114,47 @@ def _progress(done, total, timing, stream):
 
 
 def _collect(rows, outputs, sequences):
-    """Append each stream's output rows, renumbered to the sequence's own frames."""
+    """Append each stream's output rows, renumbered from tracker steps to the sequence's frames."""
     for acc, out, seq in zip(rows, outputs, sequences):
         if len(out):
-            out[:, 0] += seq.first_frame - 1
+            out[:, 0] = seq.first_frame + (out[:, 0] - 1) * seq.frame_step
             acc.append(out)
+
+
+def fill_between_steps(rows, step):
+    """Rows for the frames between a track's consecutive rows `step` frames apart, linear in
+    the frame: what the output of a run that detected every `step`-th frame needs."""
+    if step == 1 or len(rows) == 0:
+        return rows
+    rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
+    same = (rows[1:, 1] == rows[:-1, 1]) & (rows[1:, 0] - rows[:-1, 0] == step)
+    extra = [interpolate(rows[i], rows[i + 1]) for i in np.flatnonzero(same)]
+    out = np.concatenate([rows, *extra]) if extra else rows
+    return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
+def detected_sequence(source, detector, first=1, last=None, detect_every=1, batch_size=8, timing=None):
+    """A MotSequence whose detections come from `detector` on `source`'s frames first,
+    first + detect_every, ... (the tracker then steps once per detected frame).
+
+    timing: optional dict, gets "decode" and "detect" seconds and the frames detected.
+    """
+    from mptjax.detect.run import detect_frames
+
+    timing = {} if timing is None else timing
+    numbers, boxes, scores = [], [], []
+    for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing, every=detect_every):
+        numbers.append(np.full(len(score), number, int))
+        boxes.append(tlwh.astype(float).reshape(-1, 4))
+        scores.append(score.astype(float))
+    if "last_frame" not in timing:
+        raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
+    dets = mot.Detections(np.concatenate(numbers), np.concatenate(boxes), np.concatenate(scores), None)
+    length = timing["last_frame"]
+    info = mot.SeqInfo(source.name, source.frame_rate(), length)
+    # the tracker steps over frames first, first + step, ...: the last detected one ends it
+    last_step = first + (length - first) // detect_every * detect_every
+    return MotSequence(source.name, info, dets, None, first, last_step, source, detect_every)
 
 
 class _StopOnInterrupt:
@@ -200,14 +238,16 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearanc
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
     """
+    began = time.perf_counter()
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg)
+    appearance_s = time.perf_counter() - began
     use_features = features is not None
     tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences),
                       feature_dim=feature_dim, cue_dim=cue_dim, devices=devices)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
-    steps = max(s.num_frames for s in sequences)
+    steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
     rows = [[] for _ in sequences]
-    timing = Timing()
+    timing = Timing(appearance_s=appearance_s)
     with _StopOnInterrupt() as stop:
         for k in range(steps):
             if stop.requested:
@@ -215,7 +255,7 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearanc
                 break
             batch, feats, active = [], [], np.zeros(len(sequences), bool)
             for i, seq in enumerate(sequences):
-                frame = seq.first_frame + k
+                frame = seq.first_frame + k * seq.frame_step
                 active[i] = frame <= seq.last_frame
                 sl = slice(offsets[i][frame - 1], offsets[i][frame]) if active[i] else slice(0, 0)
                 d = seq.detections
@@ -232,7 +272,7 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearanc
     start = time.perf_counter()
     _collect(rows, tracker.finish(), sequences)
     timing.tracker_s += time.perf_counter() - start
-    merged = {seq.name: (np.concatenate(r) if r else np.zeros((0, 7)))
+    merged = {seq.name: fill_between_steps(np.concatenate(r) if r else np.zeros((0, 7)), seq.frame_step)
               for seq, r in zip(sequences, rows)}
     if cfg.linking.enabled:
         lk = cfg.linking

@@ -1,5 +1,6 @@
 """Run records: what made a result (config, seed, code version, machine), written atomically."""
 
+import dataclasses
 import itertools
 import json
 import platform
@@ -9,6 +10,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from mptjax import __version__, config
@@ -18,7 +20,8 @@ from mptjax.eval import evaluate_sequences
 from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
-from mptjax.pipeline import SequenceError, load_sequence, track_sequences
+from mptjax.io.frames import open_source
+from mptjax.pipeline import SequenceError, detected_sequence, load_sequence, track_sequences
 
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")
 
@@ -80,8 +83,42 @@ def score_tables(tables, benchmark="auto"):
     return evaluate_sequences(inputs, benchmark=benchmark)
 
 
+@dataclasses.dataclass(frozen=True)
+class DetectorSpec:
+    """Detect people in the frames instead of reading det.txt (``mptjax track --detector``)."""
+
+    name: str = "ssdlite"
+    tiles: tuple[int, int] | None = None   # (rows, cols) of extra tiles, or None
+    every: int = 1                         # detect every n-th frame; boxes in between interpolated
+    batch: int = 8
+
+
+def _detected_sequences(sources, frames, video, spec, out_dir):
+    """Sequences from a detector run over each source's frames; det files cached in out_dir."""
+    from mptjax.detect import load_detector
+    from mptjax.detect.run import det_lines
+
+    if spec.every < 1:
+        raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch)
+    first, last = frames or (1, None)
+    seqs, timings = [], {}
+    for src in sources:
+        timing = {}
+        seq = detected_sequence(open_source(src, video=video), detector, first, last, spec.every,
+                                spec.batch, timing)
+        gt = Path(src) / "gt" / "gt.txt"
+        seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
+        d = seq.detections
+        lines = [line for f in np.unique(d.frames) for line in
+                 det_lines(int(f), d.tlwh[d.frames == f], d.scores[d.frames == f])]
+        write_text(Path(out_dir) / f"{seq.name}.det.txt", "".join(lines))
+        timings[seq.name] = {k: timing.get(k, 0.0) for k in ("decode", "detect", "frames")}
+    return seqs, timings
+
+
 def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, devices=None,
-              command=None, group_size=None, ray_address=None, video=None):
+              command=None, group_size=None, ray_address=None, video=None, detector=None):
     """Track sequence folders and write a run directory.
 
     All sequences run as one batch of streams, or with ``group_size`` in groups of that
@@ -91,11 +128,17 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     truth present, OUT/metrics.json (scored from the written files). Returns the run record.
     A run stopped by Ctrl-C writes its partial results and says so in run.json, unscored.
     ``video``: the frames of the one sequence folder given, when it has no ``img1/``.
+    ``detector``: a ``DetectorSpec`` to detect people in the frames (sources may then be video
+    files and image folders too); OUT/<sequence>.det.txt keeps the detections.
     """
     out_dir = Path(out_dir)
     if video is not None and len(seq_dirs) != 1:
         raise SequenceError(f"--video names the frames of one sequence; {len(seq_dirs)} were given")
-    seqs = [load_sequence(d, frames, video=video) for d in seq_dirs]
+    detection_timing = None
+    if detector is None:
+        seqs = [load_sequence(d, frames, video=video) for d in seq_dirs]
+    else:
+        seqs, detection_timing = _detected_sequences(seq_dirs, frames, video, detector, out_dir)
     names = [s.name for s in seqs]
     if len(set(names)) != len(names):
         raise SequenceError(f"two sequences share a name: {names}")
@@ -115,7 +158,14 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
               "group_size": group_size, "ray_address": ray_address,
               "output_boxes": cfg.tracker.output_boxes,
               "timing": {"stream_frames": timing.frames, "tracker_s": timing.tracker_s,
-                         "tracker_fps": timing.fps, "wall_s": wall}}
+                         "tracker_fps": timing.fps, "appearance_s": timing.appearance_s,
+                         "wall_s": wall}}
+    if detector is not None:
+        record["detector"] = dataclasses.asdict(detector)
+        record["timing"]["detection"] = detection_timing
+        record["timing"]["pipeline_fps"] = sum(s.num_frames for s in seqs) / (
+            wall + sum(t["decode"] + t["detect"] for t in detection_timing.values()))
+    record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
     if timing.interrupted:
         # Partial results: valid files up to the last full step, never scored as complete.
         record["interrupted"] = {"after_steps": timing.steps}
@@ -128,6 +178,15 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
         write_json(out_dir / "metrics.json", record["metrics"])
     write_run_record(out_dir, cfg, command or sys.argv, **record)
     return record
+
+
+def track_summary(rows):
+    """Tracks of one sequence's result rows: how many, and their lengths in frames."""
+    ids, lengths = np.unique(rows[:, 1], return_counts=True) if len(rows) else (np.zeros(0), np.zeros(0, int))
+    if len(ids) == 0:
+        return {"tracks": 0, "frames_per_track": None}
+    return {"tracks": len(ids), "frames_per_track": {"min": int(lengths.min()), "median": float(np.median(lengths)),
+                                                     "max": int(lengths.max())}}
 
 
 def read_run(run_dir):
@@ -151,8 +210,12 @@ def rerun(run_dir, out_dir, progress=None):
     seq_dirs = [v["dir"] for v in old["sequences"].values()]
     videos = [v.get("video") for v in old["sequences"].values()]
     frames = tuple(old["frames"]) if old.get("frames") else None
+    detector = None
+    if old.get("detector"):
+        spec = dict(old["detector"], tiles=tuple(old["detector"]["tiles"]) if old["detector"]["tiles"] else None)
+        detector = DetectorSpec(**spec)
     new = track_run(seq_dirs, cfg, out_dir, frames, score="metrics" in old, progress=progress,
-                    command=sys.argv, video=videos[0] if len(videos) == 1 else None)
+                    command=sys.argv, video=videos[0] if len(videos) == 1 else None, detector=detector)
     return old, new
 
 

@@ -15,23 +15,33 @@ from mptjax.io.frames import FrameSource
 
 
 def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last: int | None = None,
-                  batch_size: int = 8, timing: dict | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
-    """Yields (frame number, tlwh [N, 4] px, scores [N]) frame by frame, detecting in batches.
+                  batch_size: int = 8, timing: dict | None = None,
+                  every: int = 1) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """Yields (frame number, tlwh [N, 4] px, scores [N]) for frames first, first + every, ...,
+    detecting in batches.
 
-    `timing`, if given, accumulates seconds under "decode" and "detect" and counts "frames".
+    `timing`, if given, accumulates seconds under "decode" and "detect", counts "frames"
+    detected and records the "last_frame" decoded.
     """
-    frames = source.frames(first, last)
+    timing = {} if timing is None else timing
+
+    def decoded():
+        for number, image in source.frames(first, last):
+            timing["last_frame"] = number
+            if (number - first) % every == 0:
+                yield number, image
+
+    frames = decoded()
     while True:
         start = time.perf_counter()
         chunk = list(itertools.islice(frames, batch_size))
-        decoded = time.perf_counter()
+        decoded_at = time.perf_counter()
         if not chunk:
             return
         found = detector([image for _, image in chunk])
-        if timing is not None:
-            timing["decode"] = timing.get("decode", 0.0) + decoded - start
-            timing["detect"] = timing.get("detect", 0.0) + time.perf_counter() - decoded
-            timing["frames"] = timing.get("frames", 0) + len(chunk)
+        timing["decode"] = timing.get("decode", 0.0) + decoded_at - start
+        timing["detect"] = timing.get("detect", 0.0) + time.perf_counter() - decoded_at
+        timing["frames"] = timing.get("frames", 0) + len(chunk)
         for b, (number, _) in enumerate(chunk):
             tlwh, scores, _ = found.tlwh(b)
             yield number, tlwh, scores

@@ -33,7 +33,21 @@ class FrameSource:
     images: tuple[Path, ...] = ()
 
     def frames(self, first: int = 1, last: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
-        """Yields (frame number, BGR image) for frames first..last (1-based, inclusive)."""
+        """Yields (frame number, BGR image) for frames first..last (1-based, inclusive).
+
+        Every frame must have the first one's size: a different one is an error naming it.
+        """
+        shape = None
+        for number, image in self._decode(first, last):
+            if shape is None:
+                shape = image.shape
+            elif image.shape != shape:
+                where = self.images[number - 1] if self.images else f"{self.video} frame {number}"
+                raise FrameSourceError(f"{where}: size {image.shape[1]}x{image.shape[0]} differs from "
+                                       f"the first frame's {shape[1]}x{shape[0]}")
+            yield number, image
+
+    def _decode(self, first, last):
         if self.video is not None:
             yield from _video_frames(self.video, first, last)
             return
@@ -46,6 +60,15 @@ class FrameSource:
             if image is None:
                 raise FrameSourceError(f"{path}: not a readable image")
             yield number, image
+
+    def frame_rate(self, default: float = 25.0) -> float:
+        """Frames per second of a video (as its container says), else `default`."""
+        if self.video is None:
+            return default
+        capture = cv2.VideoCapture(str(self.video))
+        fps = capture.get(cv2.CAP_PROP_FPS)
+        capture.release()
+        return float(fps) if fps and fps > 0 else default
 
 
 def _video_frames(path: Path, first: int, last: int | None):

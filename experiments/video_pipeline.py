@@ -1,0 +1,71 @@
+"""From video to trajectories on PETS09-S2L1 frames 1-397 with our own detector, and the
+effect of --detect-every and of offline tracklet linking. Prints JSON (+ Markdown tables).
+
+    mptjax weights import-ssdlite
+    python3 experiments/video_pipeline.py > experiments/results_video_pipeline_2026-12-13.json
+
+Each row is one `mptjax track` run (runs.track_run, as the CLI does it): decode, detect
+(SSDLite, whole frame + 2x2 tiles unless said), track, interpolate; frames per second are for
+the whole pipeline on this CPU, JIT compilation included.
+"""
+
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from mptjax import config, runs
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+PETS = DATA / "mot15" / "PETS09-S2L1"
+VIDEO = DATA / "video" / "PETS09-S2L1.avi"
+KEYS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
+
+
+def row(record):
+    m = record["metrics"]["COMBINED"]
+    out = {k: round(100 * m[k], 2) if k in ("HOTA", "MOTA", "IDF1") else int(m[k]) for k in KEYS}
+    out["pipeline_fps"] = round(record["timing"].get("pipeline_fps", record["timing"]["tracker_fps"]), 2)
+    return out
+
+
+def track(cfg, sources, frames, detector=None, video=None):
+    with tempfile.TemporaryDirectory() as tmp:
+        return row(runs.track_run(sources, cfg, tmp, frames, score=True, video=video, detector=detector))
+
+
+def main():
+    video_cfg = config.load(ROOT / "configs" / "video.yaml")
+    report = {"end_to_end": {}, "detect_every": {}, "linking": {}}
+    report["end_to_end"]["public detections (det.txt)"] = track(config.load(None), [PETS], (1, 397))
+    report["end_to_end"]["SSDLite whole frame"] = track(
+        video_cfg, [PETS], (1, 397), runs.DetectorSpec("ssdlite"), VIDEO)
+    for every in (1, 2, 3, 5):
+        report["detect_every"][every] = track(video_cfg, [PETS], (1, 397),
+                                              runs.DetectorSpec("ssdlite", (2, 2), every), VIDEO)
+        print("detect-every", every, report["detect_every"][every], file=sys.stderr)
+    report["end_to_end"]["SSDLite + 2x2 tiles"] = report["detect_every"][1]
+    for name, sources, frames in (("PETS09-S2L1 1-397", [PETS], (1, 397)),
+                                  ("TUD-Campus + TUD-Stadtmitte", [DATA / "mot15" / "TUD-Campus",
+                                                                   DATA / "mot15" / "TUD-Stadtmitte"], None)):
+        report["linking"][name] = {
+            "without": track(config.load(None), sources, frames),
+            "with --link": track(config.load(None, ["linking.enabled=true"]), sources, frames)}
+    print(json.dumps(report, indent=2))
+    print(markdown(report), file=sys.stderr)
+
+
+def markdown(report):
+    head = "| {} | " + " | ".join(KEYS) + " | frames/s |"
+    rule = "|---" * (len(KEYS) + 2) + "|"
+    fmt = lambda name, m: f"| {name} | " + " | ".join(str(m[k]) for k in KEYS) + f" | {m['pipeline_fps']} |"
+    lines = [head.format("PETS09-S2L1 1-397"), rule] + [fmt(n, m) for n, m in report["end_to_end"].items()]
+    lines += ["", head.format("--detect-every (tiles)"), rule] + [fmt(n, m) for n, m in report["detect_every"].items()]
+    lines += ["", head.format("linking (public detections)"), rule]
+    lines += [fmt(f"{seq}, {mode}", m) for seq, modes in report["linking"].items() for mode, m in modes.items()]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""From frames to trajectories: `mptjax track VIDEO` with our detector, --detect-every,
+the run record, and bad frame sources."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from mptjax.cli import main
+from mptjax.io import mot
+from mptjax.io.frames import open_source
+from mptjax.pipeline import fill_between_steps
+
+
+def test_fill_between_steps_interpolates_a_track_between_detected_frames():
+    rows = np.array([[1, 7, 0, 0, 10, 20, 0.9], [4, 7, 30, 3, 10, 20, 0.8], [4, 8, 50, 50, 5, 5, 1.0]])
+    out = fill_between_steps(rows, 3)
+    track = out[out[:, 1] == 7]
+    assert track[:, 0].tolist() == [1, 2, 3, 4]
+    np.testing.assert_allclose(track[1, 2:4], [10, 1])
+    assert len(out[out[:, 1] == 8]) == 1           # a lone row stays alone
+    assert fill_between_steps(rows, 1) is rows
+
+
+def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video, ssdlite_cache, capsys):
+    out = tmp_path / "run"
+    assert main(["track", str(pets_video), "--frames", "1-12", "--detect-every", "3", "--config",
+                 "configs/video.yaml", "--out", str(out), "--quiet"]) == 0
+    rows = mot.read_results(out / "PETS09-S2L1.txt")
+    dets = mot.read_detections(out / "PETS09-S2L1.det.txt")
+    assert set(dets.frames.tolist()) == {1, 4, 7, 10}            # detected frames only
+    assert {2, 3, 5, 6} <= set(rows[:, 0].astype(int).tolist())   # boxes in between, interpolated
+    assert rows[:, 0].max() <= 10
+    record = json.loads((out / "run.json").read_text())
+    assert record["detector"] == {"name": "ssdlite", "tiles": None, "every": 3, "batch": 8}
+    assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
+    assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
+
+
+def _write_images(folder, sizes):
+    folder.mkdir()
+    for i, (w, h) in enumerate(sizes, 1):
+        cv2.imwrite(str(folder / f"{i:06d}.jpg"), np.full((h, w, 3), 128, np.uint8))
+
+
+def test_bad_frame_sources_are_clear_errors(tmp_path, ssdlite_cache, capsys):
+    _write_images(tmp_path / "mixed", [(64, 48), (64, 48), (80, 60)])
+    with pytest.raises(Exception, match="000003.jpg: size 80x60 differs from the first frame's 64x48"):
+        list(open_source(tmp_path / "mixed").frames())
+    assert main(["track", str(tmp_path / "mixed"), "--out", str(tmp_path / "o1"), "--quiet"]) == 2
+    assert "differs from the first frame" in capsys.readouterr().err
+    empty = tmp_path / "empty.avi"
+    writer = cv2.VideoWriter(str(empty), cv2.VideoWriter_fourcc(*"MJPG"), 10, (64, 48))
+    writer.release()
+    assert main(["track", str(empty), "--out", str(tmp_path / "o2"), "--quiet"]) == 2
+    assert "empty.avi" in capsys.readouterr().err
+    (tmp_path / "noimages").mkdir()
+    assert main(["track", str(tmp_path / "noimages"), "--out", str(tmp_path / "o3"), "--quiet"]) == 2
+    assert "no images" in capsys.readouterr().err
+    junk = tmp_path / "junk.mp4"
+    junk.write_bytes(b"\x00" * 100)
+    assert main(["track", str(junk), "--out", str(tmp_path / "o4"), "--quiet"]) == 2
+    assert "junk.mp4" in capsys.readouterr().err
+    assert main(["track", str(junk), "--detect-every", "0", "--out", str(tmp_path / "o5"), "--quiet"]) == 2
