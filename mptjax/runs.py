@@ -21,7 +21,12 @@ from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.frames import open_source
-from mptjax.pipeline import SequenceError, detected_sequence, load_sequence, track_sequences
+from mptjax.pipeline import (
+    SequenceError,
+    detected_sequence,
+    load_sequence,
+    track_sequences,
+)
 
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")
 
@@ -32,7 +37,7 @@ def _git_commit():
         out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
                              text=True, timeout=5, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "mptjax"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+                               capture_output=True, text=True, timeout=5, check=False).stdout.strip()
         return out + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return None

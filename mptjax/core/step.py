@@ -31,21 +31,17 @@ class CueTerm:
         return self.weight > 0 or self.gate > 0
 
 
-def _term():
-    return field(default_factory=CueTerm)
-
-
 @dataclass(frozen=True)
 class CueParams:
     """The cues of ``core.cues``, each a ``CueTerm``, and how fast the running cues follow."""
 
-    rgb: CueTerm = _term()          # Bhattacharyya distance of RGB histograms
-    hsv: CueTerm = _term()          # ... of HSV histograms
-    cbtf: CueTerm = _term()         # RGB histograms after the cumulative brightness transfer
-    colour: CueTerm = _term()       # dominant colour and its nearest named colour
-    area: CueTerm = _term()         # |log area ratio| to the track's running area
-    neighbours: CueTerm = _term()   # distances to the nearest people, in box heights
-    momentum: float = 0.8           # running cue = momentum * running + (1 - momentum) * detection
+    rgb: CueTerm = field(default_factory=CueTerm)         # Bhattacharyya distance, RGB histograms
+    hsv: CueTerm = field(default_factory=CueTerm)         # ... of HSV histograms
+    cbtf: CueTerm = field(default_factory=CueTerm)        # RGB histograms after the brightness transfer
+    colour: CueTerm = field(default_factory=CueTerm)      # dominant colour and its nearest named colour
+    area: CueTerm = field(default_factory=CueTerm)        # |log area ratio| to the running area
+    neighbours: CueTerm = field(default_factory=CueTerm)  # distances to the nearest people, in heights
+    momentum: float = 0.8   # running cue = momentum * running + (1 - momentum) * detection
 
     def used(self):
         """Names of the cues with a weight or a gate."""
