@@ -29,10 +29,11 @@ from mptjax.io import mot
 from mptjax.io.frames import FrameSourceError, open_source
 from mptjax.io.mot import MotFormatError
 from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
+from mptjax.target import TargetError
 from mptjax.tracker import use_synchronous_cpu_dispatch
 
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError, WeightsError,
-               GraphDefError, FrameSourceError, ImageError, AppearanceError)
+               GraphDefError, FrameSourceError, ImageError, AppearanceError, TargetError)
 
 EXAMPLES = """examples:
   mptjax demo
@@ -87,6 +88,8 @@ def cmd_track(args):
           f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
           f"{record['output_boxes']})",
           file=sys.stderr)
+    if args.target or args.video_out:
+        _target_and_video(args, record)
     if "interrupted" in record:
         print(f"interrupted after {record['interrupted']['after_steps']} frames: partial "
               f"results written, not scored", file=sys.stderr)
@@ -96,6 +99,37 @@ def cmd_track(args):
     elif args.eval:
         print("no ground truth in these sequences: nothing to score", file=sys.stderr)
     return 0
+
+
+def _target_and_video(args, record):
+    """--target: keep the clicked person's trajectory; --video-out: draw the results."""
+    import json
+
+    from mptjax import target as target_mode
+    from mptjax import viz
+    from mptjax.io.atomic import write_text
+
+    if len(args.seq_dirs) != 1:
+        raise SequenceError("--target and --video-out take one SEQ_DIR / video")
+    name, entry = next(iter(record["sequences"].items()))
+    rows = mot.read_results(args.out / f"{name}.txt")[:, :7]   # frame, id, x, y, w, h, score
+    if args.target:
+        x, y, frame = target_mode.parse_target(args.target)
+        track_id = target_mode.select_target(rows, x, y, frame)
+        rows = target_mode.trajectory(rows, track_id)
+        fields = ("frame", "id", "x", "y", "w", "h", "score")
+        write_text(args.out / f"{name}.target.csv", ",".join(fields) + "\n"
+                   + "".join(",".join(f"{v:g}" for v in r) + "\n" for r in rows))
+        write_text(args.out / f"{name}.target.json", json.dumps(
+            {"id": track_id, "clicked": {"x": x, "y": y, "frame": frame},
+             "rows": [dict(zip(fields, map(float, r), strict=True)) for r in rows]}, indent=1) + "\n")
+        print(f"target: track {track_id}, {len(rows)} frames -> {args.out / (name + '.target.csv')}",
+              file=sys.stderr)
+    if args.video_out:
+        first, last = entry["frames"]
+        count = viz.write_annotated_video(args.video_out, open_source(args.seq_dirs[0], video=args.video),
+                                          rows, first, last)
+        print(f"annotated video: {count} frames -> {args.video_out}", file=sys.stderr)
 
 
 def cmd_batch(args):
@@ -346,6 +380,11 @@ def build_parser():
     p.add_argument("--tiles", type=_tiles, metavar="RxC", help="with --detector: also detect on tiles")
     p.add_argument("--detect-every", type=int, default=1, metavar="N",
                    help="with --detector: detect every N-th frame, interpolate the boxes in between")
+    p.add_argument("--video-out", type=Path, metavar="FILE.avi",
+                   help="also write the frames with boxes, IDs and 2-second trails (MJPG AVI)")
+    p.add_argument("--target", metavar="X,Y@FRAME",
+                   help="follow the person at pixel (X, Y) in FRAME: writes OUT/<name>.target.csv/.json "
+                   "(and draws only them with --video-out)")
     p.add_argument("--shard", action="store_true",
                    help="shard the streams over all local JAX devices (their number must "
                    "divide the number of sequences)")

@@ -63,3 +63,29 @@ def test_bad_frame_sources_are_clear_errors(tmp_path, ssdlite_cache, capsys):
     assert main(["track", str(junk), "--out", str(tmp_path / "o4"), "--quiet"]) == 2
     assert "junk.mp4" in capsys.readouterr().err
     assert main(["track", str(junk), "--detect-every", "0", "--out", str(tmp_path / "o5"), "--quiet"]) == 2
+
+
+def test_video_out_plays_and_target_follows_one_person(tmp_path, mot15, pets_video, capsys):
+    pets = str(mot15 / "PETS09-S2L1")
+    out, video = tmp_path / "run", tmp_path / "annotated.avi"
+    assert main(["track", pets, "--video", str(pets_video), "--frames", "1-30", "--out", str(out), "--quiet",
+                 "--video-out", str(video)]) == 0
+    capture = cv2.VideoCapture(str(video))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 30
+    for _ in range(20):
+        ok, drawn = capture.read()
+    assert ok and drawn.shape == (576, 768, 3)
+    _, original = next(open_source(pets_video).frames(20, 20))
+    assert np.abs(drawn.astype(int) - original).max() > 100      # boxes and IDs were drawn
+    rows = mot.read_results(out / "PETS09-S2L1.txt")
+    x, y, w, h = rows[rows[:, 0] == 20][0, 2:6]
+    click = f"{x + w / 2:.0f},{y + h / 2:.0f}@20"
+    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", click]) == 0
+    picked = json.loads((out / "PETS09-S2L1.target.json").read_text())
+    assert picked["id"] == int(rows[rows[:, 0] == 20][0, 1])
+    assert {r["id"] for r in picked["rows"]} == {picked["id"]} and len(picked["rows"]) > 5
+    assert (out / "PETS09-S2L1.target.csv").read_text().startswith("frame,id,x,y,w,h,score\n")
+    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", "2,2@20"]) == 2
+    assert "no tracked person there" in capsys.readouterr().err
+    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", "oops"]) == 2
+    assert "expected X,Y@FRAME" in capsys.readouterr().err

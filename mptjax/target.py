@@ -1,0 +1,40 @@
+"""Target mode without a browser: follow the one person at a clicked point.
+
+`--target X,Y@FRAME` picks the trajectory whose box at FRAME contains pixel (X, Y) (the one
+whose centre is nearest when several do) and keeps only its rows.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+TARGET = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*,\s*(-?\d+(?:\.\d*)?)\s*@\s*(\d+)\s*$")
+
+
+class TargetError(ValueError):
+    """A target that is malformed or points at nobody."""
+
+
+def parse_target(text: str) -> tuple[float, float, int]:
+    """'x,y@frame' -> (x, y, frame)."""
+    match = TARGET.match(text)
+    if not match:
+        raise TargetError(f"--target {text!r}: expected X,Y@FRAME (pixels, 1-based frame), e.g. 320,240@15")
+    return float(match.group(1)), float(match.group(2)), int(match.group(3))
+
+
+def select_target(rows: np.ndarray, x: float, y: float, frame: int) -> int:
+    """Result rows [N, 7] -> the ID of the track at (x, y) in `frame`."""
+    here = rows[rows[:, 0] == frame]
+    inside = here[(here[:, 2] <= x) & (x <= here[:, 2] + here[:, 4]) & (here[:, 3] <= y) & (y <= here[:, 3] + here[:, 5])]
+    if len(inside) == 0:
+        raise TargetError(f"--target {x:g},{y:g}@{frame}: no tracked person there "
+                          f"({len(here)} tracked in frame {frame})")
+    centres = inside[:, 2:4] + inside[:, 4:6] / 2
+    return int(inside[np.argmin(np.linalg.norm(centres - (x, y), axis=1)), 1])
+
+
+def trajectory(rows: np.ndarray, track_id: int) -> np.ndarray:
+    return rows[rows[:, 1] == track_id]
