@@ -1,0 +1,113 @@
+"""The viewer's HTTP server, bound to the loopback interface only.
+
+  GET /                      the page (page.html)
+  GET /meta.json             first/last frame, frame size, frame rate
+  GET /tracks.json           {frame: [[id, x, y, w, h], ...]}
+  GET /frame/<n>.jpg         frame n as JPEG (decoded once at start)
+  GET /export?id=K&format=   csv | json | avi: track K's trajectory, or the video highlighting it
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from urllib.parse import parse_qs, urlparse
+
+import cv2
+import numpy as np
+
+from mptjax import viz
+from mptjax.io.frames import FrameSource, FrameSourceError
+
+PAGE = Path(__file__).with_name("page.html")
+FIELDS = ("frame", "id", "x", "y", "w", "h", "score")
+
+
+class Viewer:
+    """Frames (as JPEG) and result rows [N, 7] of one sequence, served on 127.0.0.1:port."""
+
+    def __init__(self, source: FrameSource, rows: np.ndarray, first: int = 1, last: int | None = None):
+        self.source, self.rows = source, rows[:, :7]
+        self.jpegs: dict[int, bytes] = {}
+        for number, image in source.frames(first, last):
+            self.jpegs[number] = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes()
+            self.size = image.shape[1], image.shape[0]
+        if not self.jpegs:
+            raise FrameSourceError(f"{source.name}: no frames to show")
+        self.first, self.last = min(self.jpegs), max(self.jpegs)
+        by_frame: dict[str, list] = {}
+        for f, i, x, y, w, h, _ in self.rows:
+            by_frame.setdefault(str(int(f)), []).append([int(i), round(x, 1), round(y, 1), round(w, 1), round(h, 1)])
+        self.tracks = by_frame
+        self.httpd: ThreadingHTTPServer | None = None
+
+    def trajectory(self, track_id: int) -> np.ndarray:
+        return self.rows[self.rows[:, 1] == track_id]
+
+    def export(self, track_id: int, kind: str) -> tuple[bytes, str]:
+        rows = self.trajectory(track_id)
+        if kind == "csv":
+            text = ",".join(FIELDS) + "\n" + "".join(",".join(f"{v:g}" for v in r) + "\n" for r in rows)
+            return text.encode(), "text/csv"
+        if kind == "json":
+            body = {"id": track_id, "rows": [dict(zip(FIELDS, map(float, r), strict=True)) for r in rows]}
+            return json.dumps(body).encode(), "application/json"
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "highlight.avi"
+            viz.write_annotated_video(path, self.source, rows, self.first, self.last)
+            return path.read_bytes(), "video/x-msvideo"
+
+    def serve(self, port: int = 0) -> str:
+        """Starts serving in a background thread; returns the URL."""
+        viewer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args):  # quiet: the CLI prints the URL, not every request
+                pass
+
+            def _send(self, body: bytes, kind: str, status: int = 200, name: str | None = None):
+                self.send_response(status)
+                self.send_header("Content-Type", kind)
+                self.send_header("Content-Length", str(len(body)))
+                if name:
+                    self.send_header("Content-Disposition", f'attachment; filename="{name}"')
+                self.end_headers()
+                self.wfile.write(body)
+
+            def do_GET(self):  # noqa: N802 (the http.server API)
+                url = urlparse(self.path)
+                if url.path == "/":
+                    return self._send(PAGE.read_bytes(), "text/html; charset=utf-8")
+                if url.path == "/meta.json":
+                    meta = {"name": viewer.source.name, "first": viewer.first, "last": viewer.last,
+                            "width": viewer.size[0], "height": viewer.size[1], "fps": viewer.source.frame_rate()}
+                    return self._send(json.dumps(meta).encode(), "application/json")
+                if url.path == "/tracks.json":
+                    return self._send(json.dumps(viewer.tracks).encode(), "application/json")
+                if url.path.startswith("/frame/") and url.path.endswith(".jpg"):
+                    jpeg = viewer.jpegs.get(int(url.path[7:-4]) if url.path[7:-4].isdigit() else -1)
+                    return self._send(jpeg, "image/jpeg") if jpeg else self._send(b"no such frame", "text/plain", 404)
+                if url.path == "/export":
+                    query = parse_qs(url.query)
+                    kind = query.get("format", ["csv"])[0]
+                    try:
+                        track_id = int(query["id"][0])
+                    except (KeyError, ValueError):
+                        return self._send(b"export needs id=<track id>", "text/plain", 400)
+                    if kind not in ("csv", "json", "avi") or not len(viewer.trajectory(track_id)):
+                        return self._send(b"unknown track or format", "text/plain", 404)
+                    body, mime = viewer.export(track_id, kind)
+                    return self._send(body, mime, name=f"{viewer.source.name}-track{track_id}.{kind}")
+                return self._send(b"not found", "text/plain", 404)
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+        return f"http://127.0.0.1:{self.httpd.server_address[1]}/"
+
+    def close(self):
+        if self.httpd is not None:
+            self.httpd.shutdown()
+            self.httpd.server_close()

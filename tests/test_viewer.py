@@ -1,0 +1,75 @@
+"""Target mode in the browser: `mptjax view`'s page in headless Chromium -- click a person,
+see the selection, export their trajectory. `make test` installs Chromium and Playwright."""
+
+import json
+import shutil
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from mptjax.io import mot
+from mptjax.io.frames import open_source
+from mptjax.viewer.server import Viewer
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture()
+def served(tmp_path, mot15, pets_video):
+    from mptjax.cli import main
+
+    out = tmp_path / "run"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "1-15", "--out", str(out), "--quiet"]) == 0
+    rows = mot.read_results(out / "PETS09-S2L1.txt")
+    viewer = Viewer(open_source(pets_video), rows, 1, 15)
+    url = viewer.serve(0)
+    yield url, rows[:, :7]
+    viewer.close()
+
+
+def test_click_selects_a_person_and_exports_their_trajectory(served):
+    from playwright.sync_api import sync_playwright
+
+    url, rows = served
+    first = rows[rows[:, 0] == rows[:, 0].min()]
+    track_id, x, y, w, h = int(first[0, 1]), *first[0, 2:6]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        page = browser.new_page(viewport={"width": 1000, "height": 800})
+        page.goto(url)
+        page.wait_for_selector("body[data-ready='1']")
+        page.wait_for_function(f"document.getElementById('view').dataset.frame == '{int(first[0, 0])}'")
+        box = page.locator("#view").bounding_box()
+        scale = box["width"] / 768
+        page.mouse.click(box["x"] + (x + w / 2) * scale, box["y"] + (y + h / 2) * scale)
+        page.wait_for_function("document.getElementById('selected').textContent.startsWith('Selected')")
+        assert page.text_content("#selected") == f"Selected: track {track_id}"
+        assert page.is_visible("#exports")
+        csv_href = page.get_attribute("#csv", "href")
+        with page.expect_download() as download:
+            page.click("#json")
+        exported = json.loads(open(download.value.path()).read())
+        browser.close()
+    assert exported["id"] == track_id and {r["id"] for r in exported["rows"]} == {track_id}
+    np.testing.assert_allclose([r["x"] for r in exported["rows"]], rows[rows[:, 1] == track_id][:, 2], atol=1e-3)
+    csv = urllib.request.urlopen(url.rstrip("/") + csv_href).read().decode()
+    assert csv.splitlines()[0] == "frame,id,x,y,w,h,score"
+    assert len(csv.splitlines()) == 1 + int((rows[:, 1] == track_id).sum())
+    video = urllib.request.urlopen(url.rstrip("/") + csv_href.replace("csv", "avi")).read()
+    assert video[:4] == b"RIFF" and len(video) > 10_000
+
+
+def test_server_answers_bad_requests_and_stays_on_loopback(served):
+    url, _ = served
+    assert url.startswith("http://127.0.0.1:")
+    for path, status in (("/export?id=99999&format=csv", 404), ("/export?format=csv", 400), ("/frame/999.jpg", 404),
+                         ("/nothing", 404)):
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(url.rstrip("/") + path)
+        assert err.value.code == status
+    meta = json.loads(urllib.request.urlopen(url + "meta.json").read())
+    assert (meta["first"], meta["last"], meta["width"], meta["height"]) == (1, 15, 768, 576)
