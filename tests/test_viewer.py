@@ -5,6 +5,7 @@ import json
 import shutil
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,7 +53,7 @@ def test_click_selects_a_person_and_exports_their_trajectory(served):
         csv_href = page.get_attribute("#csv", "href")
         with page.expect_download() as download:
             page.click("#json")
-        exported = json.loads(open(download.value.path()).read())
+        exported = json.loads(Path(download.value.path()).read_text())
         browser.close()
     assert exported["id"] == track_id and {r["id"] for r in exported["rows"]} == {track_id}
     np.testing.assert_allclose([r["x"] for r in exported["rows"]], rows[rows[:, 1] == track_id][:, 2], atol=1e-3)

@@ -77,7 +77,7 @@ class Viewer:
                 self.end_headers()
                 self.wfile.write(body)
 
-            def do_GET(self):  # noqa: N802 (the http.server API)
+            def do_GET(self):  # the name http.server dispatches to
                 url = urlparse(self.path)
                 if url.path == "/":
                     return self._send(PAGE.read_bytes(), "text/html; charset=utf-8")
