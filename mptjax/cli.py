@@ -78,12 +78,12 @@ def cmd_track(args):
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
     detector = None
-    raw_frames = any(not (Path(d) / "seqinfo.ini").is_file() for d in args.seq_dirs)
+    raw_frames = any(Path(d).exists() and not (Path(d) / "seqinfo.ini").is_file() for d in args.seq_dirs)
     if args.detector or args.detect_every != 1 or args.tiles or raw_frames:
         detector = runs.DetectorSpec(args.detector or "ssdlite", args.tiles, args.detect_every)
     record = runs.track_run(args.seq_dirs, cfg, args.out, _frames(args.frames), args.eval,
                             progress=None if args.quiet else sys.stderr, devices=devices,
-                            video=args.video, detector=detector)
+                            video=args.video, detector=detector, faces=args.faces)
     t = record["timing"]
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
           f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
@@ -397,6 +397,8 @@ def build_parser():
     p.add_argument("--tiles", type=_tiles, metavar="RxC", help="with --detector: also detect on tiles")
     p.add_argument("--detect-every", type=int, default=1, metavar="N",
                    help="with --detector: detect every N-th frame, interpolate the boxes in between")
+    p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "
+                   "whose face (OpenCV Haar cascade, LBP descriptor) matches a track that ended shortly before")
     p.add_argument("--video-out", type=Path, metavar="FILE.avi",
                    help="also write the frames with boxes, IDs and 2-second trails (MJPG AVI)")
     p.add_argument("--target", metavar="X,Y@FRAME",

@@ -105,13 +105,13 @@ def _detected_sequences(sources, frames, video, spec, out_dir):
 
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
+    opened = [open_source(src, video=video) for src in sources]   # bad sources first, then weights
     detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch)
     first, last = frames or (1, None)
     seqs, timings = [], {}
-    for src in sources:
+    for src, source in zip(sources, opened, strict=True):
         timing = {}
-        seq = detected_sequence(open_source(src, video=video), detector, first, last, spec.every,
-                                spec.batch, timing)
+        seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing)
         gt = Path(src) / "gt" / "gt.txt"
         seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
         d = seq.detections
@@ -123,7 +123,7 @@ def _detected_sequences(sources, frames, video, spec, out_dir):
 
 
 def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, devices=None,
-              command=None, group_size=None, ray_address=None, video=None, detector=None):
+              command=None, group_size=None, ray_address=None, video=None, detector=None, faces=False):
     """Track sequence folders and write a run directory.
 
     All sequences run as one batch of streams, or with ``group_size`` in groups of that
@@ -135,6 +135,7 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     ``video``: the frames of the one sequence folder given, when it has no ``img1/``.
     ``detector``: a ``DetectorSpec`` to detect people in the frames (sources may then be video
     files and image folders too); OUT/<sequence>.det.txt keeps the detections.
+    ``faces``: restore IDs by face after tracking (``appearance.faces``); needs frames.
     """
     out_dir = Path(out_dir)
     if video is not None and len(seq_dirs) != 1:
@@ -152,6 +153,7 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
         results, timing = track_groups(seqs, cfg, group_size, ray_address)
     else:
         results, timing = track_sequences(seqs, cfg, progress=progress, devices=devices)
+    face_record = _restore_by_faces(seqs, results) if faces else None
     wall = time.perf_counter() - start
     for seq in seqs:
         mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
@@ -171,6 +173,8 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
         record["timing"]["pipeline_fps"] = sum(s.num_frames for s in seqs) / (
             wall + sum(t["decode"] + t["detect"] for t in detection_timing.values()))
     record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
+    if face_record is not None:
+        record["faces"] = face_record
     if timing.interrupted:
         # Partial results: valid files up to the last full step, never scored as complete.
         record["interrupted"] = {"after_steps": timing.steps}
@@ -183,6 +187,22 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
         write_json(out_dir / "metrics.json", record["metrics"])
     write_run_record(out_dir, cfg, command or sys.argv, **record)
     return record
+
+
+def _restore_by_faces(seqs, results):
+    """Face-assisted ID restoration on every sequence (in place); what was found and done."""
+    from mptjax.appearance.faces import FaceFinder, restore_ids, track_faces
+
+    finder, report = FaceFinder(), {}
+    for seq in seqs:
+        if seq.images is None:
+            raise SequenceError(f"--faces needs the frames of {seq.name}: it has no img1/; pass --video PATH")
+        rows = results[seq.name]
+        faces = track_faces(seq.images.frames(seq.first_frame, seq.last_frame), rows, finder)
+        results[seq.name], restored = restore_ids(rows, faces)
+        report[seq.name] = {"tracks_with_faces": len(faces), "faces": int(sum(len(f) for f in faces.values())),
+                            "restored": {str(k): v for k, v in restored.items()}}
+    return report
 
 
 def track_summary(rows):
