@@ -133,21 +133,35 @@ def fill_between_steps(rows, step):
     return out[np.lexsort((out[:, 1], out[:, 0]))]
 
 
-def detected_sequence(source, detector, first=1, last=None, detect_every=1, batch_size=8, timing=None):
+def detected_sequence(source, detector, first=1, last=None, detect_every=1, batch_size=8, timing=None,
+                      progress=None):
     """A MotSequence whose detections come from `detector` on `source`'s frames first,
     first + detect_every, ... (the tracker then steps once per detected frame).
 
-    timing: optional dict, gets "decode" and "detect" seconds and the frames detected.
+    timing: optional dict, gets "decode" and "detect" seconds, the frames detected and, when
+    Ctrl-C stopped the detection early, "interrupted": the sequence then ends at the last
+    frame detected, so that what was done is still tracked and written.
+    progress: optional stream for a line every 25 detected frames with frames per second.
     """
     from mptjax.detect.run import detect_frames
 
     timing = {} if timing is None else timing
     numbers, boxes, scores = [], [], []
-    for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing, every=detect_every):
-        numbers.append(np.full(len(score), number, int))
-        boxes.append(tlwh.astype(float).reshape(-1, 4))
-        scores.append(score.astype(float))
-    if "last_frame" not in timing:
+    with _StopOnInterrupt() as stop:
+        for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing,
+                                                 every=detect_every):
+            numbers.append(np.full(len(score), number, int))
+            boxes.append(tlwh.astype(float).reshape(-1, 4))
+            scores.append(score.astype(float))
+            done = timing.get("frames", 0)
+            if progress is not None and len(numbers) % 25 == 0:
+                fps = len(numbers) / max(timing.get("decode", 0.0) + timing.get("detect", 0.0), 1e-9)
+                print(f"  detecting {source.name}: frame {number}  {fps:.1f} frames/s", file=progress)
+            if stop.requested and len(numbers) == done:   # a whole batch is in: stop here
+                timing["interrupted"] = True
+                timing["last_frame"] = number
+                break
+    if not numbers:
         raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
     dets = mot.Detections(np.concatenate(numbers), np.concatenate(boxes), np.concatenate(scores), None)
     length = timing["last_frame"]

@@ -98,7 +98,7 @@ class DetectorSpec:
     batch: int = 8
 
 
-def _detected_sequences(sources, frames, video, spec, out_dir):
+def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
     """Sequences from a detector run over each source's frames; det files cached in out_dir."""
     from mptjax.detect import load_detector
     from mptjax.detect.run import det_lines
@@ -111,7 +111,7 @@ def _detected_sequences(sources, frames, video, spec, out_dir):
     seqs, timings = [], {}
     for src, source in zip(sources, opened, strict=True):
         timing = {}
-        seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing)
+        seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress)
         gt = Path(src) / "gt" / "gt.txt"
         seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
         d = seq.detections
@@ -119,6 +119,8 @@ def _detected_sequences(sources, frames, video, spec, out_dir):
                  det_lines(int(f), d.tlwh[d.frames == f], d.scores[d.frames == f])]
         write_text(Path(out_dir) / f"{seq.name}.det.txt", "".join(lines))
         timings[seq.name] = {k: timing.get(k, 0.0) for k in ("decode", "detect", "frames")}
+        if timing.get("interrupted"):
+            timings[seq.name]["interrupted_at_frame"] = timing["last_frame"]
     return seqs, timings
 
 
@@ -144,7 +146,7 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     if detector is None:
         seqs = [load_sequence(d, frames, video=video) for d in seq_dirs]
     else:
-        seqs, detection_timing = _detected_sequences(seq_dirs, frames, video, detector, out_dir)
+        seqs, detection_timing = _detected_sequences(seq_dirs, frames, video, detector, out_dir, progress)
     names = [s.name for s in seqs]
     if len(set(names)) != len(names):
         raise SequenceError(f"two sequences share a name: {names}")
@@ -175,9 +177,10 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
     record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
     if face_record is not None:
         record["faces"] = face_record
-    if timing.interrupted:
+    stopped_detecting = [n for n, t in (detection_timing or {}).items() if "interrupted_at_frame" in t]
+    if timing.interrupted or stopped_detecting:
         # Partial results: valid files up to the last full step, never scored as complete.
-        record["interrupted"] = {"after_steps": timing.steps}
+        record["interrupted"] = {"after_steps": timing.steps, "detection_stopped": stopped_detecting}
         score = False
     scored = [(s.name, mot.read_ground_truth(s.gt_path),
                mot.read_results(out_dir / f"{s.name}.txt"), s.first_frame, s.last_frame)

@@ -160,7 +160,7 @@ def test_weights_cli_converts_into_the_cache_and_refuses_foreign_graphs(tmp_path
 
     monkeypatch.setenv("MPTJAX_CACHE", str(tmp_path / "cache"))
     assert main(["weights", "import-ssdlite"]) == 0  # finds the installed wheel's graph
-    params, meta = load_weights("ssdlite")
+    _, meta = load_weights("ssdlite")
     assert meta["source"] == str(installed_ssdlite_pb()) and meta["num_classes"] == 1
     foreign = tmp_path / "foreign.pb"
     foreign.write_bytes(b"\x00\x01garbage" * 100)

@@ -89,3 +89,39 @@ def test_video_out_plays_and_target_follows_one_person(tmp_path, mot15, pets_vid
     assert "no tracked person there" in capsys.readouterr().err
     assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", "oops"]) == 2
     assert "expected X,Y@FRAME" in capsys.readouterr().err
+
+
+class _InterruptingDetector:
+    """One box per image; presses Ctrl-C during its second batch."""
+
+    name, classes = "fake", ("person",)
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, images, bgr=True):
+        import signal
+
+        from mptjax.detect import FrameDetections
+
+        self.calls += 1
+        if self.calls == 2:
+            signal.raise_signal(signal.SIGINT)
+        n = len(images)
+        boxes = np.tile(np.array([[[100.0, 100.0, 140.0, 200.0]]], np.float32), (n, 1, 1))
+        return FrameDetections(boxes, np.ones((n, 1), np.float32), np.zeros((n, 1), np.int32), np.ones((n, 1), bool))
+
+
+def test_ctrl_c_while_detecting_still_writes_what_was_detected(tmp_path, pets_video, monkeypatch):
+    import mptjax.detect
+
+    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _InterruptingDetector())
+    out = tmp_path / "run"
+    assert main(["track", str(pets_video), "--frames", "1-40", "--out", str(out), "--quiet",
+                 "--set", "detections.min_confidence=0.5"]) == 130
+    rows = mot.read_results(out / "PETS09-S2L1.txt")
+    record = json.loads((out / "run.json").read_text())
+    assert record["interrupted"]["detection_stopped"] == ["PETS09-S2L1"]
+    assert record["timing"]["detection"]["PETS09-S2L1"]["interrupted_at_frame"] == 16   # two batches of 8
+    assert len(rows) and rows[:, 0].max() <= 16 and len(np.unique(rows[:, 1])) == 1
+    assert "metrics" not in record
