@@ -47,5 +47,7 @@ linking:                   # offline tracklet linking after tracking (off: see R
   max_distance: 0.5          # constant-velocity extrapolation error, in box heights
   max_scale: 0.3             # |log(height ratio)| at most
   fill: true                 # interpolate the frames between linked fragments
+  weight_appearance: 1.0     # + re-ID distance of the fragment ends (with appearance.reid_weights)
+  max_appearance_distance: 0.3
 appearance:
   reid_weights: ''           # '': re-ID features from det files; builtin; or a reid.msgpack

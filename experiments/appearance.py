@@ -30,12 +30,14 @@ from mptjax.runs import score_tables
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
 SPLITS = {"1-300": (1, 300), "301-397": (301, 397), "1-397": (1, 397)}
-VARIANTS = ("motion", "reid", "rgb", "hsv", "cbtf", "colour", "area", "neighbours", "all")
+VARIANTS = ("motion", "reid", "rgb", "hsv", "cbtf", "colour", "area", "neighbours", "all, no linking", "all")
 
 
 def variant_config(name):
-    path = ROOT / "configs" / ("appearance.yaml" if name == "all" else f"ablation/{name}.yaml")
-    return config.load(path)
+    if name.startswith("all"):
+        return config.load(ROOT / "configs" / "appearance.yaml",
+                           ["linking.enabled=false"] if name == "all, no linking" else [])
+    return config.load(ROOT / "configs" / "ablation" / f"{name}.yaml")
 
 
 def columns(cfg):

@@ -73,7 +73,7 @@ def _frames(text):
 
 
 def cmd_track(args):
-    cfg = config.load(args.config, args.overrides)
+    cfg = config.load(args.config, args.overrides + (["linking.enabled=true"] if args.link else []))
     devices = jax.local_devices() if args.shard else None
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
@@ -397,6 +397,8 @@ def build_parser():
     p.add_argument("--tiles", type=_tiles, metavar="RxC", help="with --detector: also detect on tiles")
     p.add_argument("--detect-every", type=int, default=1, metavar="N",
                    help="with --detector: detect every N-th frame, interpolate the boxes in between")
+    p.add_argument("--link", action="store_true", help="link fragments offline after tracking "
+                   "(= --set linking.enabled=true; see the linking section of the config)")
     p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "
                    "whose face (OpenCV Haar cascade, LBP descriptor) matches a track that ended shortly before")
     p.add_argument("--video-out", type=Path, metavar="FILE.avi",

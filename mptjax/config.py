@@ -53,6 +53,8 @@ class Linking:
     max_distance: float = 0.5     # extrapolation error, in box heights
     max_scale: float = 0.3        # |log(height ratio)| at most this
     fill: bool = True             # interpolate the frames between linked fragments
+    weight_appearance: float = 1.0   # re-ID distance term, when appearance.reid_weights is set
+    max_appearance_distance: float = 0.3  # and its gate (cosine distance of the fragment ends)
 
 
 @dataclass(frozen=True)

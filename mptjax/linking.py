@@ -5,8 +5,10 @@ candidate predecessor of each track that starts 1..``max_gap`` frames later. A p
 is how far each end's constant-velocity extrapolation lands from the other end, in box
 heights (forward from the first, backward from the second, averaged); pairs above
 ``max_distance`` or whose heights differ by more than ``max_scale`` (log ratio) are not
-allowed. One Hungarian assignment over all (end, start) pairs picks the links; chains of
-links get the first fragment's ID, and the frames in between are linearly interpolated.
+allowed. With re-ID features of the fragments' ends, the smallest cosine distance between
+the last features of one and the first of the other is added (weighted) and gated. One
+Hungarian assignment over all (end, start) pairs picks the links; chains of links get the
+first fragment's ID, and the frames in between are linearly interpolated.
 """
 
 from dataclasses import dataclass
@@ -49,8 +51,19 @@ def fragments(rows, window=5):
     return out
 
 
-def link_costs(frags, max_gap, max_distance, max_scale):
-    """[F, F] cost of linking the end of fragment i to the start of fragment j."""
+def appearance_distance(a_end, b_start):
+    """Smallest cosine distance between unit features [K, F] and [L, F] (1.0 if either is empty)."""
+    if len(a_end) == 0 or len(b_start) == 0:
+        return 1.0
+    return float(1.0 - np.max(a_end @ b_start.T))
+
+
+def link_costs(frags, max_gap, max_distance, max_scale, appearance=None, weight_appearance=1.0,
+               max_appearance_distance=0.3):
+    """[F, F] cost of linking the end of fragment i to the start of fragment j.
+
+    appearance: optional {track id: (features of its last rows [K, F], of its first rows [L, F])}.
+    """
     n = len(frags)
     cost = np.full((n, n), INFEASIBLE)
     for i, a in enumerate(frags):
@@ -64,22 +77,31 @@ def link_costs(frags, max_gap, max_distance, max_scale):
             forward = np.linalg.norm(_centre(a.last) + a.v_end * gap - _centre(b.first))
             backward = np.linalg.norm(_centre(b.first) - b.v_start * gap - _centre(a.last))
             d = 0.5 * (forward + backward) / max(height, 1e-3)
-            if d <= max_distance:
-                cost[i, j] = d
+            if d > max_distance:
+                continue
+            if appearance is not None and a.track_id in appearance and b.track_id in appearance:
+                app = appearance_distance(appearance[a.track_id][0], appearance[b.track_id][1])
+                if app > max_appearance_distance:
+                    continue
+                d += weight_appearance * app
+            cost[i, j] = d
     return cost
 
 
-def link(rows, max_gap=30, max_distance=0.5, max_scale=0.3, fill=True):
+def link(rows, max_gap=30, max_distance=0.5, max_scale=0.3, fill=True, appearance=None,
+         weight_appearance=1.0, max_appearance_distance=0.3):
     """Link fragments in result rows [N, 7] of one sequence; returns new rows [M, 7].
 
     Linked fragments take the ID of the first fragment of their chain; with ``fill`` the
-    frames between two linked fragments get linearly interpolated rows.
+    frames between two linked fragments get linearly interpolated rows. ``appearance`` as in
+    ``link_costs``.
     """
     rows = np.asarray(rows, float)
     if len(rows) == 0:
         return rows.reshape(0, 7)
     frags = fragments(rows)
-    cost = link_costs(frags, max_gap, max_distance, max_scale)
+    cost = link_costs(frags, max_gap, max_distance, max_scale, appearance, weight_appearance,
+                      max_appearance_distance)
     ends, starts, _, _ = min_cost_matching(cost, np.arange(len(frags)), np.arange(len(frags)))
     successor = dict(zip(ends.tolist(), starts.tolist()))
     has_predecessor = set(starts.tolist())

@@ -242,6 +242,32 @@ def appearance_inputs(sequences, cfg):
     return rows, rows[0].shape[1] - cue_dim, cue_dim
 
 
+def _fragment_appearance(seq, rows, cfg, ends=3):
+    """{track id: (re-ID features of its last `ends` rows, of its first)} for linking, from the
+    frames; None without re-ID weights in the config or without frames."""
+    if not cfg.appearance.reid_weights or seq.images is None or len(rows) == 0:
+        return None
+    from mptjax.appearance import describe
+
+    picked, owners = [], []
+    for tid in np.unique(rows[:, 1]):
+        r = rows[rows[:, 1] == tid]
+        r = r[np.argsort(r[:, 0], kind="stable")]
+        for part, chosen in (("end", r[-ends:]), ("start", r[:ends])):
+            picked.append(chosen)
+            owners += [(int(tid), part)] * len(chosen)
+    picked = np.concatenate(picked)
+    feats = describe.describe_detections(seq.images, picked[:, 0].astype(int), picked[:, 2:6],
+                                         np.ones(len(picked), bool), int(picked[:, 0].min()),
+                                         int(picked[:, 0].max()), describe.reid_variables(cfg.appearance.reid_weights),
+                                         with_cues=False)
+    out = {}
+    for (tid, part), f in zip(owners, feats, strict=True):
+        end, start = out.setdefault(tid, ([], []))
+        (end if part == "end" else start).append(f / max(np.linalg.norm(f), 1e-12))
+    return {tid: (np.asarray(e), np.asarray(st)) for tid, (e, st) in out.items()}
+
+
 def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearance=None):
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
@@ -290,6 +316,8 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearanc
               for seq, r in zip(sequences, rows)}
     if cfg.linking.enabled:
         lk = cfg.linking
-        merged = {name: link(r, lk.max_gap, lk.max_distance, lk.max_scale, lk.fill)
-                  for name, r in merged.items()}
+        merged = {seq.name: link(merged[seq.name], lk.max_gap, lk.max_distance, lk.max_scale, lk.fill,
+                                 _fragment_appearance(seq, merged[seq.name], cfg), lk.weight_appearance,
+                                 lk.max_appearance_distance)
+                  for seq in sequences}
     return merged, timing

@@ -41,3 +41,21 @@ def test_linking_is_off_by_default_and_configurable():
     cfg = config.load(overrides=["linking.enabled=true", "linking.max_gap=12"])
     assert cfg.linking.enabled and cfg.linking.max_gap == 12
     assert len(link(np.zeros((0, 7)))) == 0
+
+
+def test_appearance_of_the_fragment_ends_gates_and_prices_links():
+    # Track 1 ends at frame 10, tracks 2 and 3 start at frame 14 from nearly the same spot.
+    rows = np.array([[f, 1, 10.0 * f, 100, 20, 40, 1] for f in range(1, 11)]
+                    + [[f, 2, 10.0 * f, 100, 20, 40, 1] for f in range(14, 20)]
+                    + [[f, 3, 10.0 * f + 3, 100, 20, 40, 1] for f in range(14, 20)], float)
+    a, b = np.eye(3)[0], np.eye(3)[1]
+    near = {1: (a[None], a[None]), 2: (b[None], b[None]), 3: (a[None], a[None])}
+    linked = link(rows, appearance=near)
+    assert set(linked[linked[:, 1] == 1][:, 0].astype(int)) >= {1, 12, 19}   # 1 continues as 3
+    assert 2 in set(linked[:, 1].astype(int))
+    # without appearance the closer motion match (track 2) wins
+    plain = link(rows)
+    assert set(plain[plain[:, 1] == 1][:, 0].astype(int)) >= {1, 12, 19} and 3 in set(plain[:, 1].astype(int))
+    # a different face on every candidate: no link at all
+    far = {1: (a[None], a[None]), 2: (b[None], b[None]), 3: (b[None], b[None])}
+    assert set(link(rows, appearance=far)[:, 1].astype(int)) == {1, 2, 3}
