@@ -175,6 +175,7 @@ def track_run(seq_dirs, cfg, out_dir, frames=None, score=False, progress=None, d
         record["timing"]["pipeline_fps"] = sum(s.num_frames for s in seqs) / (
             wall + sum(t["decode"] + t["detect"] for t in detection_timing.values()))
     record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
+    write_json(out_dir / "summary.json", run_summary(record))
     if face_record is not None:
         record["faces"] = face_record
     stopped_detecting = [n for n, t in (detection_timing or {}).items() if "interrupted_at_frame" in t]
@@ -206,6 +207,25 @@ def _restore_by_faces(seqs, results):
         report[seq.name] = {"tracks_with_faces": len(faces), "faces": int(sum(len(f) for f in faces.values())),
                             "restored": {str(k): v for k, v in restored.items()}}
     return report
+
+
+def run_summary(record):
+    """The short JSON summary of a run: tracks and their lengths, and frames per second of each
+    stage (decode, detect, embed = appearance, associate = tracker) and of the whole run."""
+    t = record["timing"]
+    frames = t["stream_frames"]
+    detection = t.get("detection") or {}
+
+    def fps(seconds):
+        return frames / seconds if seconds > 0 else None
+
+    return {"tracks": record["tracks"], "frames": frames, "frames_per_s": {
+        "decode": fps(sum(d["decode"] for d in detection.values())) if detection else None,
+        "detect": fps(sum(d["detect"] for d in detection.values())) if detection else None,
+        "embed": fps(t["appearance_s"]),
+        "associate": fps(t["tracker_s"]),
+        "pipeline": t.get("pipeline_fps", fps(t["wall_s"])),
+    }}
 
 
 def track_summary(rows):

@@ -36,6 +36,9 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert record["detector"] == {"name": "ssdlite", "tiles": None, "every": 3, "batch": 8}
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["tracks"] == record["tracks"]
+    assert all(summary["frames_per_s"][k] > 0 for k in ("decode", "detect", "associate", "pipeline"))
 
 
 def _write_images(folder, sizes):
