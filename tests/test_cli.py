@@ -33,7 +33,7 @@ def test_track_writes_results_config_and_run_record(tmp_path, mot15, capsys):
                  "--out", str(out), "--eval", "--quiet", "--set", "tracker.max_age=20"])
     assert code == 0
     assert sorted(p.name for p in out.iterdir()) == [
-        "TUD-Campus.txt", "TUD-Stadtmitte.txt", "config.yaml", "metrics.json", "run.json"]
+        "TUD-Campus.txt", "TUD-Stadtmitte.txt", "config.yaml", "metrics.json", "run.json", "summary.json"]
     assert yaml.safe_load((out / "config.yaml").read_text())["tracker"]["max_age"] == 20
     record = json.loads((out / "run.json").read_text())
     assert record["config"]["tracker"]["max_age"] == 20 and "environment" in record
