@@ -104,8 +104,6 @@ def cmd_track(args):
 
 def _target_and_video(args, record):
     """--target: keep the clicked person's trajectory; --video-out: draw the results."""
-    import json
-
     from mptjax import target as target_mode
     from mptjax import viz
     from mptjax.io.atomic import write_text
@@ -118,12 +116,9 @@ def _target_and_video(args, record):
         x, y, frame = target_mode.parse_target(args.target)
         track_id = target_mode.select_target(rows, x, y, frame)
         rows = target_mode.trajectory(rows, track_id)
-        fields = ("frame", "id", "x", "y", "w", "h", "score")
-        write_text(args.out / f"{name}.target.csv", ",".join(fields) + "\n"
-                   + "".join(",".join(f"{v:g}" for v in r) + "\n" for r in rows))
-        write_text(args.out / f"{name}.target.json", json.dumps(
-            {"id": track_id, "clicked": {"x": x, "y": y, "frame": frame},
-             "rows": [dict(zip(fields, map(float, r), strict=True)) for r in rows]}, indent=1) + "\n")
+        write_text(args.out / f"{name}.target.csv", target_mode.trajectory_csv(rows))
+        write_text(args.out / f"{name}.target.json", target_mode.trajectory_json(
+            track_id, rows, clicked={"x": x, "y": y, "frame": frame}))
         print(f"target: track {track_id}, {len(rows)} frames -> {args.out / (name + '.target.csv')}",
               file=sys.stderr)
     if args.video_out:

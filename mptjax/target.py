@@ -6,9 +6,12 @@ whose centre is nearest when several do) and keeps only its rows.
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
+
+FIELDS = ("frame", "id", "x", "y", "w", "h", "score")
 
 TARGET = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*,\s*(-?\d+(?:\.\d*)?)\s*@\s*(\d+)\s*$")
 
@@ -38,3 +41,14 @@ def select_target(rows: np.ndarray, x: float, y: float, frame: int) -> int:
 
 def trajectory(rows: np.ndarray, track_id: int) -> np.ndarray:
     return rows[rows[:, 1] == track_id]
+
+
+def trajectory_csv(rows: np.ndarray) -> str:
+    """Rows [N, 7] as CSV with a header line (the export of `--target` and of `mptjax view`)."""
+    return ",".join(FIELDS) + "\n" + "".join(",".join(f"{v:g}" for v in r) + "\n" for r in rows)
+
+
+def trajectory_json(track_id: int, rows: np.ndarray, **extra) -> str:
+    """Rows [N, 7] of one track as JSON: {"id", **extra, "rows": [{frame, id, x, ...}]}."""
+    body = {"id": track_id, **extra, "rows": [dict(zip(FIELDS, map(float, r), strict=True)) for r in rows]}
+    return json.dumps(body, indent=1) + "\n"

@@ -21,9 +21,9 @@ import numpy as np
 
 from mptjax import viz
 from mptjax.io.frames import FrameSource, FrameSourceError
+from mptjax.target import trajectory, trajectory_csv, trajectory_json
 
 PAGE = Path(__file__).with_name("page.html")
-FIELDS = ("frame", "id", "x", "y", "w", "h", "score")
 
 
 class Viewer:
@@ -44,17 +44,12 @@ class Viewer:
         self.tracks = by_frame
         self.httpd: ThreadingHTTPServer | None = None
 
-    def trajectory(self, track_id: int) -> np.ndarray:
-        return self.rows[self.rows[:, 1] == track_id]
-
     def export(self, track_id: int, kind: str) -> tuple[bytes, str]:
-        rows = self.trajectory(track_id)
+        rows = trajectory(self.rows, track_id)
         if kind == "csv":
-            text = ",".join(FIELDS) + "\n" + "".join(",".join(f"{v:g}" for v in r) + "\n" for r in rows)
-            return text.encode(), "text/csv"
+            return trajectory_csv(rows).encode(), "text/csv"
         if kind == "json":
-            body = {"id": track_id, "rows": [dict(zip(FIELDS, map(float, r), strict=True)) for r in rows]}
-            return json.dumps(body).encode(), "application/json"
+            return trajectory_json(track_id, rows).encode(), "application/json"
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "highlight.avi"
             viz.write_annotated_video(path, self.source, rows, self.first, self.last)
@@ -97,7 +92,7 @@ class Viewer:
                         track_id = int(query["id"][0])
                     except (KeyError, ValueError):
                         return self._send(b"export needs id=<track id>", "text/plain", 400)
-                    if kind not in ("csv", "json", "avi") or not len(viewer.trajectory(track_id)):
+                    if kind not in ("csv", "json", "avi") or not len(trajectory(viewer.rows, track_id)):
                         return self._send(b"unknown track or format", "text/plain", 404)
                     body, mime = viewer.export(track_id, kind)
                     return self._send(body, mime, name=f"{viewer.source.name}-track{track_id}.{kind}")
