@@ -44,11 +44,6 @@ def use_synchronous_cpu_dispatch():
     jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 
-def _bucket(n, minimum=8):
-    """Smallest power of two >= n (and >= minimum): padded sizes that rarely recompile."""
-    return max(minimum, 1 << max(int(n) - 1, 0).bit_length())
-
-
 @dataclass
 class Lifecycle:
     """Host bookkeeping, all [S, T] NumPy arrays."""
@@ -165,7 +160,7 @@ class Tracker:
     def _pad_inputs(self, detections, features):
         """Lists of [D_s, 5] / [D_s, F] -> padded device-ready arrays with a mask."""
         dets = [_validate_detections(d, s) for s, d in enumerate(detections)]
-        size = _bucket(max((len(d) for d in dets), default=0))
+        size = track_state.padded_size(max((len(d) for d in dets), default=0), minimum=8)
         boxes = np.zeros((self.num_streams, size, 4))   # float64 on the host: outputs keep
         scores = np.zeros((self.num_streams, size))     # the input's digits; device gets float32
         mask = np.zeros((self.num_streams, size), bool)

@@ -17,6 +17,7 @@ import numpy as np
 from mptjax.appearance.crops import extract_crops
 from mptjax.appearance.train import _embed_apply, load_reid_weights
 from mptjax.core import cues
+from mptjax.core.state import padded_size
 from mptjax.io.frames import FrameSource
 
 BUILTIN_WEIGHTS = Path(__file__).parent / "weights" / "reid_pets09.msgpack"
@@ -36,10 +37,6 @@ def reid_variables(name: str) -> dict:
     return variables
 
 
-def _bucket(n: int) -> int:
-    return 1 << max(n - 1, 0).bit_length()
-
-
 def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarray, wanted: np.ndarray,
                         first: int, last: int, variables: dict | None, with_cues: bool,
                         timing: dict | None = None) -> np.ndarray:
@@ -56,7 +53,7 @@ def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarra
         if len(rows) == 0:
             continue
         start = time.perf_counter()
-        size = _bucket(len(rows))
+        size = padded_size(len(rows))
         boxes = np.zeros((size, 4), np.float32)
         boxes[: len(rows)] = tlwh[rows]
         boxes[len(rows) :] = (0, 0, 1, 1)

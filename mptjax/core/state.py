@@ -44,6 +44,11 @@ class TrackState:
         return jnp.arange(budget) < self.gallery_len[..., None]
 
 
+def padded_size(n, minimum=1):
+    """Smallest power of two >= n (and >= minimum): padded sizes that rarely recompile."""
+    return max(minimum, 1 << max(int(n) - 1, 0).bit_length())
+
+
 def empty_state(num_streams, capacity, budget=0, feature_dim=0, cue_dim=0):
     """All slots free. Covariances are identities so that padding is always well-posed."""
     s, t = num_streams, capacity

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mptjax.core.state import padded_size
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
 from mptjax.detect.nms import batched_nms
@@ -119,7 +120,7 @@ class SSDLiteDetector:
         for start in range(0, len(stacked), self.batch_size):
             chunk = stacked[start : start + self.batch_size]
             # Pad to a power of two: a handful of compiled batch shapes per image size.
-            pad = min(1 << (len(chunk) - 1).bit_length(), self.batch_size) - len(chunk)
+            pad = min(padded_size(len(chunk)), self.batch_size) - len(chunk)
             if pad > 0:
                 chunk = np.concatenate([chunk, np.repeat(chunk[-1:], pad, axis=0)])
             result = _ssdlite_forward(
