@@ -68,6 +68,13 @@ def _add_run_args(p):
     p.add_argument("--frames", help="track only frames FIRST-LAST (e.g. 1-397)")
 
 
+def _add_source_args(p):
+    """What every command that reads frames takes: SOURCE, --video, --frames."""
+    p.add_argument("source", type=Path, metavar="SOURCE", help="video file, image folder or sequence folder")
+    p.add_argument("--video", type=Path, help="frames for a sequence folder without img1/")
+    p.add_argument("--frames", type=_frames, help="only frames FIRST-LAST")
+
+
 def _frames(text):
     return parse_frame_range(text) if text else None
 
@@ -448,9 +455,7 @@ def build_parser():
                        "result boxes; clicking a person shows only their trajectory and offers it for "
                        "export (CSV, JSON, highlighted video).")
     p.add_argument("results", type=Path, metavar="RESULTS_TXT")
-    p.add_argument("source", type=Path, metavar="SOURCE", help="video file, image folder or sequence folder")
-    p.add_argument("--video", type=Path, help="frames for a sequence folder without img1/")
-    p.add_argument("--frames", type=_frames, help="only frames FIRST-LAST")
+    _add_source_args(p)
     p.add_argument("--port", type=int, default=8765, help="port on 127.0.0.1 (default 8765; 0: any free)")
     p.set_defaults(func=cmd_view)
 
@@ -467,12 +472,10 @@ def build_parser():
     p = sub.add_parser("detect", help="detect people in a video, image folder or sequence -> det.txt",
                        description="Run a detector over every frame and write MOTChallenge det.txt "
                        "lines (frame,-1,x,y,w,h,score,-1,-1,-1; frames from 1) for `mptjax track`.")
-    p.add_argument("source", type=Path, metavar="SOURCE", help="video file, image folder or sequence folder")
-    p.add_argument("--video", type=Path, help="frames for a sequence folder without img1/")
+    _add_source_args(p)
     p.add_argument("--detector", choices=DETECTORS, default="ssdlite")
     p.add_argument("--tiles", type=_tiles, metavar="RxC", help="also detect on RxC overlapping tiles (small people)")
     p.add_argument("--batch", type=int, default=8, help="images per jitted call (default 8)")
-    p.add_argument("--frames", type=_frames, help="only frames FIRST-LAST")
     p.add_argument("--min-score", type=float, default=0.0, help="drop detections below this score (default: keep all)")
     p.add_argument("--out", type=Path, required=True, help="det.txt to write")
     p.add_argument("--quiet", action="store_true")
