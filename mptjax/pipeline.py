@@ -264,7 +264,7 @@ def _fragment_appearance(seq, rows, cfg, ends=3):
     out = {}
     for (tid, part), f in zip(owners, feats, strict=True):
         end, start = out.setdefault(tid, ([], []))
-        (end if part == "end" else start).append(f / max(np.linalg.norm(f), 1e-12))
+        (end if part == "end" else start).append(f)   # the re-ID net already gives unit vectors
     return {tid: (np.asarray(e), np.asarray(st)) for tid, (e, st) in out.items()}
 
 
