@@ -86,8 +86,9 @@ def cmd_track(args):
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
     detector = None
     raw_frames = any(Path(d).exists() and not (Path(d) / "seqinfo.ini").is_file() for d in args.seq_dirs)
-    if args.detector or args.detect_every != 1 or args.tiles or raw_frames:
-        detector = runs.DetectorSpec(args.detector or "ssdlite", args.tiles, args.detect_every)
+    if args.detector or args.detect_every != 1 or args.tiles or raw_frames or args.weights:
+        detector = runs.DetectorSpec(args.detector or ("faster_rcnn" if args.weights else "ssdlite"), args.tiles,
+                                     args.detect_every, weights=str(args.weights) if args.weights else None)
     record = runs.track_run(args.seq_dirs, cfg, args.out, _frames(args.frames), args.eval,
                             progress=None if args.quiet else sys.stderr, devices=devices,
                             video=args.video, detector=detector, faces=args.faces)
@@ -244,6 +245,13 @@ def cmd_weights(args):
     return 0
 
 
+def _add_training_args(p, example_config):
+    p.add_argument("--config", type=Path, help=f"YAML training config (e.g. {example_config})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--quiet", action="store_true")
+
+
 def _tiles(text):
     try:
         rows, cols = (int(v) for v in text.lower().split("x"))
@@ -259,12 +267,13 @@ def cmd_detect(args):
 
     source = open_source(args.source, video=args.video)
     first, last = args.frames or (1, None)
-    detector = load_detector(args.detector, tiles=args.tiles, batch_size=args.batch)
+    detector = load_detector(args.detector, tiles=args.tiles, batch_size=args.batch, weights=args.weights,
+                             score_threshold=args.min_score)
     timing = {}
     rows = detect_frames(detector, source, first, last, batch_size=args.batch, timing=timing)
     if not args.quiet:
         rows = _with_progress(rows, timing)
-    count = write_det_file(args.out, rows, min_score=args.min_score)
+    count = write_det_file(args.out, rows, min_score=args.min_score or 0.0)
     frames = timing.get("frames", 0)
     fps = frames / max(timing.get("detect", 0.0), 1e-9)
     print(f"{source.name}: {frames} frames, {count} detections -> {args.out} "
@@ -345,6 +354,26 @@ def cmd_train_reid(args):
     return 0
 
 
+def cmd_train_detector(args):
+    from mptjax.detect import train as det_train
+    from mptjax.training import save_half_weights
+
+    cfg = config.load(args.config, args.overrides, schema=det_train.DetectorTrainConfig)
+    data = det_train.training_data(cfg.data, cfg.model.input_size)
+    print(f"{len(data)} images, {int(data.valid.sum())} boxes", file=sys.stderr)
+    state = det_train.train(cfg, data, args.out, progress=None if args.quiet else sys.stderr)
+    meta = {"spec": config.to_dict(cfg.model), "trained_on": f"{cfg.data.sequence} frames {cfg.data.frames}",
+            "steps": cfg.train.steps, "seed": cfg.seed}
+    path = args.out / "detector.msgpack"
+    save_half_weights(path, det_train.model_variables(state), meta)
+    print(f"weights -> {path}")
+    if cfg.data.eval_frames and cfg.data.sequence:
+        scores = det_train.evaluate(path, cfg.data)
+        runs.write_json(args.out / "eval.json", scores)
+        print(f"body AP50 on frames {cfg.data.eval_frames}: {scores['ap50']:.3f}")
+    return 0
+
+
 def cmd_demo(args):
     from mptjax.sim import SceneSpec, simulated_sequence
 
@@ -397,6 +426,8 @@ def build_parser():
     p.add_argument("--detector", choices=DETECTORS, help="detect people in the frames instead of "
                    "reading det/det.txt (default for video files and image folders: ssdlite)")
     p.add_argument("--tiles", type=_tiles, metavar="RxC", help="with --detector: also detect on tiles")
+    p.add_argument("--weights", type=Path, help="--detector faster_rcnn with these trained weights "
+                   "(default: the shipped PETS09 model; implies --detector faster_rcnn)")
     p.add_argument("--detect-every", type=int, default=1, metavar="N",
                    help="with --detector: detect every N-th frame, interpolate the boxes in between")
     p.add_argument("--link", action="store_true", help="link fragments offline after tracking "
@@ -476,7 +507,9 @@ def build_parser():
     p.add_argument("--detector", choices=DETECTORS, default="ssdlite")
     p.add_argument("--tiles", type=_tiles, metavar="RxC", help="also detect on RxC overlapping tiles (small people)")
     p.add_argument("--batch", type=int, default=8, help="images per jitted call (default 8)")
-    p.add_argument("--min-score", type=float, default=0.0, help="drop detections below this score (default: keep all)")
+    p.add_argument("--weights", type=Path, help="faster_rcnn: trained weights (default: the shipped PETS09 model)")
+    p.add_argument("--min-score", type=float, help="drop detections below this score (default: keep all "
+                   "of ssdlite; faster_rcnn: 0.7, the chapter's threshold)")
     p.add_argument("--out", type=Path, required=True, help="det.txt to write")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_detect)
@@ -494,11 +527,16 @@ def build_parser():
                        description="Train on gt identity crops of a MOT sequence (or a Market-1501 "
                        "folder) with optax; resumes from OUT/checkpoint.msgpack; writes metrics.jsonl, "
                        "reid.msgpack and eval.json (rank-1 / mAP on held-out frames).")
-    p.add_argument("--config", type=Path, help="YAML training config (e.g. configs/reid.yaml)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--out", type=Path, required=True, help="run directory")
-    p.add_argument("--quiet", action="store_true")
+    _add_training_args(p, "configs/reid.yaml")
     p.set_defaults(func=cmd_train_reid)
+
+    p = sub.add_parser("train-detector", help="train the Faster R-CNN + ResNet-30 detector (the chapter's)",
+                       description="Train from scratch on a MOT sequence's gt (heads and shoulders "
+                       "derived from the bodies), CrowdHuman or a CSV/JSON folder; resumes from "
+                       "OUT/checkpoint.msgpack; writes metrics.jsonl, detector.msgpack and eval.json "
+                       "(body AP50 on the held-out frames).")
+    _add_training_args(p, "configs/detector.yaml")
+    p.set_defaults(func=cmd_train_detector)
 
     p = sub.add_parser("eval", help="score result files against ground truth (HOTA, CLEAR, IDF1)",
                        description="Score RESULTS_DIR/<seq>.txt against GT/<seq>/gt/gt.txt "

@@ -84,6 +84,15 @@ class Config:
 
 def _check_value(value, annotation, where):
     origin = typing.get_origin(annotation)
+    if origin is tuple:  # tuple[float, ...] (any length) or tuple[int, int] (that length)
+        args = typing.get_args(annotation)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(value)
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
+        return tuple(_check_value(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if origin is Literal:
         if value not in typing.get_args(annotation):
             raise ConfigError(f"{where}: {value!r} is not one of {typing.get_args(annotation)}")
@@ -128,8 +137,9 @@ def from_dict(cls, data, where="config"):
 
 
 def to_dict(cfg):
-    """Nested plain dict of a config dataclass (for YAML/JSON)."""
-    return dataclasses.asdict(cfg)
+    """Nested plain dict of a config dataclass (for YAML/JSON); tuples become lists."""
+    return dataclasses.asdict(cfg, dict_factory=lambda items: {k: list(v) if isinstance(v, tuple) else v
+                                                               for k, v in items})
 
 
 def _validate(cfg):

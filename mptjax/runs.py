@@ -96,6 +96,7 @@ class DetectorSpec:
     tiles: tuple[int, int] | None = None   # (rows, cols) of extra tiles, or None
     every: int = 1                         # detect every n-th frame; boxes in between interpolated
     batch: int = 8
+    weights: str | None = None             # faster_rcnn: a trained weights file (default: shipped)
 
 
 def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
@@ -106,7 +107,7 @@ def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
     opened = [open_source(src, video=video) for src in sources]   # bad sources first, then weights
-    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch)
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights)
     first, last = frames or (1, None)
     seqs, timings = [], {}
     for src, source in zip(sources, opened, strict=True):

@@ -56,7 +56,7 @@ class Lifecycle:
 
     @classmethod
     def empty(cls, num_streams, capacity):
-        z = lambda: np.zeros((num_streams, capacity), np.int64)  # noqa: E731
+        z = lambda: np.zeros((num_streams, capacity), np.int64)
         return cls(z(), z(), z(), z(), np.zeros((num_streams, capacity, ROW_WIDTH)))
 
     def grow(self, capacity):

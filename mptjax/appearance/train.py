@@ -12,9 +12,7 @@ resumed run draws exactly the batches an uninterrupted one would.
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
-import time
 from pathlib import Path
 from typing import Literal
 
@@ -23,13 +21,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from flax import serialization
-from flax.training import train_state
 
 from mptjax import config as config_lib
 from mptjax.appearance.data import IdentityCrops
 from mptjax.appearance.reid import FEATURE_DIM, ReIDNet
-from mptjax.io.atomic import write_bytes, write_text
+from mptjax.io.atomic import write_text
+from mptjax.training import (
+    TrainState,
+    load_half_weights,
+    run_steps,
+    save_half_weights,
+    warmup_cosine,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,10 +101,6 @@ class ReIDTrainer(nn.Module):
         return features, self.head(features)
 
 
-class TrainState(train_state.TrainState):
-    batch_stats: dict
-
-
 def batch_hard_triplet(features, labels, margin):
     """Hardest positive and negative per anchor, cosine distance; mean hinge loss."""
     dist = 1.0 - features @ features.T
@@ -130,8 +129,7 @@ def create_state(cfg: ReIDTrainConfig, num_classes: int, key) -> TrainState:
     model = ReIDTrainer(num_classes)
     variables = model.init(key, jnp.zeros((2, 128, 64, 3)), train=False)
     o = cfg.train
-    schedule = optax.warmup_cosine_decay_schedule(0.0, o.learning_rate, o.warmup_steps, max(o.steps, o.warmup_steps + 1))
-    tx = optax.adamw(schedule, weight_decay=o.weight_decay)
+    tx = optax.adamw(warmup_cosine(o.learning_rate, o.warmup_steps, o.steps), weight_decay=o.weight_decay)
     return TrainState.create(apply_fn=model.apply, params=variables["params"], tx=tx,
                              batch_stats=variables["batch_stats"])
 
@@ -188,28 +186,8 @@ def embed_crops(variables: dict, crops: np.ndarray, batch: int = 64) -> np.ndarr
     return np.concatenate(out) if out else np.zeros((0, FEATURE_DIM), np.float32)
 
 
-def save_checkpoint(path: Path, state: TrainState, step: int):
-    payload = {"step": step, "params": state.params, "batch_stats": state.batch_stats, "opt_state": state.opt_state}
-    write_bytes(path, serialization.to_bytes(payload))
-
-
-def restore_checkpoint(path: Path, state: TrainState) -> tuple[TrainState, int]:
-    template = {"step": 0, "params": state.params, "batch_stats": state.batch_stats, "opt_state": state.opt_state}
-    payload = serialization.from_bytes(template, path.read_bytes())
-    state = state.replace(params=payload["params"], batch_stats=payload["batch_stats"],
-                          opt_state=payload["opt_state"], step=int(payload["step"]))
-    return state, int(payload["step"])
-
-
-def save_reid_weights(path: Path, variables: dict, meta: dict):
-    """The network's variables as float16 msgpack (half the size; features change < 1e-3)."""
-    half = jax.tree.map(lambda a: np.asarray(a, np.float16), variables)
-    write_bytes(path, serialization.msgpack_serialize({"variables": half, "meta": meta}))
-
-
-def load_reid_weights(path: Path) -> tuple[dict, dict]:
-    payload = serialization.msgpack_restore(Path(path).read_bytes())
-    return jax.tree.map(lambda a: np.asarray(a, np.float32), payload["variables"]), payload["meta"]
+# The re-ID weights file is the shared half-precision format (features change < 1e-3).
+save_reid_weights, load_reid_weights = save_half_weights, load_half_weights
 
 
 def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.stderr) -> TrainState:
@@ -218,28 +196,11 @@ def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.std
     write_text(out / "config.yaml", config_lib.dump(cfg))
     o = cfg.train
     state = create_state(cfg, data.num_identities, jax.random.key(cfg.seed))
-    checkpoint, start = out / "checkpoint.msgpack", 0
-    if checkpoint.is_file():
-        state, start = restore_checkpoint(checkpoint, state)
-    began = time.perf_counter()
-    with open(out / "metrics.jsonl", "a" if start else "w") as log:
-        try:
-            for step in range(start, o.steps):
-                idx = sample_batch(data, cfg.seed, step, o.identities_per_batch, o.crops_per_identity)
-                key = jax.random.fold_in(jax.random.key(cfg.seed), step)
-                state, metrics = _train_step(state, jnp.asarray(data.crops[idx]), jnp.asarray(data.labels[idx]),
-                                             key, o.loss, o.triplet_margin)
-                if (step + 1) % o.log_every == 0 or step + 1 == o.steps:
-                    record = {"step": step + 1, **{k: float(v) for k, v in metrics.items()},
-                              "seconds": round(time.perf_counter() - began, 2)}
-                    log.write(json.dumps(record) + "\n")
-                    log.flush()
-                    if progress is not None:
-                        print(f"\rstep {step + 1}/{o.steps}  loss {record['loss']:.3f}  "
-                              f"acc {record['accuracy']:.2f}", end="", file=progress, flush=True)
-                if (step + 1) % o.checkpoint_every == 0 or step + 1 == o.steps:
-                    save_checkpoint(checkpoint, state, step + 1)
-        finally:
-            if progress is not None:
-                print(file=progress)
-    return state
+
+    def step_fn(state, step):
+        idx = sample_batch(data, cfg.seed, step, o.identities_per_batch, o.crops_per_identity)
+        key = jax.random.fold_in(jax.random.key(cfg.seed), step)
+        return _train_step(state, jnp.asarray(data.crops[idx]), jnp.asarray(data.labels[idx]), key,
+                           o.loss, o.triplet_margin)
+
+    return run_steps(state, step_fn, o.steps, out, o.log_every, o.checkpoint_every, progress)

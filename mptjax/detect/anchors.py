@@ -1,8 +1,9 @@
-"""Anchor boxes: SSD's multi-scale grid anchors (TF Object Detection API layout).
+"""Anchor boxes: SSD's multi-scale grid anchors (TF Object Detection API layout) and the
+Faster R-CNN region proposal network's single-map anchors.
 
-Anchors are `[A, 4]` (ymin, xmin, ymax, xmax) normalised to the image, ordered by feature
-map, then row, then column, then the anchor's (scale, aspect ratio) spec -- the order in
-which the box predictors emit their outputs.
+Anchors are `[A, 4]` (ymin, xmin, ymax, xmax), ordered by feature map, then row, then
+column, then the anchor's (scale, aspect ratio) spec -- the order in which the box
+predictors emit their outputs. SSD anchors are normalised to the image, RPN anchors in pixels.
 """
 
 from __future__ import annotations
@@ -55,3 +56,20 @@ def ssd_anchors(spec: SSDAnchorSpec = SSDAnchorSpec()) -> np.ndarray:
         boxes = np.stack(np.broadcast_arrays(cy - heights / 2, cx - widths / 2, cy + heights / 2, cx + widths / 2), -1)
         out.append(boxes.reshape(-1, 4))
     return np.concatenate(out).astype(np.float32)
+
+
+def rpn_anchors(feature_shape: tuple[int, int], stride: int, scales, aspect_ratios) -> np.ndarray:
+    """Anchors of a region proposal network -> [Hf * Wf * len(scales) * len(ratios), 4] px yxyx.
+
+    One anchor per (scale, ratio) at the centre of every feature cell, ((i + 0.5) * stride).
+    `scales` are sqrt(area) in input pixels; `aspect_ratios` are height / width (people are
+    tall: 1 for heads and shoulders, 2-3 for bodies).
+    """
+    scale, ratio = (a.ravel() for a in np.meshgrid(np.asarray(scales, np.float32),
+                                                    np.asarray(aspect_ratios, np.float32), indexing="ij"))
+    heights, widths = scale * np.sqrt(ratio), scale / np.sqrt(ratio)
+    cy, cx = np.meshgrid((np.arange(feature_shape[0], dtype=np.float32) + 0.5) * stride,
+                         (np.arange(feature_shape[1], dtype=np.float32) + 0.5) * stride, indexing="ij")
+    cy, cx = cy[..., None], cx[..., None]
+    boxes = np.stack(np.broadcast_arrays(cy - heights / 2, cx - widths / 2, cy + heights / 2, cx + widths / 2), -1)
+    return boxes.reshape(-1, 4).astype(np.float32)

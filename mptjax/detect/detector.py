@@ -79,6 +79,22 @@ def same_shape_groups(batch) -> list[tuple[list[int], np.ndarray]]:
     return [(idx, np.stack([np.asarray(batch[i]) for i in idx])) for idx in groups.values()]
 
 
+def in_padded_batches(forward, stacked: np.ndarray, batch_size: int) -> tuple[np.ndarray, ...]:
+    """Runs `forward` (a jitted function of a batch returning arrays with a leading batch axis)
+    over `stacked` in chunks of `batch_size`, each padded to a power of two (a handful of
+    compiled shapes), and concatenates the outputs of the real images."""
+    out = None
+    for start in range(0, len(stacked), batch_size):
+        chunk = stacked[start : start + batch_size]
+        n = len(chunk)
+        pad = min(padded_size(n), batch_size) - n
+        if pad > 0:
+            chunk = np.concatenate([chunk, np.repeat(chunk[-1:], pad, axis=0)])
+        result = [np.asarray(a)[:n] for a in forward(chunk)]
+        out = [[a] for a in result] if out is None else [acc + [a] for acc, a in zip(out, result, strict=True)]
+    return tuple(np.concatenate(a) for a in out)
+
+
 @partial(jax.jit, static_argnames=("model", "input_size", "max_detections", "bgr"))
 def _ssdlite_forward(params, images, anchors, model, input_size, max_detections, bgr, iou_threshold, score_threshold):
     """uint8 [B, H, W, 3] -> (boxes [B, K, 4] yxyx normalised, scores [B, K], valid [B, K])."""
@@ -116,21 +132,14 @@ class SSDLiteDetector:
 
     def _run(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, ...]:
         h, w = stacked.shape[1:3]
-        out = [[], [], []]
-        for start in range(0, len(stacked), self.batch_size):
-            chunk = stacked[start : start + self.batch_size]
-            # Pad to a power of two: a handful of compiled batch shapes per image size.
-            pad = min(padded_size(len(chunk)), self.batch_size) - len(chunk)
-            if pad > 0:
-                chunk = np.concatenate([chunk, np.repeat(chunk[-1:], pad, axis=0)])
-            result = _ssdlite_forward(
+
+        def forward(chunk):
+            return _ssdlite_forward(
                 self.params, jnp.asarray(chunk), self._anchors, self._model, tuple(self.meta["input_size"]),
                 self.meta["max_detections"], bgr, self.meta["nms_iou_threshold"], self.meta["nms_score_threshold"],
             )
-            n = len(stacked[start : start + self.batch_size])
-            for acc, array in zip(out, result, strict=True):
-                acc.append(np.asarray(array)[:n])
-        boxes, scores, valid = (np.concatenate(a) for a in out)
+
+        boxes, scores, valid = in_padded_batches(forward, stacked, self.batch_size)
         boxes = boxes[..., [1, 0, 3, 2]] * np.asarray([w, h, w, h], np.float32)  # yxyx -> xyxy px
         return boxes, scores, valid
 
@@ -143,3 +152,63 @@ class SSDLiteDetector:
         for idx, stacked in same_shape_groups(batch):
             boxes[idx], scores[idx], valid[idx] = self._run(stacked, bgr)
         return FrameDetections(boxes, scores, np.zeros_like(scores, np.int32), valid)
+
+
+class FasterRCNNDetector:
+    """The chapter's Faster R-CNN + ResNet-30 (`faster_rcnn.py`), trained by `mptjax train-detector`.
+
+    Frames are resized to the trained input size (OpenCV area interpolation, as in training);
+    boxes come back in frame pixels. By default only `body` detections scoring >= 0.7 (the
+    chapter's threshold) are reported -- what the tracker follows; `classes` picks others.
+    """
+
+    name = "faster_rcnn"
+
+    def __init__(self, variables, meta: dict, batch_size: int = 8, score_threshold: float = 0.7,
+                 classes: tuple[str, ...] = ("body",)):
+        from mptjax import config as config_lib
+        from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec
+
+        self.spec = config_lib.from_dict(FasterRCNNSpec, meta["spec"], where="weights spec")
+        unknown = set(classes) - set(self.spec.classes)
+        if unknown:
+            raise ValueError(f"classes {sorted(unknown)}: this model has {', '.join(self.spec.classes)}")
+        self.variables = jax.tree.map(jnp.asarray, variables)
+        self.meta, self.batch_size, self.score_threshold = dict(meta), batch_size, score_threshold
+        self.classes = tuple(classes)
+        self._model = FasterRCNN(self.spec)
+        self._anchors = jnp.asarray(self.spec.anchors())
+        # model class index -> index into self.classes (-1: not reported)
+        self._ours = np.full(len(self.spec.classes), -1)
+        self._ours[[self.spec.classes.index(c) for c in classes]] = np.arange(len(classes))
+
+    def _run(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, ...]:
+        import cv2
+
+        from mptjax.detect.faster_rcnn import infer, normalise
+
+        h, w = stacked.shape[1:3]
+        in_h, in_w = self.spec.input_size
+        resized = np.stack([cv2.resize(image, (in_w, in_h), interpolation=cv2.INTER_AREA) for image in stacked])
+
+        def forward(chunk):
+            return infer(self.variables, normalise(jnp.asarray(chunk), bgr), self._anchors, self._model)
+
+        boxes, scores, classes, valid = in_padded_batches(forward, resized, self.batch_size)
+        scale = np.asarray([w / in_w, h / in_h, w / in_w, h / in_h], np.float32)
+        return boxes[..., [1, 0, 3, 2]] * scale, scores, classes, valid
+
+    def __call__(self, images, bgr: bool = True) -> FrameDetections:
+        batch = check_images(images)
+        k = len(self.spec.classes) * self.spec.max_per_class
+        out = FrameDetections(np.zeros((len(batch), k, 4), np.float32), np.zeros((len(batch), k), np.float32),
+                              np.zeros((len(batch), k), np.int32), np.zeros((len(batch), k), bool))
+        for idx, stacked in same_shape_groups(batch):
+            boxes, scores, classes, valid = self._run(stacked, bgr)
+            ours = self._ours[classes]
+            keep = valid & (ours >= 0) & (scores >= self.score_threshold)
+            for row, i in enumerate(idx):
+                n = int(keep[row].sum())
+                out.boxes[i, :n], out.scores[i, :n] = boxes[row, keep[row]], scores[row, keep[row]]
+                out.classes[i, :n], out.valid[i, :n] = ours[row, keep[row]], True
+        return out

@@ -112,3 +112,18 @@ def load_weights(name: str) -> tuple[dict, dict]:
     if _sha256(data) != expected:
         raise WeightsError(f"{params_path}: checksum mismatch (corrupted cache): {IMPORT_HINT}")
     return serialization.msgpack_restore(data), meta
+
+
+def load_trained_weights(path: Path) -> tuple[dict, dict]:
+    """A trained detector's weights file (`mptjax train-detector`) -> (variables, metadata)."""
+    from mptjax.training import load_half_weights
+
+    if not path.is_file():
+        raise WeightsError(f"{path}: no such weights file (train one with `mptjax train-detector`)")
+    try:
+        variables, meta = load_half_weights(path)
+    except (ValueError, TypeError, KeyError) as error:  # damaged msgpack, or another msgpack layout
+        raise WeightsError(f"{path}: not a detector weights file ({type(error).__name__}: {error})") from None
+    if not isinstance(meta, dict) or "spec" not in meta or "params" not in variables:
+        raise WeightsError(f"{path}: not a detector weights file (no model spec or params)")
+    return variables, meta
