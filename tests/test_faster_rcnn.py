@@ -301,3 +301,46 @@ def test_crowdhuman_records_map_head_and_full_boxes(tmp_path):
     (tmp_path / "bad.odgt").write_text("{not json\n")
     with pytest.raises(ds.AnnotationError, match="bad.odgt:1"):
         ds.from_crowdhuman(tmp_path / "bad.odgt", tmp_path, (100, 100))
+
+
+def test_cli_trains_from_a_csv_folder_and_detects_with_the_weights(tmp_path, capsys):
+    from mptjax.cli import main
+
+    data = _synthetic_scene(4)
+    lines = ["image,x,y,w,h,class"]
+    for i in range(len(data)):
+        cv2.imwrite(str(tmp_path / f"{i:06d}.png"), data.images[i][..., ::-1])
+        for (y0, x0, y1, x1), c in zip(data.boxes[i][data.valid[i]], data.classes[i][data.valid[i]], strict=True):
+            if c == ds.CLASS_IDS["body"]:
+                lines.append(f"{i:06d}.png,{x0},{y0},{x1 - x0},{y1 - y0},body")
+    (tmp_path / "boxes.csv").write_text("\n".join(lines) + "\n")
+    from mptjax import config
+
+    cfg = _tiny_config(steps=3, checkpoint_every=3)
+    (tmp_path / "tiny.yaml").write_text(config.dump(dataclasses.replace(
+        cfg, data=dataclasses.replace(cfg.data, sequence="", annotations=str(tmp_path / "boxes.csv"),
+                                      images=str(tmp_path)))))
+    assert main(["train-detector", "--config", str(tmp_path / "tiny.yaml"), "--out", str(tmp_path / "run"),
+                 "--quiet"]) == 0
+    run = tmp_path / "run"
+    assert {"config.yaml", "metrics.jsonl", "checkpoint.msgpack", "detector.msgpack"} <= {p.name for p in run.iterdir()}
+    assert "4 images" in capsys.readouterr().err
+    assert main(["detect", str(tmp_path), "--detector", "faster_rcnn", "--weights", str(run / "detector.msgpack"),
+                 "--min-score", "0.0", "--out", str(tmp_path / "det.txt"), "--quiet"]) == 0
+    rows = [line.split(",") for line in (tmp_path / "det.txt").read_text().splitlines()]
+    assert rows and {int(r[0]) for r in rows} <= {1, 2, 3, 4}
+    # --weights alone means --detector faster_rcnn; the run records which weights it used.
+    assert main(["track", str(tmp_path), "--weights", str(run / "detector.msgpack"), "--out",
+                 str(tmp_path / "tracked"), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "tracked" / "run.json").read_text())
+    assert summary["detector"]["name"] == "faster_rcnn"
+    assert summary["detector"]["weights"] == str(run / "detector.msgpack")
+
+
+def test_shipped_weights_find_the_people_of_held_out_pets_frames(mot15, pets_video):
+    from mptjax.detect import FASTER_RCNN_WEIGHTS
+    from mptjax.detect.train import DetectorData, evaluate
+
+    scores = evaluate(FASTER_RCNN_WEIGHTS, DetectorData(sequence=str(mot15 / "PETS09-S2L1"), video=str(pets_video),
+                                                        eval_frames="301-320"))
+    assert scores["ap50"] > 0.7 and scores["num_gt"] > 100

@@ -3,7 +3,7 @@
   ssdlite      the TF Object Detection API's SSDLite-MobileNetV2 pedestrian model, imported
                once by `mptjax weights import-ssdlite` into the user cache
   faster_rcnn  the chapter's Faster R-CNN + ResNet-30, trained by `mptjax train-detector`;
-               the weights shipped in `mptjax/detect/weights/` by default
+               the weights shipped in `mptjax/detect/trained/` by default
 """
 
 from pathlib import Path
@@ -20,7 +20,7 @@ from mptjax.detect.weights import WeightsError, load_trained_weights, load_weigh
 
 DETECTORS = ("ssdlite", "faster_rcnn")
 # Trained on PETS09-S2L1 frames 1-300 (experiments/runs/frcnn_pets).
-FASTER_RCNN_WEIGHTS = Path(__file__).parent / "weights" / "frcnn_pets09.msgpack"
+FASTER_RCNN_WEIGHTS = Path(__file__).parent / "trained" / "frcnn_pets09.msgpack"
 
 
 def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: int = 8,
