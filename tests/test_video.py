@@ -33,7 +33,7 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert {2, 3, 5, 6} <= set(rows[:, 0].astype(int).tolist())   # boxes in between, interpolated
     assert rows[:, 0].max() <= 10
     record = json.loads((out / "run.json").read_text())
-    assert record["detector"] == {"name": "ssdlite", "tiles": None, "every": 3, "batch": 8}
+    assert record["detector"] == {"name": "ssdlite", "tiles": None, "every": 3, "batch": 8, "weights": None}
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
     summary = json.loads((out / "summary.json").read_text())
