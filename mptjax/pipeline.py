@@ -25,6 +25,15 @@ class SequenceError(ValueError):
     """A sequence folder that cannot be tracked; the message names the folder and file."""
 
 
+class DetectionFailed(SequenceError):
+    """The detector or the frame source failed part-way; `done` holds the detections of the
+    frames finished before (a `mot.Detections`, possibly empty) so that they are not lost."""
+
+    def __init__(self, message, done):
+        super().__init__(message)
+        self.done = done
+
+
 @dataclass(frozen=True)
 class MotSequence:
     name: str
@@ -147,23 +156,34 @@ def detected_sequence(source, detector, first=1, last=None, detect_every=1, batc
 
     timing = {} if timing is None else timing
     numbers, boxes, scores = [], [], []
+
+    def so_far():
+        if not numbers:
+            return mot.Detections(np.zeros(0, int), np.zeros((0, 4)), np.zeros(0), None)
+        return mot.Detections(np.concatenate(numbers), np.concatenate(boxes), np.concatenate(scores), None)
+
     with _StopOnInterrupt() as stop:
-        for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing,
-                                                 every=detect_every):
-            numbers.append(np.full(len(score), number, int))
-            boxes.append(tlwh.astype(float).reshape(-1, 4))
-            scores.append(score.astype(float))
-            done = timing.get("frames", 0)
-            if progress is not None and len(numbers) % 25 == 0:
-                fps = len(numbers) / max(timing.get("decode", 0.0) + timing.get("detect", 0.0), 1e-9)
-                print(f"  detecting {source.name}: frame {number}  {fps:.1f} frames/s", file=progress)
-            if stop.requested and len(numbers) == done:   # a whole batch is in: stop here
-                timing["interrupted"] = True
-                timing["last_frame"] = number
-                break
+        try:
+            for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing,
+                                                     every=detect_every):
+                numbers.append(np.full(len(score), number, int))
+                boxes.append(tlwh.astype(float).reshape(-1, 4))
+                scores.append(score.astype(float))
+                done = timing.get("frames", 0)
+                if progress is not None and len(numbers) % 25 == 0:
+                    fps = len(numbers) / max(timing.get("decode", 0.0) + timing.get("detect", 0.0), 1e-9)
+                    print(f"  detecting {source.name}: frame {number}  {fps:.1f} frames/s", file=progress)
+                if stop.requested and len(numbers) == done:   # a whole batch is in: stop here
+                    timing["interrupted"] = True
+                    timing["last_frame"] = number
+                    break
+        except Exception as error:  # any failure of the detector or the decoder: keep what is done
+            reached = f"after frame {first + (len(numbers) - 1) * detect_every}" if numbers else "at the start"
+            raise DetectionFailed(f"{source.name}: detection failed {reached}: {type(error).__name__}: {error}",
+                                  so_far()) from error
     if not numbers:
         raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
-    dets = mot.Detections(np.concatenate(numbers), np.concatenate(boxes), np.concatenate(scores), None)
+    dets = so_far()
     length = timing["last_frame"]
     info = mot.SeqInfo(source.name, source.frame_rate(), length)
     # the tracker steps over frames first, first + step, ...: the last detected one ends it

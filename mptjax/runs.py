@@ -22,6 +22,7 @@ from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.frames import open_source
 from mptjax.pipeline import (
+    DetectionFailed,
     SequenceError,
     detected_sequence,
     load_sequence,
@@ -110,15 +111,24 @@ def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
     detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights)
     first, last = frames or (1, None)
     seqs, timings = [], {}
-    for src, source in zip(sources, opened, strict=True):
-        timing = {}
-        seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress)
-        gt = Path(src) / "gt" / "gt.txt"
-        seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
-        d = seq.detections
+    def write_dets(path, d):
         lines = [line for f in np.unique(d.frames) for line in
                  det_lines(int(f), d.tlwh[d.frames == f], d.scores[d.frames == f])]
-        write_text(Path(out_dir) / f"{seq.name}.det.txt", "".join(lines))
+        write_text(path, "".join(lines))
+
+    for src, source in zip(sources, opened, strict=True):
+        timing = {}
+        try:
+            seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress)
+        except DetectionFailed as failure:
+            if not len(failure.done.frames):
+                raise
+            kept = Path(out_dir) / f"{source.name}.partial.det.txt"
+            write_dets(kept, failure.done)
+            raise SequenceError(f"{failure}; the detections made so far are kept in {kept}") from failure
+        gt = Path(src) / "gt" / "gt.txt"
+        seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
+        write_dets(Path(out_dir) / f"{seq.name}.det.txt", seq.detections)
         timings[seq.name] = {k: timing.get(k, 0.0) for k in ("decode", "detect", "frames")}
         if timing.get("interrupted"):
             timings[seq.name]["interrupted_at_frame"] = timing["last_frame"]

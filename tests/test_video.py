@@ -128,3 +128,36 @@ def test_ctrl_c_while_detecting_still_writes_what_was_detected(tmp_path, pets_vi
     assert record["timing"]["detection"]["PETS09-S2L1"]["interrupted_at_frame"] == 16   # two batches of 8
     assert len(rows) and rows[:, 0].max() <= 16 and len(np.unique(rows[:, 1])) == 1
     assert "metrics" not in record
+
+
+class _FailingDetector:
+    """One box per image; its third batch raises, as a broken model or frame would."""
+
+    name, classes = "fake", ("person",)
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, images, bgr=True):
+        from mptjax.detect import FrameDetections
+
+        self.calls += 1
+        if self.calls == 3:
+            raise RuntimeError("out of memory")
+        n = len(images)
+        boxes = np.tile(np.array([[[100.0, 100.0, 140.0, 200.0]]], np.float32), (n, 1, 1))
+        return FrameDetections(boxes, np.ones((n, 1), np.float32), np.zeros((n, 1), np.int32), np.ones((n, 1), bool))
+
+
+def test_a_crash_while_detecting_keeps_the_frames_done(tmp_path, pets_video, monkeypatch, capsys):
+    import mptjax.detect
+
+    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _FailingDetector())
+    out = tmp_path / "run"
+    assert main(["track", str(pets_video), "--frames", "1-40", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "detection failed after frame 16: RuntimeError: out of memory" in err
+    assert "PETS09-S2L1.partial.det.txt" in err
+    kept = mot.read_detections(out / "PETS09-S2L1.partial.det.txt")
+    assert sorted(set(kept.frames.tolist())) == list(range(1, 17))
+    assert not (out / "PETS09-S2L1.txt").exists()   # no result pretending to be complete
