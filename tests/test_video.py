@@ -94,13 +94,13 @@ def test_video_out_plays_and_target_follows_one_person(tmp_path, mot15, pets_vid
     assert "expected X,Y@FRAME" in capsys.readouterr().err
 
 
-class _InterruptingDetector:
-    """One box per image; presses Ctrl-C during its second batch."""
+class _ScriptedDetector:
+    """One box per image; on call `on_call` it presses Ctrl-C (`interrupt`) or raises (`fail`)."""
 
     name, classes = "fake", ("person",)
 
-    def __init__(self):
-        self.calls = 0
+    def __init__(self, on_call, action):
+        self.calls, self.on_call, self.action = 0, on_call, action
 
     def __call__(self, images, bgr=True):
         import signal
@@ -108,8 +108,10 @@ class _InterruptingDetector:
         from mptjax.detect import FrameDetections
 
         self.calls += 1
-        if self.calls == 2:
+        if self.calls == self.on_call and self.action == "interrupt":
             signal.raise_signal(signal.SIGINT)
+        if self.calls == self.on_call and self.action == "fail":
+            raise RuntimeError("out of memory")
         n = len(images)
         boxes = np.tile(np.array([[[100.0, 100.0, 140.0, 200.0]]], np.float32), (n, 1, 1))
         return FrameDetections(boxes, np.ones((n, 1), np.float32), np.zeros((n, 1), np.int32), np.ones((n, 1), bool))
@@ -118,7 +120,7 @@ class _InterruptingDetector:
 def test_ctrl_c_while_detecting_still_writes_what_was_detected(tmp_path, pets_video, monkeypatch):
     import mptjax.detect
 
-    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _InterruptingDetector())
+    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _ScriptedDetector(2, "interrupt"))
     out = tmp_path / "run"
     assert main(["track", str(pets_video), "--frames", "1-40", "--out", str(out), "--quiet",
                  "--set", "detections.min_confidence=0.5"]) == 130
@@ -130,29 +132,10 @@ def test_ctrl_c_while_detecting_still_writes_what_was_detected(tmp_path, pets_vi
     assert "metrics" not in record
 
 
-class _FailingDetector:
-    """One box per image; its third batch raises, as a broken model or frame would."""
-
-    name, classes = "fake", ("person",)
-
-    def __init__(self):
-        self.calls = 0
-
-    def __call__(self, images, bgr=True):
-        from mptjax.detect import FrameDetections
-
-        self.calls += 1
-        if self.calls == 3:
-            raise RuntimeError("out of memory")
-        n = len(images)
-        boxes = np.tile(np.array([[[100.0, 100.0, 140.0, 200.0]]], np.float32), (n, 1, 1))
-        return FrameDetections(boxes, np.ones((n, 1), np.float32), np.zeros((n, 1), np.int32), np.ones((n, 1), bool))
-
-
 def test_a_crash_while_detecting_keeps_the_frames_done(tmp_path, pets_video, monkeypatch, capsys):
     import mptjax.detect
 
-    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _FailingDetector())
+    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _ScriptedDetector(3, "fail"))
     out = tmp_path / "run"
     assert main(["track", str(pets_video), "--frames", "1-40", "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
