@@ -25,7 +25,7 @@ import numpy as np
 
 from mptjax import config, runs
 from mptjax.io import mot
-from mptjax.tracker import Tracker, use_synchronous_cpu_dispatch
+from mptjax.tracker import Tracker, use_one_cpu_core, use_synchronous_cpu_dispatch
 
 SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
 
@@ -100,7 +100,11 @@ def main():
     parser.add_argument("--sort", action="store_true", help="also time SORT")
     parser.add_argument("--async-dispatch", action="store_true",
                         help="keep JAX's asynchronous CPU dispatch (the mptjax CLI turns it off)")
+    parser.add_argument("--one-core", action="store_true",
+                        help="pin the process to one core first (mptjax track --one-core)")
     args = parser.parse_args()
+    if args.one_core:
+        use_one_cpu_core()
     if not args.async_dispatch:
         use_synchronous_cpu_dispatch()
     cfg = config.load(args.config)
@@ -108,7 +112,7 @@ def main():
     out = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                        "processor": platform.processor() or platform.machine()},
            "environment": runs.environment(), "repeats": args.repeats,
-           "async_dispatch": args.async_dispatch, "single_stream": {}}
+           "async_dispatch": args.async_dispatch, "one_core": args.one_core, "single_stream": {}}
     all_frames = [f for frames in seqs.values() for f in frames]
     for name, frames in list(seqs.items()) + [("all", all_frames)]:
         row = {"frames": len(frames),

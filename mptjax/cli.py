@@ -31,7 +31,7 @@ from mptjax.io.frames import FrameSourceError, open_source
 from mptjax.io.mot import MotFormatError
 from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
 from mptjax.target import TargetError
-from mptjax.tracker import use_synchronous_cpu_dispatch
+from mptjax.tracker import use_one_cpu_core, use_synchronous_cpu_dispatch
 
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError, WeightsError,
                GraphDefError, FrameSourceError, ImageError, AppearanceError, TargetError)
@@ -80,6 +80,8 @@ def _frames(text):
 
 
 def cmd_track(args):
+    if args.one_core:
+        use_one_cpu_core()   # first: before JAX starts its CPU client
     cfg = config.load(args.config, args.overrides + (["linking.enabled=true"] if args.link else []))
     devices = jax.local_devices() if args.shard else None
     names = ", ".join(Path(d).name for d in args.seq_dirs)
@@ -442,6 +444,9 @@ def build_parser():
     p.add_argument("--shard", action="store_true",
                    help="shard the streams over all local JAX devices (their number must "
                    "divide the number of sequences)")
+    p.add_argument("--one-core", action="store_true",
+                   help="run on one CPU core: faster for tracking from det files (tiny jitted "
+                   "programs), slower with a detector or re-ID net (they want every core)")
     p.set_defaults(func=cmd_track)
 
     p = sub.add_parser("batch", help="track many sequences in groups, here or on a Ray cluster",

@@ -3,6 +3,7 @@
 import dataclasses
 import itertools
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -59,6 +60,7 @@ def environment():
         "packages": versions, "platform": platform.platform(), "machine": platform.machine(),
         "processor": platform.processor() or None,
         "devices": [str(d) for d in jax.devices()],
+        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
     }
 
 

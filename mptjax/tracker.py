@@ -15,6 +15,7 @@ object per track: its per-track data are the arrays in ``Lifecycle`` and, while 
 tentative, its buffered output rows (so confirmed tracks are written from their first frame).
 """
 
+import os
 from dataclasses import dataclass
 
 import jax
@@ -42,6 +43,23 @@ def use_synchronous_cpu_dispatch():
     ``mptjax`` command line calls this; programs that embed the tracker may too.
     """
     jax.config.update("jax_cpu_enable_async_dispatch", False)
+
+
+def use_one_cpu_core() -> int | None:
+    """Pin this process to one CPU core (the lowest it may use); returns it (None where the OS
+    has no affinity call). Call it before JAX runs anything: XLA sizes and places its CPU
+    thread pool when its client starts, and later threads inherit the pin.
+
+    The tracker's jitted programs are tiny; on XLA:CPU spreading their kernels over cores
+    costs more in cross-core wake-ups than it gains (measured here: one device call 179 ->
+    82 us at S = 1, single-stream tracking ~2x faster, batched runs no slower). Convolution
+    nets (detectors, re-ID) do want every core, so this is for tracking-only processes.
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    core = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {core})
+    return core
 
 
 @dataclass

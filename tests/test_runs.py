@@ -102,3 +102,14 @@ def test_ctrl_c_writes_valid_partial_results(tmp_path, mot15):
 
     rows = mot.read_results(out / "PETS09-S2L1.txt")
     assert len(rows) > 0 and rows[:, 0].max() <= steps
+
+
+def test_one_core_runs_pinned_and_tracks_the_same(tmp_path, mot15):
+    # A subprocess: the pin must come before JAX starts, and must not pin the test process.
+    seq = str(mot15 / "TUD-Campus")
+    subprocess.run([sys.executable, "-m", "mptjax.cli", "track", seq, "--one-core", "--quiet", "--out",
+                    str(tmp_path / "one")], check=True, capture_output=True)
+    assert main(["track", seq, "--quiet", "--out", str(tmp_path / "all")]) == 0
+    record = json.loads((tmp_path / "one" / "run.json").read_text())
+    assert len(record["environment"]["cpu_affinity"]) == 1
+    assert (tmp_path / "one" / "TUD-Campus.txt").read_bytes() == (tmp_path / "all" / "TUD-Campus.txt").read_bytes()
