@@ -11,13 +11,16 @@ import dataclasses
 from functools import partial
 from typing import Protocol
 
+import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mptjax import config as config_lib
 from mptjax.core.state import padded_size
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
+from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normalise
 from mptjax.detect.nms import batched_nms
 from mptjax.detect.preprocess import to_model_input
 from mptjax.detect.ssdlite import SSDLite
@@ -83,16 +86,15 @@ def in_padded_batches(forward, stacked: np.ndarray, batch_size: int) -> tuple[np
     """Runs `forward` (a jitted function of a batch returning arrays with a leading batch axis)
     over `stacked` in chunks of `batch_size`, each padded to a power of two (a handful of
     compiled shapes), and concatenates the outputs of the real images."""
-    out = None
+    chunks = []
     for start in range(0, len(stacked), batch_size):
         chunk = stacked[start : start + batch_size]
         n = len(chunk)
         pad = min(padded_size(n), batch_size) - n
         if pad > 0:
             chunk = np.concatenate([chunk, np.repeat(chunk[-1:], pad, axis=0)])
-        result = [np.asarray(a)[:n] for a in forward(chunk)]
-        out = [[a] for a in result] if out is None else [acc + [a] for acc, a in zip(out, result, strict=True)]
-    return tuple(np.concatenate(a) for a in out)
+        chunks.append([np.asarray(a)[:n] for a in forward(chunk)])
+    return tuple(np.concatenate(parts) for parts in zip(*chunks, strict=True))
 
 
 @partial(jax.jit, static_argnames=("model", "input_size", "max_detections", "bgr"))
@@ -166,9 +168,6 @@ class FasterRCNNDetector:
 
     def __init__(self, variables, meta: dict, batch_size: int = 8, score_threshold: float = 0.7,
                  classes: tuple[str, ...] = ("body",)):
-        from mptjax import config as config_lib
-        from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec
-
         self.spec = config_lib.from_dict(FasterRCNNSpec, meta["spec"], where="weights spec")
         unknown = set(classes) - set(self.spec.classes)
         if unknown:
@@ -183,10 +182,6 @@ class FasterRCNNDetector:
         self._ours[[self.spec.classes.index(c) for c in classes]] = np.arange(len(classes))
 
     def _run(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, ...]:
-        import cv2
-
-        from mptjax.detect.faster_rcnn import infer, normalise
-
         h, w = stacked.shape[1:3]
         in_h, in_w = self.spec.input_size
         resized = np.stack([cv2.resize(image, (in_w, in_h), interpolation=cv2.INTER_AREA) for image in stacked])

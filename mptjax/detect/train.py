@@ -22,6 +22,7 @@ import numpy as np
 import optax
 
 from mptjax import config as config_lib
+from mptjax.detect import datasets, load_detector
 from mptjax.detect.boxcoder import encode
 from mptjax.detect.datasets import DetectionData
 from mptjax.detect.faster_rcnn import (
@@ -31,8 +32,13 @@ from mptjax.detect.faster_rcnn import (
     pool_rois,
     propose,
 )
+from mptjax.detect.run import detect_frames
 from mptjax.detect.targets import label_anchors, roi_targets, sample_labels
+from mptjax.eval.detection import score_detections
+from mptjax.io import mot
 from mptjax.io.atomic import write_text
+from mptjax.io.frames import open_source
+from mptjax.pipeline import parse_frame_range
 from mptjax.training import TrainState, run_steps, warmup_cosine
 
 
@@ -211,10 +217,6 @@ def train(cfg: DetectorTrainConfig, data: DetectionData, out: Path, progress=sys
 
 def training_data(d: DetectorData, input_size: tuple[int, int]) -> DetectionData:
     """Every source the data section names, resized to `input_size` and concatenated."""
-    from mptjax.detect import datasets
-    from mptjax.io.frames import open_source
-    from mptjax.pipeline import parse_frame_range
-
     parts = []
     if d.sequence:
         source = open_source(d.sequence, video=d.video or None)
@@ -236,13 +238,6 @@ def evaluate(weights: Path, d: DetectorData, score_threshold: float = 0.7) -> di
     The detector reports everything down to the model's NMS floor (`min_score`) so that AP
     covers the whole precision-recall curve; recall and precision are read at `score_threshold`.
     """
-    from mptjax.detect import load_detector
-    from mptjax.detect.run import detect_frames
-    from mptjax.eval.detection import score_detections
-    from mptjax.io import mot
-    from mptjax.io.frames import open_source
-    from mptjax.pipeline import parse_frame_range
-
     detector = load_detector("faster_rcnn", weights=weights, score_threshold=0.0)
     first, last = parse_frame_range(d.eval_frames)
     rows = list(detect_frames(detector, open_source(d.sequence, video=d.video or None), first, last))
