@@ -53,8 +53,8 @@ def use_one_cpu_core() -> int | None:
     The tracker's jitted programs are tiny; on XLA:CPU spreading their kernels over cores
     costs more in cross-core wake-ups than it gains (measured here: one device call 179 ->
     82 us at S = 1; single-stream tracking 1.2-2x faster over repeated runs, batched runs
-    no slower). Convolution
-    nets (detectors, re-ID) do want every core, so this is for tracking-only processes.
+    no slower). Convolution nets (detectors, re-ID) do want every core, so this is for
+    tracking-only processes.
     """
     if not hasattr(os, "sched_setaffinity"):
         return None
