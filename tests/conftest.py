@@ -53,3 +53,22 @@ def ssdlite_cache(tmp_path_factory):
         os.environ.pop("MPTJAX_CACHE", None)
     else:
         os.environ["MPTJAX_CACHE"] = previous
+
+
+def killed_then_resumed(monkeypatch, module, step_name, run):
+    """Runs `run()` with `module.<step_name>` raising KeyboardInterrupt on its third call (a
+    kill after the step-2 checkpoint), checks it was killed, then runs it again unpatched and
+    returns that resumed result."""
+    real_step, calls = getattr(module, step_name), []
+
+    def crash_on_third(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real_step(*args, **kwargs)
+
+    monkeypatch.setattr(module, step_name, crash_on_third)
+    with pytest.raises(KeyboardInterrupt):
+        run()
+    monkeypatch.setattr(module, step_name, real_step)
+    return run()

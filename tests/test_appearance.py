@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import killed_then_resumed
 
 from mptjax.appearance.crops import extract_crops
 from mptjax.appearance.data import IdentityCrops
@@ -172,19 +173,8 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatc
     cfg = ReIDTrainConfig(train=ReIDOptim(steps=4, identities_per_batch=4, crops_per_identity=2,
                                           warmup_steps=1, checkpoint_every=2, log_every=1))
     whole = train(cfg, data, tmp_path / "whole", progress=None)
-    real_step, calls = train_module._train_step, []
-
-    def crash_on_third(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt  # killed after the step-2 checkpoint
-        return real_step(*args, **kwargs)
-
-    monkeypatch.setattr(train_module, "_train_step", crash_on_third)
-    with pytest.raises(KeyboardInterrupt):
-        train(cfg, data, tmp_path / "resumed", progress=None)
-    monkeypatch.setattr(train_module, "_train_step", real_step)
-    resumed = train(cfg, data, tmp_path / "resumed", progress=None)
+    resumed = killed_then_resumed(monkeypatch, train_module, "_train_step",
+                                  lambda: train(cfg, data, tmp_path / "resumed", progress=None))
     assert int(resumed.step) == int(whole.step) == 4
     same = jax.tree.map(lambda x, y: bool(np.array_equal(x, y)), net_variables(whole), net_variables(resumed))
     assert all(jax.tree.leaves(same))

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import killed_then_resumed
 
 from mptjax.detect import WeightsError, load_detector
 from mptjax.detect import datasets as ds
@@ -193,19 +194,8 @@ def test_a_resumed_detector_run_ends_where_an_uninterrupted_one_does(tmp_path, m
     data = _synthetic_scene(4)
     cfg = _tiny_config(steps=4, checkpoint_every=2)
     whole = train(cfg, data, tmp_path / "whole", progress=None)
-    real_step, calls = train_module.train_step, []
-
-    def crash_on_third(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return real_step(*args, **kwargs)
-
-    monkeypatch.setattr(train_module, "train_step", crash_on_third)
-    with pytest.raises(KeyboardInterrupt):
-        train(cfg, data, tmp_path / "resumed", progress=None)
-    monkeypatch.setattr(train_module, "train_step", real_step)
-    resumed = train(cfg, data, tmp_path / "resumed", progress=None)
+    resumed = killed_then_resumed(monkeypatch, train_module, "train_step",
+                                  lambda: train(cfg, data, tmp_path / "resumed", progress=None))
     same = jax.tree.map(lambda x, y: bool(np.array_equal(x, y)), model_variables(whole), model_variables(resumed))
     assert all(jax.tree.leaves(same))
 
