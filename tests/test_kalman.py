@@ -77,11 +77,12 @@ def batched_track(rng, s=2, t=5, steps=3):
 def test_initiate_predict_update_match_reference():
     rng = np.random.default_rng(0)
     mean, cov, ref = batched_track(rng)
+    full_cov = kalman.full_covariance(cov)
     for i in range(mean.shape[0]):
         for j in range(mean.shape[1]):
             x, p = ref[i][j]
             np.testing.assert_allclose(mean[i, j], x, rtol=1e-4, atol=1e-3)
-            np.testing.assert_allclose(cov[i, j], p, rtol=2e-3, atol=1e-5)
+            np.testing.assert_allclose(full_cov[i, j], p, rtol=2e-3, atol=1e-5)
 
 
 def test_gating_distance_matches_reference():
@@ -141,7 +142,7 @@ def test_covariance_stays_symmetric_positive_definite():
         mean, cov = predict(mean, cov, mask)
         if k % 3:   # misses in between: covariance grows, then shrinks again
             mean, cov = update(mean, cov, z, mask)
-    cov = np.asarray(cov, np.float64)
+    cov = np.asarray(kalman.full_covariance(cov), np.float64)
     np.testing.assert_array_equal(cov, np.swapaxes(cov, -1, -2))
     assert np.linalg.eigvalsh(cov).min() > 0
 

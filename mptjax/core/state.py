@@ -18,7 +18,7 @@ class TrackState:
     """
 
     mean: jnp.ndarray                 # [S, T, 8]    Kalman mean (cx, cy, a, h, velocities)
-    cov: jnp.ndarray                  # [S, T, 8, 8] Kalman covariance
+    cov: jnp.ndarray                  # [S, T, 3, 4] Kalman covariance, per axis (``kalman``)
     gallery: jnp.ndarray | None       # [S, T, B, F] last B appearance features (unit norm)
     gallery_len: jnp.ndarray | None   # [S, T] int32, features stored (<= B)
     gallery_pos: jnp.ndarray | None   # [S, T] int32, next ring-buffer slot to write
@@ -52,8 +52,9 @@ def padded_size(n, minimum=1):
 def empty_state(num_streams, capacity, budget=0, feature_dim=0, cue_dim=0):
     """All slots free. Covariances are identities so that padding is always well-posed."""
     s, t = num_streams, capacity
+    identity = jnp.asarray([[1.0] * 4, [0.0] * 4, [1.0] * 4], jnp.float32)   # per-axis form
     state = TrackState(mean=jnp.zeros((s, t, 8), jnp.float32),
-                       cov=jnp.broadcast_to(jnp.eye(8, dtype=jnp.float32), (s, t, 8, 8)),
+                       cov=jnp.broadcast_to(identity, (s, t, 3, 4)),
                        gallery=None, gallery_len=None, gallery_pos=None,
                        cues=jnp.zeros((s, t, cue_dim), jnp.float32) if cue_dim else None)
     if budget == 0 or feature_dim == 0:
