@@ -19,7 +19,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from mptjax import config
 from mptjax.core.cues import CUE_DIM
