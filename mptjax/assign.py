@@ -1,10 +1,14 @@
 """Host-side assignment: Hungarian matching on gated cost matrices, and Deep SORT's cascade.
 
-Everything here works on one stream's NumPy cost matrix [T, D] and index arrays into it;
-pairs that cost ``INFEASIBLE`` or more are never returned as matches. These functions run
-once per stream and frame, so they avoid NumPy calls that cost more than they save
-(set operations, ``np.delete``) on the tiny index arrays a frame has.
+``min_cost_matching`` and ``matching_cascade`` work on one stream's NumPy cost matrix
+[T, D] and index arrays into it; ``solve_streams`` does the same for all streams [S, T, D]
+at once, splitting the problem into its connected components and solving the small ones
+(nearly all) by vectorised enumeration. Pairs that cost ``INFEASIBLE`` or more are never
+returned as matches.
 """
+
+import functools
+import itertools
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -58,31 +62,152 @@ def matching_cascade(cost, rows, levels, cols):
 
 
 def solve_streams(cost, rows, cols, levels=None):
-    """Gated assignment for all streams at once.
+    """Gated assignment (or the matching cascade) for all streams at once.
 
     cost [S, T, D]; rows [S, T] and cols [S, D]: candidate tracks and detections (bool);
     levels [S, T]: frames since update, for the matching cascade (None: one Hungarian).
     Returns matched [S, T]: the detection matched to each track, or -1.
 
-    Pairs that are the only feasible pair of both their track and their detection are
-    matched directly, vectorised over every stream: the optimal assignment (and the
-    cascade) always takes them, since they compete with nothing. Only the rest -- the
-    tracks and detections with more than one feasible partner -- goes to the Hungarian
-    solver, stream by stream. In a typical frame that is a small part, or nothing.
+    The optimal assignment -- and the cascade -- splits over the connected components of
+    the graph of feasible pairs: a component's matches never depend on another's. So pairs
+    that are the only feasible pair of both their track and their detection are matched
+    directly; the other components with at most ``SMALL`` tracks and ``SMALL`` detections
+    (nearly all: most are 2x1, 3x1 or 2x2) are solved exactly, all at once, by
+    ``_solve_small``; larger ones go to the Hungarian solver one by one. Which way a
+    component goes depends on its shape only, so a stream gets the same matches alone or
+    in a batch.
     """
-    feasible = (cost < INFEASIBLE) & rows[:, :, None] & cols[:, None, :]
-    lone = (feasible & (feasible.sum(2) == 1)[:, :, None]
-            & (feasible.sum(1) == 1)[:, None, :])
+    num_streams, num_tracks, num_dets = cost.shape
     matched = np.full(rows.shape, -1, np.int64)
-    s, t, d = np.nonzero(lone)
-    matched[s, t] = d
-    contested = feasible & ~lone
-    for s in np.flatnonzero(contested.any(axis=(1, 2))):
-        r = np.flatnonzero(contested[s].any(axis=1))
-        c = np.flatnonzero(contested[s].any(axis=0))
+    # Feasible pairs as edges (flatnonzero: several times faster than a 3-d nonzero).
+    s, rest = np.divmod(np.flatnonzero(cost < INFEASIBLE), num_tracks * num_dets)
+    t, d = np.divmod(rest, num_dets)
+    keep = rows[s, t] & cols[s, d]
+    s, t, d = s[keep], t[keep], d[keep]
+    track, det = s * num_tracks + t, s * num_dets + d         # node ids over all streams
+    lone = ((np.bincount(track, minlength=num_streams * num_tracks)[track] == 1)
+            & (np.bincount(det, minlength=num_streams * num_dets)[det] == 1))
+    matched[s[lone], t[lone]] = d[lone]
+    if lone.all():
+        return matched
+    stream, tracks, dets = _components(track[~lone], det[~lone], num_tracks, num_dets)
+    size_t, size_d = (tracks >= 0).sum(1), (dets >= 0).sum(1)
+    small = (size_t <= SMALL) & (size_d <= SMALL)
+    # Small components in classes by shape rounded up to 1, 2 or 4: little padding, few calls.
+    shape_class = np.where(small, _round_up(size_t) * (SMALL + 1) + _round_up(size_d), -1)
+    for group in np.unique(shape_class[small]):
+        k = np.flatnonzero(shape_class == group)
+        _solve_components(cost, levels, stream[k], tracks[k, :size_t[k].max()],
+                          dets[k, :size_d[k].max()], matched)
+    for k in np.flatnonzero(~small):
+        r, c = tracks[k, :size_t[k]], dets[k, :size_d[k]]
         if levels is None:
-            mr, mc, _, _ = min_cost_matching(cost[s], r, c)
+            mr, mc, _, _ = min_cost_matching(cost[stream[k]], r, c)
         else:
-            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c)
-        matched[s, mr] = mc
+            mr, mc, _, _ = matching_cascade(cost[stream[k]], r, levels[stream[k], r], c)
+        matched[stream[k], mr] = mc
     return matched
+
+
+def _round_up(n):
+    """1, 2 or 4: the smallest of them >= n (n <= 4)."""
+    return np.where(n <= 2, n, 4)
+
+
+def _solve_components(cost, levels, stream, tracks, dets, matched):
+    """Solve components stream [K], tracks [K, r], dets [K, c] (-1: padding) exactly, all
+    at once, and write their matches into matched [S, T]."""
+    real_t, real_d = tracks >= 0, dets >= 0
+    index = stream[:, None, None], np.maximum(tracks, 0)[:, :, None], np.maximum(dets, 0)[:, None, :]
+    sub = cost[index]
+    allowed = (sub < INFEASIBLE) & real_t[:, :, None] & real_d[:, None, :]
+    if levels is not None:   # padding rows last (they match nothing either way)
+        levels = np.where(real_t, levels[index[0][..., 0], index[1][..., 0]], np.iinfo(np.int64).max)
+    choice = _solve_small(sub, allowed, levels)
+    k, i = np.nonzero(choice >= 0)
+    matched[stream[k], tracks[k, i]] = dets[k, choice[k, i]]
+
+
+# Components with at most this many tracks and detections are solved by enumeration
+# (at most 209 partial matchings each); larger ones by the Hungarian solver.
+SMALL = 4
+
+
+def _components(track, det, num_tracks, num_dets):
+    """Connected components of a bipartite graph given as edges between track nodes
+    (stream * num_tracks + slot) and detection nodes (stream * num_dets + index).
+
+    Returns (stream [K], tracks [K, R], detections [K, C]): each component's track and
+    detection slots in increasing order, padded with -1. Labels spread by repeated min
+    over neighbours of neighbours (components are small: a few rounds).
+    """
+    track_node, edge_track = np.unique(track, return_inverse=True)
+    det_node, edge_det = np.unique(det, return_inverse=True)
+    label = np.arange(len(track_node))          # the smallest track index in its component
+    while True:
+        det_label = np.full(len(det_node), len(track_node))
+        np.minimum.at(det_label, edge_det, label[edge_track])
+        spread = label.copy()
+        np.minimum.at(spread, edge_track, det_label[edge_det])
+        if (spread == label).all():
+            break
+        label = spread
+    roots, track_comp = np.unique(label, return_inverse=True)
+    det_comp = track_comp[det_label]
+    tracks = _members(track_comp, track_node % num_tracks, len(roots))
+    dets = _members(det_comp, det_node % num_dets, len(roots))
+    return track_node[roots] // num_tracks, tracks, dets
+
+
+def _members(comp, index, num_comps):
+    """Node indices [N] grouped by component comp [N] (nodes in increasing order within)
+    -> [K, max size], padded with -1."""
+    size = np.bincount(comp, minlength=num_comps)
+    order = np.argsort(comp, kind="stable")
+    position = np.empty(len(comp), np.int64)
+    position[order] = np.arange(len(comp)) - (np.cumsum(size) - size)[comp[order]]
+    out = np.full((num_comps, size.max()), -1, np.int64)
+    out[comp, position] = index
+    return out
+
+
+@functools.cache
+def _matchings(r, c):
+    """All partial one-to-one matchings of r rows to c columns: [M, r], -1 = unmatched,
+    in lexicographic order (so a problem padded with empty rows or columns keeps the
+    same order among its real matchings, and the same tie-breaks)."""
+    table = [m for m in itertools.product(range(-1, c), repeat=r)
+             if len({j for j in m if j >= 0}) == sum(j >= 0 for j in m)]
+    return np.asarray(table, np.int64).reshape(len(table), r)
+
+
+def _solve_small(cost, feasible, levels=None):
+    """Exact assignment (or cascade) of K small problems by enumeration.
+
+    cost, feasible [K, r, c]; levels [K, r] (None: one level). Returns [K, r]: the column
+    matched to each row, or -1.
+
+    The Hungarian solver on a gated matrix picks, among all matchings of feasible pairs,
+    one with the most pairs, then the least cost; the cascade does that level by level
+    (most recent tracks first) on the columns left. Ranking every matching by that key,
+    level by level, gives the same matches.
+    """
+    k, r, c = cost.shape
+    table = _matchings(r, c)                                          # [M, r]
+    assigned = table >= 0
+    column = np.maximum(table, 0)
+    rows = np.arange(r)
+    alive = (feasible[:, rows, column] | ~assigned).all(axis=2)       # [K, M]
+    pair_cost = np.where(assigned, cost[:, rows, column], 0.0)        # [K, M, r]
+    if levels is None:
+        rank = np.zeros((k, r), np.int64)
+    else:   # rank of each row's level within its problem (equal levels, equal rank)
+        rank = (levels[:, None, :] < levels[:, :, None]).sum(axis=2)
+    pairs = assigned.T.astype(np.float64)                             # [r, M]
+    for level in range(int(rank.max()) + 1):
+        in_level = (rank == level).astype(np.float64)                 # [K, r]
+        count = np.where(alive, in_level @ pairs, -1.0)               # [K, M]
+        alive &= count == count.max(axis=1, keepdims=True)
+        total = np.where(alive, (pair_cost @ in_level[:, :, None])[..., 0], np.inf)
+        alive &= total == total.min(axis=1, keepdims=True)
+    return table[alive.argmax(axis=1)]

@@ -1,8 +1,11 @@
-"""Hungarian matching and the matching cascade on hand-made cost matrices."""
+"""Hungarian matching and the matching cascade: hand-made cost matrices, and the batched
+solver against the Hungarian solver on random ones."""
 
 import numpy as np
+import pytest
 
-from mptjax.assign import matching_cascade, min_cost_matching
+from mptjax import assign
+from mptjax.assign import matching_cascade, min_cost_matching, solve_streams
 from mptjax.core.costs import INFEASIBLE
 
 X = INFEASIBLE
@@ -36,3 +39,56 @@ def test_empty_inputs():
     cost = np.zeros((0, 0))
     r, c, ur, uc = matching_cascade(cost, np.zeros(0, int), np.zeros(0, int), np.zeros(0, int))
     assert len(r) == len(c) == len(ur) == len(uc) == 0
+
+
+def per_stream_reference(cost, rows, cols, levels):
+    """One Hungarian (or cascade) per stream over all its candidates: no shortcuts.
+    (Calls the functions imported here, not the module's, which the test counts.)"""
+    out = np.full(rows.shape, -1)
+    for s in range(cost.shape[0]):
+        r, c = np.flatnonzero(rows[s]), np.flatnonzero(cols[s])
+        if levels is None:
+            mr, mc, _, _ = min_cost_matching(cost[s], r, c)
+        else:
+            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c)
+        out[s, mr] = mc
+    return out
+
+
+@pytest.mark.parametrize("cascade", [False, True])
+def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, monkeypatch):
+    # Random gated problems, sparse to dense: lone pairs, small components (enumerated)
+    # and large ones (Hungarian) all occur; the matches must be the solver's exactly.
+    rng = np.random.default_rng(7)
+    paths = {"enumerated": 0, "hungarian": 0}
+
+    def counting(name, fn):
+        def wrapped(*args):
+            paths[name] += 1
+            return fn(*args)
+        return wrapped
+
+    monkeypatch.setattr(assign, "_solve_small", counting("enumerated", assign._solve_small))
+    large = "matching_cascade" if cascade else "min_cost_matching"
+    monkeypatch.setattr(assign, large, counting("hungarian", getattr(assign, large)))
+    for trial in range(150):
+        s, t, d = rng.integers(1, 6), rng.integers(1, 10), rng.integers(1, 10)
+        cost = rng.uniform(0, 2, (s, t, d)).astype(np.float32)
+        cost[rng.random((s, t, d)) > rng.uniform(0.05, 0.9)] = X
+        rows, cols = rng.random((s, t)) < 0.8, rng.random((s, d)) < 0.8
+        levels = rng.integers(1, 4, (s, t)) if cascade else None
+        expected = per_stream_reference(cost, rows, cols, levels)
+        np.testing.assert_array_equal(solve_streams(cost, rows, cols, levels), expected)
+    assert paths["enumerated"] > 50 and paths["hungarian"] > 10
+
+
+def test_batched_streams_match_like_single_streams():
+    rng = np.random.default_rng(8)
+    cost = rng.uniform(0, 2, (6, 8, 7)).astype(np.float32)
+    cost[rng.random(cost.shape) > 0.3] = X
+    rows, cols = np.ones((6, 8), bool), np.ones((6, 7), bool)
+    levels = rng.integers(1, 3, (6, 8))
+    together = solve_streams(cost, rows, cols, levels)
+    for s in range(6):
+        alone = solve_streams(cost[s:s + 1], rows[s:s + 1], cols[s:s + 1], levels[s:s + 1])
+        np.testing.assert_array_equal(together[s], alone[0])
