@@ -128,16 +128,19 @@ def link(rows, max_gap=30, max_distance=0.5, max_scale=0.3, fill=True, appearanc
 
 
 def interpolate(before, after):
-    """Rows for the frames strictly between two rows of one track, linear in the frame.
+    """Rows for the frames strictly between pairs of rows of one track, linear in the frame.
 
-    before, after: rows (frame, id, x, y, w, h, score). The new rows carry ``after``'s id
-    and the lower of the two scores.
+    before, after: [G, 7] rows (frame, id, x, y, w, h, score), or one row each. Returns
+    the rows of every pair's gap, pair after pair, each carrying ``after``'s id and the
+    lower of the two scores.
     """
-    gap = int(after[0] - before[0]) - 1
-    steps = np.arange(1, gap + 1)
-    w = (steps / (gap + 1))[:, None]
-    rows = (1 - w) * before + w * after
-    rows[:, 0] = before[0] + steps      # exact frame numbers, not interpolated floats
-    rows[:, 1] = after[1]
-    rows[:, 6] = min(before[6], after[6])
+    before, after = np.atleast_2d(before, after)
+    gaps = (after[:, 0] - before[:, 0]).astype(np.int64) - 1
+    pair = np.repeat(np.arange(len(gaps)), gaps)
+    steps = np.arange(1, len(pair) + 1) - np.repeat(np.cumsum(gaps) - gaps, gaps)   # 1..gap
+    w = (steps / (gaps[pair] + 1))[:, None]
+    rows = (1 - w) * before[pair] + w * after[pair]
+    rows[:, 0] = before[pair, 0] + steps      # exact frame numbers, not interpolated floats
+    rows[:, 1] = after[pair, 1]
+    rows[:, 6] = np.minimum(before[pair, 6], after[pair, 6])
     return rows

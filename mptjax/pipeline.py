@@ -137,8 +137,8 @@ def fill_between_steps(rows, step):
         return rows
     rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
     same = (rows[1:, 1] == rows[:-1, 1]) & (rows[1:, 0] - rows[:-1, 0] == step)
-    extra = [interpolate(rows[i], rows[i + 1]) for i in np.flatnonzero(same)]
-    out = np.concatenate([rows, *extra]) if extra else rows
+    pairs = np.flatnonzero(same)
+    out = np.concatenate([rows, interpolate(rows[pairs], rows[pairs + 1])])
     return out[np.lexsort((out[:, 1], out[:, 0]))]
 
 

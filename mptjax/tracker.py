@@ -72,11 +72,14 @@ class Lifecycle:
     hits: np.ndarray               # consecutive-while-tentative, then total matches
     time_since_update: np.ndarray  # frames since the last match
     last_row: np.ndarray           # [S, T, 7] the track's last output row (for gap filling)
+    held: np.ndarray               # [S, T, n_init - 1, 7] rows held back while tentative
+    num_held: np.ndarray           # rows in ``held``
 
     @classmethod
-    def empty(cls, num_streams, capacity):
+    def empty(cls, num_streams, capacity, n_init):
         z = lambda: np.zeros((num_streams, capacity), np.int64)
-        return cls(z(), z(), z(), z(), np.zeros((num_streams, capacity, ROW_WIDTH)))
+        return cls(z(), z(), z(), z(), np.zeros((num_streams, capacity, ROW_WIDTH)),
+                   np.zeros((num_streams, capacity, max(n_init - 1, 0), ROW_WIDTH)), z())
 
     def grow(self, capacity):
         pad = capacity - self.status.shape[1]
@@ -85,21 +88,32 @@ class Lifecycle:
             setattr(self, name, np.pad(value, widths))
 
 
-def _validate_detections(dets, stream):
-    dets = np.asarray(dets, dtype=np.float64)
-    if dets.size == 0:
-        return np.zeros((0, 5))
-    if dets.ndim != 2 or dets.shape[1] != 5:
-        raise ValueError(f"stream {stream}: detections must be [D, 5] (x, y, w, h, score), "
-                         f"got shape {dets.shape}")
-    if not np.isfinite(dets).all():
-        bad = int(np.argwhere(~np.isfinite(dets))[0, 0])
-        raise ValueError(f"stream {stream}: detection {bad} is not finite: {dets[bad].tolist()}")
-    if (dets[:, 2:4] < 0).any():
-        bad = int(np.argwhere((dets[:, 2:4] < 0).any(axis=1))[0, 0])
-        raise ValueError(f"stream {stream}: detection {bad} has a negative width or height: "
-                         f"{dets[bad].tolist()}")
-    return dets
+def _stacked(arrays, width, what):
+    """S arrays [D_s, width] (an empty one may have any shape) -> (all rows [N, width]
+    float64, per-stream counts [S]); a wrong shape is an error naming the stream."""
+    arrays = [np.asarray(a, np.float64) for a in arrays]
+    for stream, a in enumerate(arrays):
+        if a.size and (a.ndim != 2 or a.shape[1] != width):
+            raise ValueError(f"stream {stream}: {what} must be [D, {width}], got shape {a.shape}")
+    rows = [a.reshape(-1, width) for a in arrays]
+    return np.concatenate(rows) if rows else np.zeros((0, width)), np.array([len(r) for r in rows])
+
+
+def _first_bad(bad, counts):
+    """bad [N] bool over stacked rows -> (stream, row within it) of the first True."""
+    row = int(np.argmax(bad))
+    stream = int(np.searchsorted(np.cumsum(counts), row, side="right"))
+    return stream, row - int(np.sum(counts[:stream]))
+
+
+def _validate_detections(dets, counts):
+    """Stacked detections [N, 5] (x, y, w, h, score): finite, no negative sizes."""
+    for bad, problem in ((~np.isfinite(dets).all(axis=1), "is not finite"),
+                         ((dets[:, 2:4] < 0).any(axis=1), "has a negative width or height")):
+        if bad.any():
+            stream, row = _first_bad(bad, counts)
+            raise ValueError(f"stream {stream}: detection {row} {problem}: "
+                             f"{dets[np.argmax(bad)].tolist()}")
 
 
 def _stream_sharding(devices, num_streams):
@@ -144,10 +158,9 @@ class Tracker:
         budget = params.budget if feature_dim else 0
         self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
                                                          feature_dim, cue_dim))
-        self.life = Lifecycle.empty(num_streams, capacity)
+        self.life = Lifecycle.empty(num_streams, capacity, params.n_init)
         self.next_id = np.ones(num_streams, np.int64)
         self.frame = np.zeros(num_streams, np.int64)
-        self._pending = {}   # (stream, slot) -> output rows buffered while tentative
         # The last frame's correction, fused into the next frame's device call, and (with
         # filtered output boxes) the output rows that wait for its corrected boxes.
         self._deferred = None
@@ -177,29 +190,36 @@ class Tracker:
         return self.life.status.shape[1]
 
     def _pad_inputs(self, detections, features):
-        """Lists of [D_s, 5] / [D_s, F] -> padded device-ready arrays with a mask."""
-        dets = [_validate_detections(d, s) for s, d in enumerate(detections)]
-        size = track_state.padded_size(max((len(d) for d in dets), default=0), minimum=8)
+        """Lists of [D_s, 5] / [D_s, F + C] -> padded device-ready arrays with a mask.
+
+        All streams' rows are checked and placed at once (stacked, then scattered)."""
+        dets, counts = _stacked(detections, 5, "detections (x, y, w, h, score)")
+        _validate_detections(dets, counts)
+        size = track_state.padded_size(counts.max(initial=0), minimum=8)
+        stream = np.repeat(np.arange(self.num_streams), counts)
+        slot = np.arange(len(dets)) - np.repeat(np.cumsum(counts) - counts, counts)
         boxes = np.zeros((self.num_streams, size, 4))   # float64 on the host: outputs keep
         scores = np.zeros((self.num_streams, size))     # the input's digits; device gets float32
         mask = np.zeros((self.num_streams, size), bool)
+        boxes[stream, slot], scores[stream, slot], mask[stream, slot] = dets[:, :4], dets[:, 4], True
         width = self.feature_dim + self.cue_dim
         feats = np.zeros((self.num_streams, size, width), np.float32)
-        for s, d in enumerate(dets):
-            boxes[s, :len(d)], scores[s, :len(d)], mask[s, :len(d)] = d[:, :4], d[:, 4], True
-            if width:
-                f = np.asarray(features[s], np.float32)
-                if f.shape != (len(d), width) and not (len(d) == 0 and f.size == 0):
-                    raise ValueError(f"stream {s}: features must be [{len(d)}, {width}] "
+        if width:
+            for s, (f, n) in enumerate(zip(features, counts)):
+                f = np.asarray(f)
+                if f.shape != (n, width) and not (n == 0 and f.size == 0):
+                    raise ValueError(f"stream {s}: features must be [{n}, {width}] "
                                      f"(one row per detection), got shape {f.shape}")
-                if not np.isfinite(f).all():
-                    raise ValueError(f"stream {s}: features of detection "
-                                     f"{int(np.argwhere(~np.isfinite(f))[0, 0])} are not finite")
-                f = f.reshape(len(d), width)
-                embedding = f[:, :self.feature_dim]
-                norm = np.linalg.norm(embedding, axis=1, keepdims=True)
-                feats[s, :len(d), :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
-                feats[s, :len(d), self.feature_dim:] = f[:, self.feature_dim:]
+            rows, _ = _stacked(features, width, "features")
+            bad = ~np.isfinite(rows).all(axis=1)
+            if bad.any():
+                s, row = _first_bad(bad, counts)
+                raise ValueError(f"stream {s}: features of detection {row} are not finite")
+            rows = rows.astype(np.float32)      # normalised in float32, as the device uses them
+            embedding = rows[:, :self.feature_dim]
+            norm = np.linalg.norm(embedding, axis=1, keepdims=True)
+            feats[stream, slot, :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
+            feats[stream, slot, self.feature_dim:] = rows[:, self.feature_dim:]
         return boxes, scores, mask, feats
 
     def step(self, detections, features=None, active=None):
@@ -305,8 +325,7 @@ class Tracker:
         dead = missed & ((life.status == TENTATIVE) | (life.time_since_update > p.max_age))
         life.status[dead] = FREE
         life.track_id[dead] = 0
-        for s, t in zip(*np.nonzero(dead)):
-            self._pending.pop((s, t), None)
+        life.num_held[dead] = 0
 
     def _start_tracks(self, unmatched):
         """Put each unmatched detection ([S, D] bool) in a free slot; returns new_det [S, T]."""
@@ -357,27 +376,28 @@ class Tracker:
         With ``emit_tentative`` a tentative track's rows are held back and written when it
         is confirmed (dropped if it dies first), so tracks are reported from their first frame.
         With ``fill_gaps`` a track re-detected after a short gap also gets rows for the
-        missed frames, interpolated linearly from its last row. Both concern few tracks per
-        frame; the loops below run over those only.
+        missed frames, interpolated linearly from its last row.
         """
-        p, last_row = self.params, self.life.last_row
+        p, life = self.params, self.life
         s, t, rows, confirmed, just_confirmed, gap = plan
         parts, owners = [rows[confirmed]], [s[confirmed]]
         if p.fill_gaps:
-            for i in np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps)):
-                parts.append(interpolate(last_row[s[i], t[i]], rows[i]))
-                owners.append(np.full(gap[i], s[i]))
-        last_row[s, t] = rows
+            i = np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps))
+            parts.append(interpolate(life.last_row[s[i], t[i]], rows[i]))
+            owners.append(np.repeat(s[i], gap[i]))
+        life.last_row[s, t] = rows
         if p.emit_tentative and p.n_init > 1:
-            for i in np.flatnonzero(~confirmed):
-                self._pending.setdefault((s[i], t[i]), []).append(rows[i])
-            for i in np.flatnonzero(just_confirmed):
-                held = self._pending.pop((s[i], t[i]), [])
-                if held:
-                    parts.append(np.stack(held))
-                    owners.append(np.full(len(held), s[i]))
+            i = np.flatnonzero(~confirmed)           # hold: at most n_init - 1 rows each
+            life.held[s[i], t[i], life.num_held[s[i], t[i]]] = rows[i]
+            life.num_held[s[i], t[i]] += 1
+            i = np.flatnonzero(just_confirmed)       # release, oldest first
+            count = life.num_held[s[i], t[i]]
+            parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
+            owners.append(np.repeat(s[i], count))
+            life.num_held[s[i], t[i]] = 0
         out, owner = np.concatenate(parts), np.concatenate(owners)
         if self.num_streams == 1:
             return [out]
-        order = np.argsort(owner, kind="stable")
-        return np.split(out[order], np.cumsum(np.bincount(owner, minlength=self.num_streams))[:-1])
+        out = out[np.argsort(owner, kind="stable")]
+        bounds = np.cumsum(np.bincount(owner, minlength=self.num_streams)).tolist()
+        return [out[a:b] for a, b in zip([0, *bounds[:-1]], bounds)]
