@@ -84,13 +84,16 @@ def solve_streams(cost, rows, cols, levels=None):
     t, d = np.divmod(rest, num_dets)
     keep = rows[s, t] & cols[s, d]
     s, t, d = s[keep], t[keep], d[keep]
+    if not len(s):
+        return matched
     track, det = s * num_tracks + t, s * num_dets + d         # node ids over all streams
     lone = ((np.bincount(track, minlength=num_streams * num_tracks)[track] == 1)
             & (np.bincount(det, minlength=num_streams * num_dets)[det] == 1))
     matched[s[lone], t[lone]] = d[lone]
     if lone.all():
         return matched
-    stream, tracks, dets = _components(track[~lone], det[~lone], num_tracks, num_dets)
+    stream, tracks, dets = _components(track[~lone], det[~lone], num_streams, num_tracks,
+                                       num_dets)
     size_t, size_d = (tracks >= 0).sum(1), (dets >= 0).sum(1)
     small = (size_t <= SMALL) & (size_d <= SMALL)
     # Small components in classes by shape rounded up to 1, 2 or 4: little padding, few calls.
@@ -133,7 +136,7 @@ def _solve_components(cost, levels, stream, tracks, dets, matched):
 SMALL = 4
 
 
-def _components(track, det, num_tracks, num_dets):
+def _components(track, det, num_streams, num_tracks, num_dets):
     """Connected components of a bipartite graph given as edges between track nodes
     (stream * num_tracks + slot) and detection nodes (stream * num_dets + index).
 
@@ -141,22 +144,27 @@ def _components(track, det, num_tracks, num_dets):
     detection slots in increasing order, padded with -1. Labels spread by repeated min
     over neighbours of neighbours (components are small: a few rounds).
     """
-    track_node, edge_track = np.unique(track, return_inverse=True)
-    det_node, edge_det = np.unique(det, return_inverse=True)
-    label = np.arange(len(track_node))          # the smallest track index in its component
+    label = np.arange(num_streams * num_tracks)   # the smallest track node in its component
     while True:
-        det_label = np.full(len(det_node), len(track_node))
-        np.minimum.at(det_label, edge_det, label[edge_track])
+        det_label = np.full(num_streams * num_dets, len(label))
+        np.minimum.at(det_label, det, label[track])
         spread = label.copy()
-        np.minimum.at(spread, edge_track, det_label[edge_det])
-        if (spread == label).all():
+        np.minimum.at(spread, track, det_label[det])
+        if (spread[track] == label[track]).all():
             break
         label = spread
-    roots, track_comp = np.unique(label, return_inverse=True)
-    det_comp = track_comp[det_label]
-    tracks = _members(track_comp, track_node % num_tracks, len(roots))
-    dets = _members(det_comp, det_node % num_dets, len(roots))
-    return track_node[roots] // num_tracks, tracks, dets
+    track_node, det_node = _present(track, len(label)), _present(det, len(det_label))
+    roots = track_node[label[track_node] == track_node]            # sorted: one per component
+    tracks = _members(np.searchsorted(roots, label[track_node]), track_node % num_tracks, len(roots))
+    dets = _members(np.searchsorted(roots, det_label[det_node]), det_node % num_dets, len(roots))
+    return roots // num_tracks, tracks, dets
+
+
+def _present(nodes, size):
+    """The distinct values of nodes [N] (ints < size), sorted (cheaper than np.unique here)."""
+    seen = np.zeros(size, bool)
+    seen[nodes] = True
+    return np.flatnonzero(seen)
 
 
 def _members(comp, index, num_comps):

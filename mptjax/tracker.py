@@ -108,6 +108,8 @@ def _first_bad(bad, counts):
 
 def _validate_detections(dets, counts):
     """Stacked detections [N, 5] (x, y, w, h, score): finite, no negative sizes."""
+    if np.isfinite(dets).all() and not (dets[:, 2:4] < 0).any():
+        return
     for bad, problem in ((~np.isfinite(dets).all(axis=1), "is not finite"),
                          ((dets[:, 2:4] < 0).any(axis=1), "has a negative width or height")):
         if bad.any():
@@ -383,18 +385,20 @@ class Tracker:
         parts, owners = [rows[confirmed]], [s[confirmed]]
         if p.fill_gaps:
             i = np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps))
-            parts.append(interpolate(life.last_row[s[i], t[i]], rows[i]))
-            owners.append(np.repeat(s[i], gap[i]))
+            if i.size:
+                parts.append(interpolate(life.last_row[s[i], t[i]], rows[i]))
+                owners.append(np.repeat(s[i], gap[i]))
         life.last_row[s, t] = rows
         if p.emit_tentative and p.n_init > 1:
             i = np.flatnonzero(~confirmed)           # hold: at most n_init - 1 rows each
             life.held[s[i], t[i], life.num_held[s[i], t[i]]] = rows[i]
             life.num_held[s[i], t[i]] += 1
             i = np.flatnonzero(just_confirmed)       # release, oldest first
-            count = life.num_held[s[i], t[i]]
-            parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
-            owners.append(np.repeat(s[i], count))
-            life.num_held[s[i], t[i]] = 0
+            if i.size:
+                count = life.num_held[s[i], t[i]]
+                parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
+                owners.append(np.repeat(s[i], count))
+                life.num_held[s[i], t[i]] = 0
         out, owner = np.concatenate(parts), np.concatenate(owners)
         if self.num_streams == 1:
             return [out]
