@@ -79,17 +79,18 @@ def solve_streams(cost, rows, cols, levels=None):
     """
     num_streams, num_tracks, num_dets = cost.shape
     matched = np.full(rows.shape, -1, np.int64)
-    # Feasible pairs as edges (flatnonzero: several times faster than a 3-d nonzero).
-    s, rest = np.divmod(np.flatnonzero(cost < INFEASIBLE), num_tracks * num_dets)
-    t, d = np.divmod(rest, num_dets)
-    keep = rows[s, t] & cols[s, d]
-    s, t, d = s[keep], t[keep], d[keep]
-    if not len(s):
+    # Feasible pairs as edges between track nodes (stream * T + slot) and detection nodes
+    # (stream * D + index): flatnonzero is several times faster than a 3-d nonzero.
+    flat = np.flatnonzero(cost < INFEASIBLE)
+    track = flat // num_dets
+    det = track // num_tracks * num_dets + flat % num_dets
+    keep = rows.ravel()[track] & cols.ravel()[det]
+    track, det = track[keep], det[keep]
+    if not len(track):
         return matched
-    track, det = s * num_tracks + t, s * num_dets + d         # node ids over all streams
     lone = ((np.bincount(track, minlength=num_streams * num_tracks)[track] == 1)
             & (np.bincount(det, minlength=num_streams * num_dets)[det] == 1))
-    matched[s[lone], t[lone]] = d[lone]
+    matched.ravel()[track[lone]] = det[lone] % num_dets
     if lone.all():
         return matched
     stream, tracks, dets = _components(track[~lone], det[~lone], num_streams, num_tracks,
