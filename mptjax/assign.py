@@ -138,13 +138,26 @@ SMALL = 4
 
 
 def _components(track, det, num_streams, num_tracks, num_dets):
-    """Connected components of a bipartite graph given as edges between track nodes
+    """Independent sub-problems of a bipartite graph given as edges between track nodes
     (stream * num_tracks + slot) and detection nodes (stream * num_dets + index).
 
-    Returns (stream [K], tracks [K, R], detections [K, C]): each component's track and
-    detection slots in increasing order, padded with -1. Labels spread by repeated min
-    over neighbours of neighbours (components are small: a few rounds).
+    Returns (stream [K], tracks [K, R], detections [K, C]): each sub-problem's track and
+    detection slots in increasing order, padded with -1. When every stream's part of the
+    graph fits ``SMALL`` x ``SMALL`` (the usual case for a single stream), a sub-problem is
+    a stream's whole part: enumerating it gives exactly the matches of enumerating its
+    components one by one (ties included: the first optimal matching in lexicographic
+    order is the components' first ones combined), for less work. Otherwise it is a
+    connected component: labels spread by repeated min over neighbours of neighbours
+    (components are small, so a few rounds).
     """
+    track_node = _present(track, num_streams * num_tracks)
+    det_node = _present(det, num_streams * num_dets)
+    track_stream, det_stream = track_node // num_tracks, det_node // num_dets
+    if (np.bincount(track_stream).max() <= SMALL) and (np.bincount(det_stream).max() <= SMALL):
+        streams = _present(track_stream, num_streams)
+        return (streams,
+                _members(np.searchsorted(streams, track_stream), track_node % num_tracks, len(streams)),
+                _members(np.searchsorted(streams, det_stream), det_node % num_dets, len(streams)))
     label = np.arange(num_streams * num_tracks)   # the smallest track node in its component
     while True:
         det_label = np.full(num_streams * num_dets, len(label))
@@ -154,7 +167,6 @@ def _components(track, det, num_streams, num_tracks, num_dets):
         if (spread[track] == label[track]).all():
             break
         label = spread
-    track_node, det_node = _present(track, len(label)), _present(det, len(det_label))
     roots = track_node[label[track_node] == track_node]            # sorted: one per component
     tracks = _members(np.searchsorted(roots, label[track_node]), track_node % num_tracks, len(roots))
     dets = _members(np.searchsorted(roots, det_label[det_node]), det_node % num_dets, len(roots))
