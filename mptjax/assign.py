@@ -68,14 +68,22 @@ def solve_streams(cost, rows, cols, levels=None):
     levels [S, T]: frames since update, for the matching cascade (None: one Hungarian).
     Returns matched [S, T]: the detection matched to each track, or -1.
 
-    The optimal assignment -- and the cascade -- splits over the connected components of
-    the graph of feasible pairs: a component's matches never depend on another's. So pairs
-    that are the only feasible pair of both their track and their detection are matched
-    directly; the other components with at most ``SMALL`` tracks and ``SMALL`` detections
-    (nearly all: most are 2x1, 3x1 or 2x2) are solved exactly, all at once, by
-    ``_solve_small``; larger ones go to the Hungarian solver one by one. Which way a
-    component goes depends on its shape only, so a stream gets the same matches alone or
-    in a batch.
+    Pairs that are the only feasible pair of both their track and their detection are
+    matched directly, for all streams at once: any optimal assignment (and the cascade)
+    takes them. The rest of a stream -- its contested part -- gets its optimum one of two
+    ways, which give the same matches:
+
+    * few streams contested (``FEW_STREAMS``, e.g. a single stream): the Hungarian solver
+      (or cascade) on each stream's contested part;
+    * many: the optimum splits over connected components, and those of at most ``SMALL``
+      tracks and detections (nearly all: most are 2x1, 3x1 or 2x2) are solved by
+      vectorised enumeration of their matchings, all streams at once (``_solve_small``).
+      A stream with a larger component, or with a tie between optimal matchings, is
+      handed to the Hungarian solver as a whole instead, so that ties are always broken
+      the solver's way.
+
+    So a stream gets the same matches alone or in a batch (up to costs equal within the
+    solver's float64 rounding, ~1e-11, which float32 costs do not produce in practice).
     """
     num_streams, num_tracks, num_dets = cost.shape
     matched = np.full(rows.shape, -1, np.int64)
@@ -93,24 +101,57 @@ def solve_streams(cost, rows, cols, levels=None):
     matched.ravel()[track[lone]] = det[lone] % num_dets
     if lone.all():
         return matched
-    stream, tracks, dets = _components(track[~lone], det[~lone], num_streams, num_tracks,
-                                       num_dets)
+    track, det = track[~lone], det[~lone]
+    contested = _present(track // num_tracks, num_streams)
+    if len(contested) > FEW_STREAMS:
+        contested = _solve_enumerated(cost, levels, matched, track, det)
+    if len(contested):
+        _solve_hungarian(cost, levels, matched, contested, track, det)
+    return matched
+
+
+# At most this many contested streams go to the Hungarian solver directly (its per-call
+# cost is lower than the enumeration's fixed cost for a few small problems).
+FEW_STREAMS = 4
+# Components with at most this many tracks and detections are solved by enumeration
+# (at most 209 partial matchings each); larger ones by the Hungarian solver.
+SMALL = 4
+
+
+def _solve_enumerated(cost, levels, matched, track, det):
+    """Enumerate the small components of the contested edges (track, det node ids) and
+    write their matches; returns the streams left for the Hungarian solver."""
+    num_streams, num_tracks, num_dets = cost.shape
+    stream, tracks, dets = _components(track, det, num_streams, num_tracks, num_dets)
     size_t, size_d = (tracks >= 0).sum(1), (dets >= 0).sum(1)
     small = (size_t <= SMALL) & (size_d <= SMALL)
+    left = [stream[~small]]
     # Small components in classes by shape rounded up to 1, 2 or 4: little padding, few calls.
     shape_class = np.where(small, _round_up(size_t) * (SMALL + 1) + _round_up(size_d), -1)
     for group in np.unique(shape_class[small]):
         k = np.flatnonzero(shape_class == group)
-        _solve_components(cost, levels, stream[k], tracks[k, :size_t[k].max()],
-                          dets[k, :size_d[k].max()], matched)
-    for k in np.flatnonzero(~small):
-        r, c = tracks[k, :size_t[k]], dets[k, :size_d[k]]
+        left.append(_solve_components(cost, levels, stream[k], tracks[k, :size_t[k].max()],
+                                      dets[k, :size_d[k].max()], matched))
+    return np.unique(np.concatenate(left))
+
+
+def _solve_hungarian(cost, levels, matched, streams, track, det):
+    """The Hungarian solver (or cascade) on each stream's contested part (the contested
+    edges' track and det node ids), replacing whatever ``matched`` held there."""
+    num_streams, num_tracks, num_dets = cost.shape
+    is_track = np.zeros(num_streams * num_tracks, bool)
+    is_track[track] = True
+    is_det = np.zeros(num_streams * num_dets, bool)
+    is_det[det] = True
+    is_track, is_det = is_track.reshape(num_streams, num_tracks), is_det.reshape(num_streams, num_dets)
+    for s in streams:
+        r, c = np.flatnonzero(is_track[s]), np.flatnonzero(is_det[s])
+        matched[s, r] = -1
         if levels is None:
-            mr, mc, _, _ = min_cost_matching(cost[stream[k]], r, c)
+            mr, mc, _, _ = min_cost_matching(cost[s], r, c)
         else:
-            mr, mc, _, _ = matching_cascade(cost[stream[k]], r, levels[stream[k], r], c)
-        matched[stream[k], mr] = mc
-    return matched
+            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c)
+        matched[s, mr] = mc
 
 
 def _round_up(n):
@@ -120,21 +161,18 @@ def _round_up(n):
 
 def _solve_components(cost, levels, stream, tracks, dets, matched):
     """Solve components stream [K], tracks [K, r], dets [K, c] (-1: padding) exactly, all
-    at once, and write their matches into matched [S, T]."""
+    at once, and write their matches into matched [S, T]; returns the streams of those
+    with more than one optimal matching (left to the Hungarian solver)."""
     real_t, real_d = tracks >= 0, dets >= 0
     index = stream[:, None, None], np.maximum(tracks, 0)[:, :, None], np.maximum(dets, 0)[:, None, :]
     sub = cost[index]
     allowed = (sub < INFEASIBLE) & real_t[:, :, None] & real_d[:, None, :]
     if levels is not None:   # padding rows last (they match nothing either way)
         levels = np.where(real_t, levels[index[0][..., 0], index[1][..., 0]], np.iinfo(np.int64).max)
-    choice = _solve_small(sub, allowed, levels)
+    choice, tied = _solve_small(sub, allowed, levels)
     k, i = np.nonzero(choice >= 0)
     matched[stream[k], tracks[k, i]] = dets[k, choice[k, i]]
-
-
-# Components with at most this many tracks and detections are solved by enumeration
-# (at most 209 partial matchings each); larger ones by the Hungarian solver.
-SMALL = 4
+    return stream[tied]
 
 
 def _components(track, det, num_streams, num_tracks, num_dets):
@@ -205,8 +243,8 @@ def _matchings(r, c):
 def _solve_small(cost, feasible, levels=None):
     """Exact assignment (or cascade) of K small problems by enumeration.
 
-    cost, feasible [K, r, c]; levels [K, r] (None: one level). Returns [K, r]: the column
-    matched to each row, or -1.
+    cost, feasible [K, r, c]; levels [K, r] (None: one level). Returns ([K, r]: the column
+    matched to each row, or -1; [K] bool: more than one matching was optimal).
 
     The Hungarian solver on a gated matrix picks, among all matchings of feasible pairs,
     one with the most pairs, then the least cost; the cascade does that level by level
@@ -231,4 +269,4 @@ def _solve_small(cost, feasible, levels=None):
         alive &= count == count.max(axis=1, keepdims=True)
         total = np.where(alive, (pair_cost @ in_level[:, :, None])[..., 0], np.inf)
         alive &= total == total.min(axis=1, keepdims=True)
-    return table[alive.argmax(axis=1)]
+    return table[alive.argmax(axis=1)], alive.sum(axis=1) > 1

@@ -72,7 +72,7 @@ def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, monkeypatc
     large = "matching_cascade" if cascade else "min_cost_matching"
     monkeypatch.setattr(assign, large, counting("hungarian", getattr(assign, large)))
     for trial in range(150):
-        s, t, d = rng.integers(1, 6), rng.integers(1, 10), rng.integers(1, 10)
+        s, t, d = rng.integers(1, 12), rng.integers(1, 10), rng.integers(1, 10)
         cost = rng.uniform(0, 2, (s, t, d)).astype(np.float32)
         cost[rng.random((s, t, d)) > rng.uniform(0.05, 0.9)] = X
         rows, cols = rng.random((s, t)) < 0.8, rng.random((s, d)) < 0.8
@@ -82,13 +82,29 @@ def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, monkeypatc
     assert paths["enumerated"] > 50 and paths["hungarian"] > 10
 
 
-def test_batched_streams_match_like_single_streams():
+def test_batched_streams_match_like_single_streams(monkeypatch):
+    # Eight streams (enumerated together) against each alone (Hungarian), with exact ties:
+    # duplicated detection columns and track rows in half the streams.
+    tied = []
+
+    def solve_components(*args):
+        streams = enumerate_components(*args)
+        tied.extend(streams.tolist())
+        return streams
+
+    enumerate_components = assign._solve_components
+    monkeypatch.setattr(assign, "_solve_components", solve_components)
     rng = np.random.default_rng(8)
-    cost = rng.uniform(0, 2, (6, 8, 7)).astype(np.float32)
-    cost[rng.random(cost.shape) > 0.3] = X
-    rows, cols = np.ones((6, 8), bool), np.ones((6, 7), bool)
-    levels = rng.integers(1, 3, (6, 8))
-    together = solve_streams(cost, rows, cols, levels)
-    for s in range(6):
-        alone = solve_streams(cost[s:s + 1], rows[s:s + 1], cols[s:s + 1], levels[s:s + 1])
-        np.testing.assert_array_equal(together[s], alone[0])
+    cost = rng.uniform(0, 2, (8, 8, 7)).astype(np.float32)
+    cost[rng.random(cost.shape) > 0.35] = X
+    cost[::2, :, 5] = cost[::2, :, 4]
+    cost[::2, 3] = cost[::2, 2]
+    rows, cols = np.ones((8, 8), bool), np.ones((8, 7), bool)
+    for levels in (None, rng.integers(1, 3, (8, 8))):
+        together = solve_streams(cost, rows, cols, levels)
+        for s in range(8):
+            one = slice(s, s + 1)
+            alone = solve_streams(cost[one], rows[one], cols[one],
+                                  None if levels is None else levels[one])
+            np.testing.assert_array_equal(together[s], alone[0])
+    assert tied      # some ties were found by the enumeration and left to the solver
