@@ -391,17 +391,19 @@ class Tracker:
         life.last_row[s, t] = rows
         if p.emit_tentative and p.n_init > 1:
             i = np.flatnonzero(~confirmed)           # hold: at most n_init - 1 rows each
-            life.held[s[i], t[i], life.num_held[s[i], t[i]]] = rows[i]
-            life.num_held[s[i], t[i]] += 1
+            if i.size:
+                life.held[s[i], t[i], life.num_held[s[i], t[i]]] = rows[i]
+                life.num_held[s[i], t[i]] += 1
             i = np.flatnonzero(just_confirmed)       # release, oldest first
             if i.size:
                 count = life.num_held[s[i], t[i]]
                 parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
                 owners.append(np.repeat(s[i], count))
                 life.num_held[s[i], t[i]] = 0
-        out, owner = np.concatenate(parts), np.concatenate(owners)
+        out = np.concatenate(parts) if len(parts) > 1 else parts[0]
         if self.num_streams == 1:
             return [out]
+        owner = np.concatenate(owners)
         out = out[np.argsort(owner, kind="stable")]
         bounds = np.cumsum(np.bincount(owner, minlength=self.num_streams)).tolist()
         return [out[a:b] for a, b in zip([0, *bounds[:-1]], bounds)]
