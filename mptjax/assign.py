@@ -2,9 +2,9 @@
 
 ``min_cost_matching`` and ``matching_cascade`` work on one stream's NumPy cost matrix
 [T, D] and index arrays into it; ``solve_streams`` does the same for all streams [S, T, D]
-at once, splitting the problem into its connected components and solving the small ones
-(nearly all) by vectorised enumeration. Pairs that cost ``INFEASIBLE`` or more are never
-returned as matches.
+at once: lone pairs directly, then the solver stream by stream when few streams are
+contested, else the small connected components (nearly all) by vectorised enumeration.
+Pairs that cost ``INFEASIBLE`` or more are never returned as matches.
 """
 
 import functools
@@ -181,12 +181,11 @@ def _components(track, det, num_streams, num_tracks, num_dets):
 
     Returns (stream [K], tracks [K, R], detections [K, C]): each sub-problem's track and
     detection slots in increasing order, padded with -1. When every stream's part of the
-    graph fits ``SMALL`` x ``SMALL`` (the usual case for a single stream), a sub-problem is
-    a stream's whole part: enumerating it gives exactly the matches of enumerating its
-    components one by one (ties included: the first optimal matching in lexicographic
-    order is the components' first ones combined), for less work. Otherwise it is a
-    connected component: labels spread by repeated min over neighbours of neighbours
-    (components are small, so a few rounds).
+    graph fits ``SMALL`` x ``SMALL``, a sub-problem is a stream's whole part: its optimal
+    matchings are its components' optimal ones combined (unique exactly when theirs are),
+    and finding them costs less than finding the components. Otherwise it is a connected
+    component: labels spread by repeated min over neighbours of neighbours (components
+    are small, so a few rounds).
     """
     track_node = _present(track, num_streams * num_tracks)
     det_node = _present(det, num_streams * num_dets)
@@ -232,9 +231,7 @@ def _members(comp, index, num_comps):
 
 @functools.cache
 def _matchings(r, c):
-    """All partial one-to-one matchings of r rows to c columns: [M, r], -1 = unmatched,
-    in lexicographic order (so a problem padded with empty rows or columns keeps the
-    same order among its real matchings, and the same tie-breaks)."""
+    """All partial one-to-one matchings of r rows to c columns: [M, r], -1 = unmatched."""
     table = [m for m in itertools.product(range(-1, c), repeat=r)
              if len({j for j in m if j >= 0}) == sum(j >= 0 for j in m)]
     return np.asarray(table, np.int64).reshape(len(table), r)

@@ -243,11 +243,15 @@ class Tracker:
             raise ValueError("this tracker was built with feature_dim or cue_dim > 0: pass features")
         if not wants and features is not None:
             raise ValueError("features given, but this tracker was built with feature_dim=0, cue_dim=0")
-        active = np.ones(self.num_streams, bool) if active is None else np.asarray(active, bool)
         boxes, scores, det_mask, feats = self._pad_inputs(detections, features)
-        det_mask &= active[:, None]
         life = self.life
-        valid = (life.status != FREE) & active[:, None]
+        valid = life.status != FREE
+        if active is None:
+            active = slice(None)           # every stream
+        else:
+            active = np.asarray(active, bool)
+            det_mask &= active[:, None]
+            valid &= active[:, None]
 
         boxes32 = boxes.astype(np.float32)
         if self._deferred is not None:
@@ -313,6 +317,8 @@ class Tracker:
         free_dets = det_mask & ~_used(first, det_mask.shape)
         candidates = valid & ((life.status == TENTATIVE)
                               | (confirmed & (first < 0) & (life.time_since_update == 1)))
+        if not (candidates.any() and free_dets.any()):
+            return first, free_dets
         second = assign.solve_streams(iou_stage, candidates, free_dets)
         matched = np.where(first >= 0, first, second)
         return matched, free_dets & ~_used(second, det_mask.shape)
@@ -332,6 +338,8 @@ class Tracker:
     def _start_tracks(self, unmatched):
         """Put each unmatched detection ([S, D] bool) in a free slot; returns new_det [S, T]."""
         life = self.life
+        if not unmatched.any():
+            return np.full(life.status.shape, -1, np.int64)
         need = unmatched.sum(axis=1)
         spare = (life.status == FREE).sum(axis=1) - need
         if spare.min() < 0:
@@ -341,8 +349,6 @@ class Tracker:
             life.grow(capacity)
         new_det = np.full(life.status.shape, -1, np.int64)
         s, d = np.nonzero(unmatched)
-        if len(s) == 0:
-            return new_det
         rank = (np.cumsum(unmatched, axis=1) - 1)[s, d]          # k-th new track of its stream
         free_first = np.argsort(life.status != FREE, axis=1, kind="stable")
         t = free_first[s, rank]
