@@ -11,8 +11,9 @@
 
 The correction of frame t runs inside frame t+1's call; ``finish()`` (or reading
 ``track_state``) runs the last one. The host never does filter arithmetic and keeps no Python
-object per track: its per-track data are the arrays in ``Lifecycle`` and, while a track is
-tentative, its buffered output rows (so confirmed tracks are written from their first frame).
+object per track: its per-track data are the arrays in ``Lifecycle`` [S, T, ...], the output
+rows held back while a track is tentative included (so confirmed tracks are written from their
+first frame).
 """
 
 import os
