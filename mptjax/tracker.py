@@ -213,12 +213,11 @@ class Tracker:
                 if f.shape != (n, width) and not (n == 0 and f.size == 0):
                     raise ValueError(f"stream {s}: features must be [{n}, {width}] "
                                      f"(one row per detection), got shape {f.shape}")
-            rows, _ = _stacked(features, width, "features")
+            rows = _stacked(features, width, "features")[0].astype(np.float32)   # as the device has them
             bad = ~np.isfinite(rows).all(axis=1)
             if bad.any():
                 s, row = _first_bad(bad, counts)
                 raise ValueError(f"stream {s}: features of detection {row} are not finite")
-            rows = rows.astype(np.float32)      # normalised in float32, as the device uses them
             embedding = rows[:, :self.feature_dim]
             norm = np.linalg.norm(embedding, axis=1, keepdims=True)
             feats[stream, slot, :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
