@@ -143,7 +143,8 @@ def _solve_hungarian(cost, levels, matched, streams, track, det):
     is_track[track] = True
     is_det = np.zeros(num_streams * num_dets, bool)
     is_det[det] = True
-    is_track, is_det = is_track.reshape(num_streams, num_tracks), is_det.reshape(num_streams, num_dets)
+    is_track = is_track.reshape(num_streams, num_tracks)
+    is_det = is_det.reshape(num_streams, num_dets)
     for s in streams:
         r, c = np.flatnonzero(is_track[s]), np.flatnonzero(is_det[s])
         matched[s, r] = -1
@@ -164,11 +165,13 @@ def _solve_components(cost, levels, stream, tracks, dets, matched):
     at once, and write their matches into matched [S, T]; returns the streams of those
     with more than one optimal matching (left to the Hungarian solver)."""
     real_t, real_d = tracks >= 0, dets >= 0
-    index = stream[:, None, None], np.maximum(tracks, 0)[:, :, None], np.maximum(dets, 0)[:, None, :]
+    index = (stream[:, None, None], np.maximum(tracks, 0)[:, :, None],
+             np.maximum(dets, 0)[:, None, :])
     sub = cost[index]
     allowed = (sub < INFEASIBLE) & real_t[:, :, None] & real_d[:, None, :]
     if levels is not None:   # padding rows last (they match nothing either way)
-        levels = np.where(real_t, levels[index[0][..., 0], index[1][..., 0]], np.iinfo(np.int64).max)
+        levels = np.where(real_t, levels[index[0][..., 0], index[1][..., 0]],
+                          np.iinfo(np.int64).max)
     choice, tied = _solve_small(sub, allowed, levels)
     k, i = np.nonzero(choice >= 0)
     matched[stream[k], tracks[k, i]] = dets[k, choice[k, i]]
@@ -192,9 +195,10 @@ def _components(track, det, num_streams, num_tracks, num_dets):
     track_stream, det_stream = track_node // num_tracks, det_node // num_dets
     if (np.bincount(track_stream).max() <= SMALL) and (np.bincount(det_stream).max() <= SMALL):
         streams = _present(track_stream, num_streams)
-        return (streams,
-                _members(np.searchsorted(streams, track_stream), track_node % num_tracks, len(streams)),
-                _members(np.searchsorted(streams, det_stream), det_node % num_dets, len(streams)))
+        track_comp = np.searchsorted(streams, track_stream)
+        det_comp = np.searchsorted(streams, det_stream)
+        return (streams, _members(track_comp, track_node % num_tracks, len(streams)),
+                _members(det_comp, det_node % num_dets, len(streams)))
     label = np.arange(num_streams * num_tracks)   # the smallest track node in its component
     while True:
         det_label = np.full(num_streams * num_dets, len(label))
@@ -205,8 +209,10 @@ def _components(track, det, num_streams, num_tracks, num_dets):
             break
         label = spread
     roots = track_node[label[track_node] == track_node]            # sorted: one per component
-    tracks = _members(np.searchsorted(roots, label[track_node]), track_node % num_tracks, len(roots))
-    dets = _members(np.searchsorted(roots, det_label[det_node]), det_node % num_dets, len(roots))
+    track_comp = np.searchsorted(roots, label[track_node])
+    det_comp = np.searchsorted(roots, det_label[det_node])
+    tracks = _members(track_comp, track_node % num_tracks, len(roots))
+    dets = _members(det_comp, det_node % num_dets, len(roots))
     return roots // num_tracks, tracks, dets
 
 

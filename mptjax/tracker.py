@@ -204,7 +204,8 @@ class Tracker:
         boxes = np.zeros((self.num_streams, size, 4))   # float64 on the host: outputs keep
         scores = np.zeros((self.num_streams, size))     # the input's digits; device gets float32
         mask = np.zeros((self.num_streams, size), bool)
-        boxes[stream, slot], scores[stream, slot], mask[stream, slot] = dets[:, :4], dets[:, 4], True
+        boxes[stream, slot], scores[stream, slot] = dets[:, :4], dets[:, 4]
+        mask[stream, slot] = True
         width = self.feature_dim + self.cue_dim
         feats = np.zeros((self.num_streams, size, width), np.float32)
         if width:
@@ -213,7 +214,8 @@ class Tracker:
                 if f.shape != (n, width) and not (n == 0 and f.size == 0):
                     raise ValueError(f"stream {s}: features must be [{n}, {width}] "
                                      f"(one row per detection), got shape {f.shape}")
-            rows = _stacked(features, width, "features")[0].astype(np.float32)   # as the device has them
+            # Checked and normalised in float32, as the device gets them.
+            rows = _stacked(features, width, "features")[0].astype(np.float32)
             bad = ~np.isfinite(rows).all(axis=1)
             if bad.any():
                 s, row = _first_bad(bad, counts)
