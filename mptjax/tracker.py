@@ -89,15 +89,16 @@ class Lifecycle:
             setattr(self, name, np.pad(value, widths))
 
 
-def _stacked(arrays, width, what):
-    """S arrays [D_s, width] (an empty one may have any shape) -> (all rows [N, width]
-    float64, per-stream counts [S]); a wrong shape is an error naming the stream."""
-    arrays = [np.asarray(a, np.float64) for a in arrays]
+def _stacked_detections(detections):
+    """S arrays [D_s, 5] (an empty one may have any shape) -> (all rows [N, 5] float64,
+    per-stream counts [S]); a wrong shape is an error naming the stream."""
+    arrays = [np.asarray(d, np.float64) for d in detections]
     for stream, a in enumerate(arrays):
-        if a.size and (a.ndim != 2 or a.shape[1] != width):
-            raise ValueError(f"stream {stream}: {what} must be [D, {width}], got shape {a.shape}")
-    rows = [a.reshape(-1, width) for a in arrays]
-    return np.concatenate(rows) if rows else np.zeros((0, width)), np.array([len(r) for r in rows])
+        if a.size and (a.ndim != 2 or a.shape[1] != 5):
+            raise ValueError(f"stream {stream}: detections (x, y, w, h, score) must be [D, 5], "
+                             f"got shape {a.shape}")
+    rows = [a.reshape(-1, 5) for a in arrays]
+    return np.concatenate(rows) if rows else np.zeros((0, 5)), np.array([len(r) for r in rows])
 
 
 def _first_bad(bad, counts):
@@ -196,7 +197,7 @@ class Tracker:
         """Lists of [D_s, 5] / [D_s, F + C] -> padded device-ready arrays with a mask.
 
         All streams' rows are checked and placed at once (stacked, then scattered)."""
-        dets, counts = _stacked(detections, 5, "detections (x, y, w, h, score)")
+        dets, counts = _stacked_detections(detections)
         _validate_detections(dets, counts)
         size = track_state.padded_size(counts.max(initial=0), minimum=8)
         stream = np.repeat(np.arange(self.num_streams), counts)
@@ -209,13 +210,17 @@ class Tracker:
         width = self.feature_dim + self.cue_dim
         feats = np.zeros((self.num_streams, size, width), np.float32)
         if width:
-            for s, (f, n) in enumerate(zip(features, counts)):
-                f = np.asarray(f)
+            if len(features) != self.num_streams:
+                raise ValueError(f"expected features for {self.num_streams} streams, "
+                                 f"got {len(features)}")
+            rows = []   # checked and normalised in float32, as the device gets them
+            for s, (f, n) in enumerate(zip(features, counts, strict=True)):
+                f = np.asarray(f, np.float32)
                 if f.shape != (n, width) and not (n == 0 and f.size == 0):
                     raise ValueError(f"stream {s}: features must be [{n}, {width}] "
                                      f"(one row per detection), got shape {f.shape}")
-            # Checked and normalised in float32, as the device gets them.
-            rows = _stacked(features, width, "features")[0].astype(np.float32)
+                rows.append(f.reshape(n, width))
+            rows = np.concatenate(rows)
             bad = ~np.isfinite(rows).all(axis=1)
             if bad.any():
                 s, row = _first_bad(bad, counts)

@@ -208,6 +208,8 @@ def test_bad_features_raise_clear_errors():
         t.step([dets], [np.ones((1, 3))])
     with pytest.raises(ValueError, match="features of detection 1 are not finite"):
         t.step([dets], [np.array([[1.0, 0, 0], [np.nan, 0, 0]])])
+    with pytest.raises(ValueError, match="expected features for 1 streams, got 2"):
+        t.step([dets], [np.ones((2, 3)), np.ones((2, 3))])
 
 
 def test_zero_size_boxes_track_without_nan():
