@@ -48,12 +48,15 @@ def matching_cascade(cost, rows, levels, cols):
     """
     if len(rows) == 0 or levels.min() == levels.max():   # one level: a single Hungarian
         return min_cost_matching(cost, rows, cols)
-    order = np.argsort(levels, kind="stable")
+    order = levels.argsort(kind="stable")
     rows, levels = rows[order], levels[order]
-    bounds = np.flatnonzero(np.diff(levels)) + 1
-    matched_r, matched_c, unmatched_r = [], [], []
-    for group in np.split(rows, bounds):
-        r, c, left_r, cols = min_cost_matching(cost, group, cols)
+    bounds = [0, *((levels[1:] != levels[:-1]).nonzero()[0] + 1).tolist(), len(rows)]
+    matched_r, matched_c, unmatched_r = [_NO_INDEX], [_NO_INDEX], []
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        if not len(cols):   # every detection taken: the older tracks stay unmatched
+            unmatched_r.append(rows[start:])
+            break
+        r, c, left_r, cols = min_cost_matching(cost, rows[start:stop], cols)
         matched_r.append(r)
         matched_c.append(c)
         unmatched_r.append(left_r)
@@ -61,10 +64,11 @@ def matching_cascade(cost, rows, levels, cols):
             np.concatenate(unmatched_r), cols)
 
 
-def solve_streams(cost, rows, cols, levels=None):
+def solve_streams(cost, rows=None, cols=None, levels=None):
     """Gated assignment (or the matching cascade) for all streams at once.
 
-    cost [S, T, D]; rows [S, T] and cols [S, D]: candidate tracks and detections (bool);
+    cost [S, T, D]; rows [S, T] and cols [S, D]: candidate tracks and detections (bool;
+    None: every one, the cost's gating alone decides);
     levels [S, T]: frames since update, for the matching cascade (None: one Hungarian).
     Returns matched [S, T]: the detection matched to each track, or -1.
 
@@ -86,21 +90,25 @@ def solve_streams(cost, rows, cols, levels=None):
     solver's float64 rounding, ~1e-11, which float32 costs do not produce in practice).
     """
     num_streams, num_tracks, num_dets = cost.shape
-    matched = np.full(rows.shape, -1, np.int64)
+    matched = np.full(rows.shape if rows is not None else cost.shape[:2], -1, np.int64)
+    feasible = cost < INFEASIBLE
+    if rows is not None:
+        feasible &= rows[:, :, None]
+    if cols is not None:
+        feasible &= cols[:, None, :]
     # Feasible pairs as edges between track nodes (stream * T + slot) and detection nodes
-    # (stream * D + index): flatnonzero is several times faster than a 3-d nonzero.
-    flat = np.flatnonzero(cost < INFEASIBLE)
-    track = flat // num_dets
-    det = track // num_tracks * num_dets + flat % num_dets
-    keep = rows.ravel()[track] & cols.ravel()[det]
-    track, det = track[keep], det[keep]
-    if not len(track):
+    # (stream * D + index): a flat nonzero is several times faster than a 3-d one.
+    flat = feasible.ravel().nonzero()[0]
+    if not len(flat):
         return matched
+    track, index = np.divmod(flat, num_dets)
+    det = track // num_tracks * num_dets + index
     lone = ((np.bincount(track, minlength=num_streams * num_tracks)[track] == 1)
             & (np.bincount(det, minlength=num_streams * num_dets)[det] == 1))
-    matched.ravel()[track[lone]] = det[lone] % num_dets
     if lone.all():
+        matched.ravel()[track] = index
         return matched
+    matched.ravel()[track[lone]] = index[lone]
     track, det = track[~lone], det[~lone]
     contested = _present(track // num_tracks, num_streams)
     if len(contested) > FEW_STREAMS:
@@ -146,7 +154,7 @@ def _solve_hungarian(cost, levels, matched, streams, track, det):
     is_track = is_track.reshape(num_streams, num_tracks)
     is_det = is_det.reshape(num_streams, num_dets)
     for s in streams:
-        r, c = np.flatnonzero(is_track[s]), np.flatnonzero(is_det[s])
+        r, c = is_track[s].nonzero()[0], is_det[s].nonzero()[0]
         matched[s, r] = -1
         if levels is None:
             mr, mc, _, _ = min_cost_matching(cost[s], r, c)

@@ -26,10 +26,10 @@ from mptjax import assign
 from mptjax.config import TrackerParams
 from mptjax.core import state as track_state
 from mptjax.core import step
+from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
 from mptjax.core.step import StepParams
 from mptjax.linking import interpolate
 
-FREE, TENTATIVE, CONFIRMED = 0, 1, 2
 
 # Output rows: frame, id, x, y, w, h, score (MOTChallenge's first seven columns).
 ROW_WIDTH = 7
@@ -133,10 +133,9 @@ def _stream_sharding(devices, num_streams):
 
 def _used(matched, shape):
     """[S, T] matched detection indices (-1: none) -> [S, D] bool: detections taken."""
-    used = np.zeros(shape, bool)
-    s, t = np.nonzero(matched >= 0)
-    used[s, matched[s, t]] = True
-    return used
+    used = np.zeros((shape[0], shape[1] + 1), bool)   # -1 marks the spare last column
+    used[np.arange(shape[0])[:, None], matched] = True
+    return used[:, :-1]
 
 
 class Tracker:
@@ -185,51 +184,53 @@ class Tracker:
 
     def _apply_deferred(self):
         if self._deferred is not None:
+            assignment, det_rows = self._deferred
             self.state, self._corrected_boxes = step.correct_and_box(
-                self.state, *self._deferred, self.association)
+                self.state, assignment[..., 0], assignment[..., 1], det_rows[..., :4],
+                det_rows[..., 5:], self.association)
             self._deferred = None
 
     @property
     def capacity(self):
         return self.life.status.shape[1]
 
-    def _pad_inputs(self, detections, features):
-        """Lists of [D_s, 5] / [D_s, F + C] -> padded device-ready arrays with a mask.
+    def _det_rows(self, dets, counts, first_row, features):
+        """Stacked detections [N, 5] (per-stream counts [S] and first rows [S]) and their
+        features (S arrays [D_s, F + C], or None) -> the device's padded rows
+        [S, D, 5 + F + C] float32.
 
-        All streams' rows are checked and placed at once (stacked, then scattered)."""
-        dets, counts = _stacked_detections(detections)
-        _validate_detections(dets, counts)
-        size = track_state.padded_size(counts.max(initial=0), minimum=8)
-        stream = np.repeat(np.arange(self.num_streams), counts)
-        slot = np.arange(len(dets)) - np.repeat(np.cumsum(counts) - counts, counts)
-        boxes = np.zeros((self.num_streams, size, 4))   # float64 on the host: outputs keep
-        scores = np.zeros((self.num_streams, size))     # the input's digits; device gets float32
-        mask = np.zeros((self.num_streams, size), bool)
-        boxes[stream, slot], scores[stream, slot] = dets[:, :4], dets[:, 4]
-        mask[stream, slot] = True
+        Re-ID features are made unit norm; features are checked in float32, as the device
+        gets them."""
+        size = track_state.padded_size(counts.max(), minimum=8)
         width = self.feature_dim + self.cue_dim
-        feats = np.zeros((self.num_streams, size, width), np.float32)
-        if width:
-            if len(features) != self.num_streams:
-                raise ValueError(f"expected features for {self.num_streams} streams, "
-                                 f"got {len(features)}")
-            rows = []   # checked and normalised in float32, as the device gets them
-            for s, (f, n) in enumerate(zip(features, counts, strict=True)):
-                f = np.asarray(f, np.float32)
-                if f.shape != (n, width) and not (n == 0 and f.size == 0):
-                    raise ValueError(f"stream {s}: features must be [{n}, {width}] "
-                                     f"(one row per detection), got shape {f.shape}")
-                rows.append(f.reshape(n, width))
-            rows = np.concatenate(rows)
-            bad = ~np.isfinite(rows).all(axis=1)
-            if bad.any():
-                s, row = _first_bad(bad, counts)
-                raise ValueError(f"stream {s}: features of detection {row} are not finite")
-            embedding = rows[:, :self.feature_dim]
-            norm = np.linalg.norm(embedding, axis=1, keepdims=True)
-            feats[stream, slot, :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
-            feats[stream, slot, self.feature_dim:] = rows[:, self.feature_dim:]
-        return boxes, scores, mask, feats
+        det_rows = np.zeros((self.num_streams, size, 5 + width), np.float32)
+        # Stacked row i of stream s goes to padded row s * size + (i - first row of s).
+        target = np.arange(len(dets)) + (np.arange(self.num_streams) * size
+                                         - first_row).repeat(counts)
+        flat = det_rows.reshape(-1, 5 + width)
+        flat[target, :5] = dets
+        if not width:
+            return det_rows
+        if len(features) != self.num_streams:
+            raise ValueError(f"expected features for {self.num_streams} streams, "
+                             f"got {len(features)}")
+        rows = []
+        for s, (f, n) in enumerate(zip(features, counts, strict=True)):
+            f = np.asarray(f, np.float32)
+            if f.shape != (n, width) and not (n == 0 and f.size == 0):
+                raise ValueError(f"stream {s}: features must be [{n}, {width}] "
+                                 f"(one row per detection), got shape {f.shape}")
+            rows.append(f.reshape(n, width))
+        rows = np.concatenate(rows)
+        bad = ~np.isfinite(rows).all(axis=1)
+        if bad.any():
+            s, row = _first_bad(bad, counts)
+            raise ValueError(f"stream {s}: features of detection {row} are not finite")
+        embedding = rows[:, :self.feature_dim]
+        norm = np.linalg.norm(embedding, axis=1, keepdims=True)
+        flat[target, 5:5 + self.feature_dim] = embedding / np.maximum(norm, 1e-12)
+        flat[target, 5 + self.feature_dim:] = rows[:, self.feature_dim:]
+        return det_rows
 
     def step(self, detections, features=None, active=None):
         """Advance every stream by one frame.
@@ -250,47 +251,54 @@ class Tracker:
             raise ValueError("this tracker was built with feature_dim or cue_dim > 0: pass features")
         if not wants and features is not None:
             raise ValueError("features given, but this tracker was built with feature_dim=0, cue_dim=0")
-        boxes, scores, det_mask, feats = self._pad_inputs(detections, features)
+        dets, counts = _stacked_detections(detections)
+        _validate_detections(dets, counts)
+        first_row = counts.cumsum() - counts       # each stream's first row in ``dets``
+        det_rows = self._det_rows(dets, counts, first_row, features)
         life = self.life
-        valid = life.status != FREE
+        status = life.status
         if active is None:
-            active = slice(None)           # every stream
+            active, live_counts = slice(None), counts       # every stream
         else:
             active = np.asarray(active, bool)
-            det_mask &= active[:, None]
-            valid &= active[:, None]
+            status = np.where(active[:, None], status, FREE)
+            live_counts = np.where(active, counts, 0)
+        valid = status != FREE
 
-        boxes32 = boxes.astype(np.float32)
-        if self._deferred is not None:
-            self.state, self._corrected_boxes, cascade, iou_stage = step.advance(
-                self.state, *self._deferred, valid, boxes32, det_mask, feats, self.association)
-            self._deferred = None
-        else:
-            self.state, cascade, iou_stage = step.predict_and_cost(
-                self.state, valid, boxes32, det_mask, feats, self.association)
+        self.state, self._corrected_boxes, costs = step.advance(
+            self.state, *(self._deferred or self._no_correction()), status, det_rows,
+            live_counts, self.association)
         outputs = self._write_previous()
         self.frame[active] += 1
-        life.time_since_update[valid] += 1
-        cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
+        life.time_since_update += valid
+        cascade, iou_stage = np.asarray(costs)
+        det_mask = np.arange(det_rows.shape[1]) < live_counts[:, None]
 
-        matched_det, unmatched = self._match(cascade, iou_stage, valid, det_mask)
+        matched_det, unmatched = self._match(cascade, iou_stage, status, det_mask)
 
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
         self._update_lifecycle(matched_det, valid)
         new_det = self._start_tracks(unmatched)
-        if self.capacity > self.state.shape[1]:     # _start_tracks needed more slots
-            pad = ((0, 0), (0, self.capacity - self.state.shape[1]))
+        if self.capacity > matched_det.shape[1]:     # _start_tracks needed more slots
+            pad = ((0, 0), (0, self.capacity - matched_det.shape[1]))
             matched_det = np.pad(matched_det, pad, constant_values=-1)
             gaps = np.pad(gaps, pad)
             self.state = self._place(track_state.grow(self.state, self.capacity))
         # The correction runs fused into the next frame's device call: one call per frame.
-        self._deferred = (matched_det, new_det, boxes32, feats)
-        rows = self._rows(matched_det, new_det, gaps, boxes, scores)
+        assignment = np.empty((*matched_det.shape, 2), np.int32)
+        assignment[..., 0], assignment[..., 1] = matched_det, new_det
+        self._deferred = (assignment, det_rows)
+        rows = self._rows(matched_det, new_det, gaps, dets, first_row)
         if self.params.output_boxes == "filtered":
             self._unwritten = rows        # boxes replaced once the correction has run
             return outputs or [np.zeros((0, ROW_WIDTH)) for _ in range(self.num_streams)]
         return self._write(rows)
+
+    def _no_correction(self):
+        """A deferred correction that changes nothing (the first frame has none)."""
+        return (np.full((self.num_streams, self.capacity, 2), -1, np.int32),
+                np.zeros((self.num_streams, 1, 5 + self.feature_dim + self.cue_dim), np.float32))
 
     def finish(self):
         """Rows still held back at the end of a run (filtered boxes of the last frame).
@@ -311,33 +319,32 @@ class Tracker:
         rows, self._unwritten = self._unwritten, None
         return self._write(rows)
 
-    def _match(self, cascade, iou_stage, valid, det_mask):
-        """All streams: cascade (or one Hungarian) over confirmed tracks, then the IoU stage
-        for tentative tracks and confirmed ones missed this frame only (Deep SORT).
+    def _match(self, cascade, iou_stage, status, det_mask):
+        """All streams: cascade (or one Hungarian) over confirmed tracks (the device gated
+        ``cascade`` to them), then the IoU stage for tentative tracks and confirmed ones
+        missed this frame only (Deep SORT). status [S, T]; det_mask [S, D].
 
         Returns (matched_det [S, T], unmatched detections [S, D] bool).
         """
         life = self.life
-        confirmed = valid & (life.status == CONFIRMED)
         levels = life.time_since_update if self.params.matching == "cascade" else None
-        first = assign.solve_streams(cascade, confirmed, det_mask, levels)
+        first = assign.solve_streams(cascade, levels=levels)
         free_dets = det_mask & ~_used(first, det_mask.shape)
-        candidates = valid & ((life.status == TENTATIVE)
-                              | (confirmed & (first < 0) & (life.time_since_update == 1)))
+        candidates = (status == TENTATIVE) | ((status == CONFIRMED) & (first < 0)
+                                              & (life.time_since_update == 1))
         if not (candidates.any() and free_dets.any()):
             return first, free_dets
         second = assign.solve_streams(iou_stage, candidates, free_dets)
-        matched = np.where(first >= 0, first, second)
-        return matched, free_dets & ~_used(second, det_mask.shape)
+        return np.maximum(first, second), free_dets & ~_used(second, det_mask.shape)
 
     def _update_lifecycle(self, matched_det, valid):
         life, p = self.life, self.params
         matched = matched_det >= 0
-        life.hits[matched] += 1
+        life.hits += matched
         life.time_since_update[matched] = 0
         life.status[matched & (life.status == TENTATIVE) & (life.hits >= p.n_init)] = CONFIRMED
-        missed = valid & ~matched
-        dead = missed & ((life.status == TENTATIVE) | (life.time_since_update > p.max_age))
+        dead = valid & ~matched & ((life.status == TENTATIVE)
+                                   | (life.time_since_update > p.max_age))
         life.status[dead] = FREE
         life.track_id[dead] = 0
         life.num_held[dead] = 0
@@ -367,19 +374,18 @@ class Tracker:
         self.next_id += need
         return new_det
 
-    def _rows(self, matched_det, new_det, gaps, boxes, scores):
+    def _rows(self, matched_det, new_det, gaps, dets, first_row):
         """Output plan for the tracks matched or started this frame, all streams:
         (stream [K], slot [K], rows [K, 7] with detection boxes, confirmed [K],
-        just confirmed [K], gap [K])."""
+        just confirmed [K], gap [K]). dets [N, 5]: the frame's stacked detections, each
+        stream's from first_row [S]."""
         life = self.life
-        det_index = np.where(matched_det >= 0, matched_det, new_det)
-        s, t = np.nonzero(det_index >= 0)
-        idx = det_index[s, t]
+        det_index = np.maximum(matched_det, new_det)   # a slot has at most one of them
+        s, t = (det_index >= 0).nonzero()
         rows = np.empty((len(s), ROW_WIDTH))
         rows[:, 0] = self.frame[s]
         rows[:, 1] = life.track_id[s, t]
-        rows[:, 2:6] = boxes[s, idx]
-        rows[:, 6] = scores[s, idx]
+        rows[:, 2:] = dets[first_row[s] + det_index[s, t]]
         confirmed = life.status[s, t] == CONFIRMED
         just_confirmed = confirmed & (life.hits[s, t] == self.params.n_init)
         return s, t, rows, confirmed, just_confirmed, gaps[s, t]
@@ -395,6 +401,10 @@ class Tracker:
         """
         p, life = self.params, self.life
         s, t, rows, confirmed, just_confirmed, gap = plan
+        if confirmed.all() and not (just_confirmed.any() or gap.any()):
+            # The common frame: confirmed tracks' rows only, nothing held back or missed.
+            life.last_row[s, t] = rows
+            return self._per_stream(rows, s)
         parts, owners = [rows[confirmed]], [s[confirmed]]
         if p.fill_gaps:
             i = np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps))
@@ -413,10 +423,12 @@ class Tracker:
                 parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
                 owners.append(np.repeat(s[i], count))
                 life.num_held[s[i], t[i]] = 0
-        out = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        return self._per_stream(np.concatenate(parts), np.concatenate(owners))
+
+    def _per_stream(self, out, owner):
+        """Rows [K, 7] with their streams owner [K] -> S arrays, rows in order within each."""
         if self.num_streams == 1:
             return [out]
-        owner = np.concatenate(owners)
-        out = out[np.argsort(owner, kind="stable")]
+        out = out[owner.argsort(kind="stable")]
         bounds = np.cumsum(np.bincount(owner, minlength=self.num_streams)).tolist()
         return [out[a:b] for a, b in zip([0, *bounds[:-1]], bounds)]

@@ -8,6 +8,9 @@ the host hands the jitted functions a validity mask [S, T] derived from it.
 import jax.numpy as jnp
 from flax import struct
 
+# Slot status, kept by the host (``tracker.Lifecycle``) and handed to the device each frame.
+FREE, TENTATIVE, CONFIRMED = 0, 1, 2
+
 
 @struct.dataclass
 class TrackState:

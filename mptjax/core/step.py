@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from mptjax.core import costs, cues, kalman
+from mptjax.core import state as track_state
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
 
@@ -163,16 +164,23 @@ def correct_and_box(state, matched_det, new_det, det_tlwh, features, params):
 
 
 @partial(jax.jit, static_argnames="params")
-def advance(state, matched_det, new_det, prev_det_tlwh, prev_features, valid, det_tlwh,
-            det_mask, features, params):
+def advance(state, assignment, prev_det_rows, status, det_rows, num_dets, params):
     """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
 
-    One device call per frame instead of two; the same results as calling them in turn.
-    Returns (state, corrected boxes of the previous frame [S, T, 4], cascade cost,
-    IoU-stage cost).
+    One device call per frame instead of two, on few arrays (each host array handed to a
+    jitted call costs a conversion): the same results as calling them in turn.
+    assignment [S, T, 2] int: the previous frame's (matched, new) detection per slot (-1: none);
+    prev_det_rows, det_rows [S, D, 5 + F + C]: detection rows (x, y, w, h, score; px) then
+    features, of the previous and this frame; num_dets [S]: real rows in ``det_rows`` (the
+    rest is padding); status [S, T] int: ``state.FREE`` / ``TENTATIVE`` / ``CONFIRMED``.
+    Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]:
+    the cascade cost over confirmed tracks and the IoU-stage cost over all).
     """
-    state, boxes = correct_and_box(state, matched_det, new_det, prev_det_tlwh, prev_features,
-                                   params)
-    state, cascade, iou_stage = predict_and_cost(state, valid, det_tlwh, det_mask, features,
+    state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
+                                   prev_det_rows[..., :4], prev_det_rows[..., 5:], params)
+    det_mask = jnp.arange(det_rows.shape[1]) < num_dets[:, None]
+    state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE,
+                                                 det_rows[..., :4], det_mask, det_rows[..., 5:],
                                                  params)
-    return state, boxes, cascade, iou_stage
+    cascade = costs.gate(cascade, (status == track_state.CONFIRMED)[..., None])
+    return state, boxes, jnp.stack([cascade, iou_stage])
