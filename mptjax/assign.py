@@ -25,12 +25,9 @@ def min_cost_matching(cost, rows, cols):
     """
     if len(rows) == 0 or len(cols) == 0:
         return _NO_INDEX, _NO_INDEX, rows, cols
-    sub = cost[rows[:, None], cols[None, :]]
-    feasible = sub < INFEASIBLE
-    if not feasible.any():
-        return _NO_INDEX, _NO_INDEX, rows, cols
-    r, c = linear_sum_assignment(sub)
-    keep = feasible[r, c]
+    sub = cost[rows][:, cols]
+    r, c = linear_sum_assignment(sub)   # then drop the infeasible pairs it had to take
+    keep = sub[r, c] < INFEASIBLE
     r, c = r[keep], c[keep]
     rows_left = np.ones(len(rows), bool)
     rows_left[r] = False

@@ -136,8 +136,8 @@ def interpolate(before, after):
     """
     before, after = np.atleast_2d(before, after)
     gaps = (after[:, 0] - before[:, 0]).astype(np.int64) - 1
-    pair = np.repeat(np.arange(len(gaps)), gaps)
-    steps = np.arange(1, len(pair) + 1) - np.repeat(np.cumsum(gaps) - gaps, gaps)   # 1..gap
+    pair = np.arange(len(gaps)).repeat(gaps)
+    steps = np.arange(1, len(pair) + 1) - (gaps.cumsum() - gaps).repeat(gaps)   # 1..gap
     w = (steps / (gaps[pair] + 1))[:, None]
     rows = (1 - w) * before[pair] + w * after[pair]
     rows[:, 0] = before[pair, 0] + steps      # exact frame numbers, not interpolated floats

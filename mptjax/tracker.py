@@ -68,7 +68,7 @@ def use_one_cpu_core() -> int | None:
 class Lifecycle:
     """Host bookkeeping, all [S, T] NumPy arrays."""
 
-    status: np.ndarray             # FREE / TENTATIVE / CONFIRMED
+    status: np.ndarray             # FREE / TENTATIVE / CONFIRMED (int32, as the device takes it)
     track_id: np.ndarray           # ID within its stream, from 1; 0 for free slots
     hits: np.ndarray               # consecutive-while-tentative, then total matches
     time_since_update: np.ndarray  # frames since the last match
@@ -79,7 +79,8 @@ class Lifecycle:
     @classmethod
     def empty(cls, num_streams, capacity, n_init):
         z = lambda: np.zeros((num_streams, capacity), np.int64)
-        return cls(z(), z(), z(), z(), np.zeros((num_streams, capacity, ROW_WIDTH)),
+        return cls(np.zeros((num_streams, capacity), np.int32), z(), z(), z(),
+                   np.zeros((num_streams, capacity, ROW_WIDTH)),
                    np.zeros((num_streams, capacity, max(n_init - 1, 0), ROW_WIDTH)), z())
 
     def grow(self, capacity):
@@ -98,7 +99,8 @@ def _stacked_detections(detections):
             raise ValueError(f"stream {stream}: detections (x, y, w, h, score) must be [D, 5], "
                              f"got shape {a.shape}")
     rows = [a.reshape(-1, 5) for a in arrays]
-    return np.concatenate(rows) if rows else np.zeros((0, 5)), np.array([len(r) for r in rows])
+    return (np.concatenate(rows) if rows else np.zeros((0, 5)),
+            np.array([len(r) for r in rows], np.int32))
 
 
 def _first_bad(bad, counts):
@@ -110,7 +112,7 @@ def _first_bad(bad, counts):
 
 def _validate_detections(dets, counts):
     """Stacked detections [N, 5] (x, y, w, h, score): finite, no negative sizes."""
-    if np.isfinite(dets).all() and not (dets[:, 2:4] < 0).any():
+    if (dets[:, 2:4] >= 0).all() and np.isfinite(dets).all():
         return
     for bad, problem in ((~np.isfinite(dets).all(axis=1), "is not finite"),
                          ((dets[:, 2:4] < 0).any(axis=1), "has a negative width or height")):
@@ -184,33 +186,32 @@ class Tracker:
 
     def _apply_deferred(self):
         if self._deferred is not None:
-            assignment, det_rows = self._deferred
+            assignment, det_tlwh, features = self._deferred
             self.state, self._corrected_boxes = step.correct_and_box(
-                self.state, assignment[..., 0], assignment[..., 1], det_rows[..., :4],
-                det_rows[..., 5:], self.association)
+                self.state, assignment[..., 0], assignment[..., 1], det_tlwh,
+                step.no_features(det_tlwh) if features is None else features, self.association)
             self._deferred = None
 
     @property
     def capacity(self):
         return self.life.status.shape[1]
 
-    def _det_rows(self, dets, counts, first_row, features):
+    def _device_inputs(self, dets, counts, first_row, features):
         """Stacked detections [N, 5] (per-stream counts [S] and first rows [S]) and their
-        features (S arrays [D_s, F + C], or None) -> the device's padded rows
-        [S, D, 5 + F + C] float32.
+        features (S arrays [D_s, F + C], or None) -> padded float32 boxes [S, D, 4] (tlwh)
+        and features [S, D, F + C] (None without features).
 
         Re-ID features are made unit norm; features are checked in float32, as the device
         gets them."""
         size = track_state.padded_size(counts.max(), minimum=8)
-        width = self.feature_dim + self.cue_dim
-        det_rows = np.zeros((self.num_streams, size, 5 + width), np.float32)
         # Stacked row i of stream s goes to padded row s * size + (i - first row of s).
         target = np.arange(len(dets)) + (np.arange(self.num_streams) * size
                                          - first_row).repeat(counts)
-        flat = det_rows.reshape(-1, 5 + width)
-        flat[target, :5] = dets
+        det_tlwh = np.zeros((self.num_streams, size, 4), np.float32)
+        det_tlwh.reshape(-1, 4)[target] = dets[:, :4]
+        width = self.feature_dim + self.cue_dim
         if not width:
-            return det_rows
+            return det_tlwh, None
         if len(features) != self.num_streams:
             raise ValueError(f"expected features for {self.num_streams} streams, "
                              f"got {len(features)}")
@@ -228,9 +229,11 @@ class Tracker:
             raise ValueError(f"stream {s}: features of detection {row} are not finite")
         embedding = rows[:, :self.feature_dim]
         norm = np.linalg.norm(embedding, axis=1, keepdims=True)
-        flat[target, 5:5 + self.feature_dim] = embedding / np.maximum(norm, 1e-12)
-        flat[target, 5 + self.feature_dim:] = rows[:, self.feature_dim:]
-        return det_rows
+        padded = np.zeros((self.num_streams, size, width), np.float32)
+        flat = padded.reshape(-1, width)
+        flat[target, :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
+        flat[target, self.feature_dim:] = rows[:, self.feature_dim:]
+        return det_tlwh, padded
 
     def step(self, detections, features=None, active=None):
         """Advance every stream by one frame.
@@ -254,7 +257,7 @@ class Tracker:
         dets, counts = _stacked_detections(detections)
         _validate_detections(dets, counts)
         first_row = counts.cumsum() - counts       # each stream's first row in ``dets``
-        det_rows = self._det_rows(dets, counts, first_row, features)
+        det_tlwh, det_features = self._device_inputs(dets, counts, first_row, features)
         life = self.life
         status = life.status
         if active is None:
@@ -266,13 +269,13 @@ class Tracker:
         valid = status != FREE
 
         self.state, self._corrected_boxes, costs = step.advance(
-            self.state, *(self._deferred or self._no_correction()), status, det_rows,
-            live_counts, self.association)
+            self.state, *(self._deferred or self._no_correction()), status, det_tlwh,
+            live_counts, det_features, self.association)
         outputs = self._write_previous()
         self.frame[active] += 1
         life.time_since_update += valid
         cascade, iou_stage = np.asarray(costs)
-        det_mask = np.arange(det_rows.shape[1]) < live_counts[:, None]
+        det_mask = np.arange(det_tlwh.shape[1]) < live_counts[:, None]
 
         matched_det, unmatched = self._match(cascade, iou_stage, status, det_mask)
 
@@ -288,7 +291,7 @@ class Tracker:
         # The correction runs fused into the next frame's device call: one call per frame.
         assignment = np.empty((*matched_det.shape, 2), np.int32)
         assignment[..., 0], assignment[..., 1] = matched_det, new_det
-        self._deferred = (assignment, det_rows)
+        self._deferred = (assignment, det_tlwh, det_features)
         rows = self._rows(matched_det, new_det, gaps, dets, first_row)
         if self.params.output_boxes == "filtered":
             self._unwritten = rows        # boxes replaced once the correction has run
@@ -297,8 +300,10 @@ class Tracker:
 
     def _no_correction(self):
         """A deferred correction that changes nothing (the first frame has none)."""
+        width = self.feature_dim + self.cue_dim
         return (np.full((self.num_streams, self.capacity, 2), -1, np.int32),
-                np.zeros((self.num_streams, 1, 5 + self.feature_dim + self.cue_dim), np.float32))
+                np.zeros((self.num_streams, 1, 4), np.float32),
+                np.zeros((self.num_streams, 1, width), np.float32) if width else None)
 
     def finish(self):
         """Rows still held back at the end of a run (filtered boxes of the last frame).
@@ -407,21 +412,21 @@ class Tracker:
             return self._per_stream(rows, s)
         parts, owners = [rows[confirmed]], [s[confirmed]]
         if p.fill_gaps:
-            i = np.flatnonzero(confirmed & (gap > 0) & (gap <= p.fill_gaps))
+            i = ((gap > 0) & (gap <= p.fill_gaps)).nonzero()[0]   # only confirmed tracks miss
             if i.size:
                 parts.append(interpolate(life.last_row[s[i], t[i]], rows[i]))
-                owners.append(np.repeat(s[i], gap[i]))
+                owners.append(s[i].repeat(gap[i]))
         life.last_row[s, t] = rows
         if p.emit_tentative and p.n_init > 1:
-            i = np.flatnonzero(~confirmed)           # hold: at most n_init - 1 rows each
+            i = (~confirmed).nonzero()[0]            # hold: at most n_init - 1 rows each
             if i.size:
                 life.held[s[i], t[i], life.num_held[s[i], t[i]]] = rows[i]
                 life.num_held[s[i], t[i]] += 1
-            i = np.flatnonzero(just_confirmed)       # release, oldest first
+            i = just_confirmed.nonzero()[0]          # release, oldest first
             if i.size:
                 count = life.num_held[s[i], t[i]]
                 parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
-                owners.append(np.repeat(s[i], count))
+                owners.append(s[i].repeat(count))
                 life.num_held[s[i], t[i]] = 0
         return self._per_stream(np.concatenate(parts), np.concatenate(owners))
 

@@ -163,24 +163,32 @@ def correct_and_box(state, matched_det, new_det, det_tlwh, features, params):
     return state, xyah_to_tlwh(state.mean[..., :4])
 
 
+def no_features(det_tlwh):
+    """The features argument of a tracker without features: [S, D, 0]."""
+    return jnp.zeros(det_tlwh.shape[:-1] + (0,), jnp.float32)
+
+
 @partial(jax.jit, static_argnames="params")
-def advance(state, assignment, prev_det_rows, status, det_rows, num_dets, params):
+def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, num_dets,
+            features, params):
     """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
 
     One device call per frame instead of two, on few arrays (each host array handed to a
     jitted call costs a conversion): the same results as calling them in turn.
     assignment [S, T, 2] int: the previous frame's (matched, new) detection per slot (-1: none);
-    prev_det_rows, det_rows [S, D, 5 + F + C]: detection rows (x, y, w, h, score; px) then
-    features, of the previous and this frame; num_dets [S]: real rows in ``det_rows`` (the
-    rest is padding); status [S, T] int: ``state.FREE`` / ``TENTATIVE`` / ``CONFIRMED``.
+    prev_det_tlwh, det_tlwh [S, D, 4] px: the previous and this frame's padded detections;
+    prev_features, features [S, D, F + C], or None without features; num_dets [S]: real
+    detections (the rest is padding); status [S, T] int: ``state.FREE`` / ``TENTATIVE`` /
+    ``CONFIRMED``.
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]:
     the cascade cost over confirmed tracks and the IoU-stage cost over all).
     """
-    state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
-                                   prev_det_rows[..., :4], prev_det_rows[..., 5:], params)
-    det_mask = jnp.arange(det_rows.shape[1]) < num_dets[:, None]
-    state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE,
-                                                 det_rows[..., :4], det_mask, det_rows[..., 5:],
-                                                 params)
+    state, boxes = correct_and_box(
+        state, assignment[..., 0], assignment[..., 1], prev_det_tlwh,
+        no_features(prev_det_tlwh) if prev_features is None else prev_features, params)
+    det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
+    state, cascade, iou_stage = predict_and_cost(
+        state, status != track_state.FREE, det_tlwh, det_mask,
+        no_features(det_tlwh) if features is None else features, params)
     cascade = costs.gate(cascade, (status == track_state.CONFIRMED)[..., None])
     return state, boxes, jnp.stack([cascade, iou_stage])
