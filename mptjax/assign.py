@@ -69,10 +69,9 @@ def solve_streams(cost, rows=None, cols=None, levels=None):
     levels [S, T]: frames since update, for the matching cascade (None: one Hungarian).
     Returns matched [S, T]: the detection matched to each track, or -1.
 
-    Pairs that are the only feasible pair of both their track and their detection are
-    matched directly, for all streams at once: any optimal assignment (and the cascade)
-    takes them. The rest of a stream -- its contested part -- gets its optimum one of two
-    ways, which give the same matches:
+    Pairs that every optimal assignment (and the cascade) takes are matched directly, for
+    all streams at once (``_forced_pairs``). The rest of a stream -- its contested part --
+    gets its optimum one of two ways, which give the same matches:
 
     * few streams contested (``FEW_STREAMS``, e.g. a single stream): the Hungarian solver
       (or cascade) on each stream's contested part;
@@ -100,19 +99,43 @@ def solve_streams(cost, rows=None, cols=None, levels=None):
         return matched
     track, index = np.divmod(flat, num_dets)
     det = track // num_tracks * num_dets + index
-    lone = ((np.bincount(track, minlength=num_streams * num_tracks)[track] == 1)
-            & (np.bincount(det, minlength=num_streams * num_dets)[det] == 1))
+    lone = _forced_pairs(track, det, None if levels is None else levels.ravel()[track],
+                         num_streams * num_tracks, num_streams * num_dets)
     if lone.all():
         matched.ravel()[track] = index
         return matched
     matched.ravel()[track[lone]] = index[lone]
-    track, det = track[~lone], det[~lone]
+    taken = np.zeros(num_streams * num_dets, bool)
+    taken[det[lone]] = True
+    rest = ~taken[det]                # the taken tracks had no other pair
+    track, det = track[rest], det[rest]
+    if not len(track):
+        return matched
     contested = _present(track // num_tracks, num_streams)
     if len(contested) > FEW_STREAMS:
         contested = _solve_enumerated(cost, levels, matched, track, det)
     if len(contested):
         _solve_hungarian(cost, levels, matched, contested, track, det)
     return matched
+
+
+def _forced_pairs(track, det, level, num_track_nodes, num_det_nodes):
+    """Edges [E] (track and detection node ids; levels [E] of their tracks for the cascade,
+    or None) -> [E] bool: the pairs every solution takes.
+
+    A pair is forced when it is its track's only feasible pair and its detection's only
+    one -- or, in the cascade, when its track is the detection's most recently seen one,
+    strictly: the cascade offers the detection to that track first, at a level where the
+    pair is lone, and no track seen more recently wants the detection. (An old track that
+    lost its person, coasting beside a live one, makes such pairs common.)
+    """
+    sole = np.bincount(track, minlength=num_track_nodes)[track] == 1
+    if level is None:
+        return sole & (np.bincount(det, minlength=num_det_nodes)[det] == 1)
+    lowest = np.full(num_det_nodes, np.iinfo(level.dtype).max)
+    np.minimum.at(lowest, det, level)
+    first = level == lowest[det]
+    return sole & first & (np.bincount(det[first], minlength=num_det_nodes)[det] == 1)
 
 
 # At most this many contested streams go to the Hungarian solver directly (its per-call

@@ -3,8 +3,8 @@
 ``Tracker`` runs S >= 1 streams in lock step. Per frame:
 
 1. device (``step.advance``): Kalman-correct the previous frame's matches and start its new
-   tracks, then predict every track and build the gated cascade and IoU-stage cost matrices
-   [S, T, D] for this frame (``step.predict_and_cost`` alone on the first frame);
+   tracks (nothing on the first frame), then predict every track and build the gated cascade
+   (confirmed tracks only) and IoU-stage cost matrices [S, T, D] for this frame;
 2. host: matching cascade (or one global Hungarian) over confirmed tracks, then the IoU stage
    for tentative and just-missed tracks (``assign.solve_streams``, all streams at once);
    life cycle, free slots and IDs on NumPy arrays [S, T]; output rows.

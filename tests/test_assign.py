@@ -35,6 +35,23 @@ def test_cascade_gives_recent_tracks_first_pick():
     assert list(zip(r, c)) == [(0, 0)]
 
 
+def test_a_detection_goes_to_its_most_recent_track_without_the_solver(monkeypatch):
+    # Track 0 coasts (lost 5 frames ago) beside live track 1; both fit detection 0, track 1
+    # fits nothing else: the cascade gives it to track 1, and solve_streams sees that alone.
+    # Tracks 2 and 3 (both seen last frame) contest detection 1: that needs the solver.
+    calls = []
+    monkeypatch.setattr(assign, "matching_cascade",
+                        lambda cost, rows, *a: calls.append(rows.tolist()) or
+                        matching_cascade(cost, rows, *a))
+    cost = np.array([[0.1, X], [0.4, X], [X, 0.3], [X, 0.2]])[None]
+    levels = np.array([[5, 1, 1, 1]])
+    matched = solve_streams(cost, levels=levels)
+    assert matched.tolist() == [[-1, 0, -1, 1]]
+    assert calls == [[2, 3]]          # only the contested part reached the solver
+    r, c, _, _ = matching_cascade(cost[0], np.arange(4), levels[0], np.arange(2))
+    assert sorted(zip(r.tolist(), c.tolist())) == [(1, 0), (3, 1)]
+
+
 def test_empty_inputs():
     cost = np.zeros((0, 0))
     r, c, ur, uc = matching_cascade(cost, np.zeros(0, int), np.zeros(0, int), np.zeros(0, int))

@@ -2,9 +2,11 @@
 
 ``predict_and_cost``: Kalman-predict every live track and build the gated cost matrices.
 ``correct``: Kalman-update matched tracks, start new tracks, append features to galleries.
+``advance``: the previous frame's ``correct`` and this frame's ``predict_and_cost`` in one
+call, on the few arrays the tracker hands over (its one device call per frame).
 
-Between the two the host turns cost matrices into pairs (``mptjax.assign``). Both functions
-take padded arrays with a leading stream axis S, track slots T and detection slots D.
+Between the two the host turns cost matrices into pairs (``mptjax.assign``). All take padded
+arrays with a leading stream axis S, track slots T and detection slots D.
 """
 
 from dataclasses import dataclass, field
