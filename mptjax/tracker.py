@@ -99,7 +99,7 @@ def _stacked_detections(detections):
             raise ValueError(f"stream {stream}: detections (x, y, w, h, score) must be [D, 5], "
                              f"got shape {a.shape}")
     rows = [a.reshape(-1, 5) for a in arrays]
-    return (np.concatenate(rows) if rows else np.zeros((0, 5)),
+    return (np.concatenate(rows) if len(rows) > 1 else rows[0] if rows else np.zeros((0, 5)),
             np.array([len(r) for r in rows], np.int32))
 
 
@@ -205,8 +205,9 @@ class Tracker:
         gets them."""
         size = track_state.padded_size(counts.max(), minimum=8)
         # Stacked row i of stream s goes to padded row s * size + (i - first row of s).
-        target = np.arange(len(dets)) + (np.arange(self.num_streams) * size
-                                         - first_row).repeat(counts)
+        target = np.arange(len(dets))
+        if self.num_streams > 1:
+            target += (np.arange(self.num_streams) * size - first_row).repeat(counts)
         det_tlwh = np.zeros((self.num_streams, size, 4), np.float32)
         det_tlwh.reshape(-1, 4)[target] = dets[:, :4]
         width = self.feature_dim + self.cue_dim
@@ -266,7 +267,8 @@ class Tracker:
             active = np.asarray(active, bool)
             status = np.where(active[:, None], status, FREE)
             live_counts = np.where(active, counts, 0)
-        valid = status != FREE
+        tentative, confirmed = status == TENTATIVE, status == CONFIRMED
+        valid = tentative | confirmed
 
         self.state, self._corrected_boxes, costs = step.advance(
             self.state, *(self._deferred or self._no_correction()), status, det_tlwh,
@@ -277,22 +279,22 @@ class Tracker:
         cascade, iou_stage = np.asarray(costs)
         det_mask = np.arange(det_tlwh.shape[1]) < live_counts[:, None]
 
-        matched_det, unmatched = self._match(cascade, iou_stage, status, det_mask)
+        matched_det, unmatched = self._match(cascade, iou_stage, tentative, confirmed, det_mask)
 
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
-        self._update_lifecycle(matched_det, valid)
+        confirmed_now = self._update_lifecycle(matched_det, tentative, confirmed)
         new_det = self._start_tracks(unmatched)
         if self.capacity > matched_det.shape[1]:     # _start_tracks needed more slots
             pad = ((0, 0), (0, self.capacity - matched_det.shape[1]))
             matched_det = np.pad(matched_det, pad, constant_values=-1)
-            gaps = np.pad(gaps, pad)
+            gaps, confirmed_now = np.pad(gaps, pad), np.pad(confirmed_now, pad)
             self.state = self._place(track_state.grow(self.state, self.capacity))
         # The correction runs fused into the next frame's device call: one call per frame.
         assignment = np.empty((*matched_det.shape, 2), np.int32)
         assignment[..., 0], assignment[..., 1] = matched_det, new_det
         self._deferred = (assignment, det_tlwh, det_features)
-        rows = self._rows(matched_det, new_det, gaps, dets, first_row)
+        rows = self._rows(matched_det, new_det, gaps, confirmed_now, dets, first_row)
         if self.params.output_boxes == "filtered":
             self._unwritten = rows        # boxes replaced once the correction has run
             return outputs or [np.zeros((0, ROW_WIDTH)) for _ in range(self.num_streams)]
@@ -324,10 +326,10 @@ class Tracker:
         rows, self._unwritten = self._unwritten, None
         return self._write(rows)
 
-    def _match(self, cascade, iou_stage, status, det_mask):
+    def _match(self, cascade, iou_stage, tentative, confirmed, det_mask):
         """All streams: cascade (or one Hungarian) over confirmed tracks (the device gated
         ``cascade`` to them), then the IoU stage for tentative tracks and confirmed ones
-        missed this frame only (Deep SORT). status [S, T]; det_mask [S, D].
+        missed this frame only (Deep SORT). tentative, confirmed [S, T]; det_mask [S, D].
 
         Returns (matched_det [S, T], unmatched detections [S, D] bool).
         """
@@ -335,24 +337,27 @@ class Tracker:
         levels = life.time_since_update if self.params.matching == "cascade" else None
         first = assign.solve_streams(cascade, levels=levels)
         free_dets = det_mask & ~_used(first, det_mask.shape)
-        candidates = (status == TENTATIVE) | ((status == CONFIRMED) & (first < 0)
-                                              & (life.time_since_update == 1))
+        candidates = tentative | (confirmed & (first < 0) & (life.time_since_update == 1))
         if not (candidates.any() and free_dets.any()):
             return first, free_dets
         second = assign.solve_streams(iou_stage, candidates, free_dets)
         return np.maximum(first, second), free_dets & ~_used(second, det_mask.shape)
 
-    def _update_lifecycle(self, matched_det, valid):
+    def _update_lifecycle(self, matched_det, tentative, confirmed):
+        """Hits, misses, confirmation and deletion after this frame's matches; tentative and
+        confirmed [S, T]: the slots' status before them. Returns the tracks confirmed now."""
         life, p = self.life, self.params
         matched = matched_det >= 0
         life.hits += matched
         life.time_since_update[matched] = 0
-        life.status[matched & (life.status == TENTATIVE) & (life.hits >= p.n_init)] = CONFIRMED
-        dead = valid & ~matched & ((life.status == TENTATIVE)
-                                   | (life.time_since_update > p.max_age))
+        # A tentative track dies on its first miss: one with n_init hits was matched just now.
+        confirmed_now = tentative & (life.hits >= p.n_init)
+        life.status[confirmed_now] = CONFIRMED
+        dead = ~matched & (tentative | (confirmed & (life.time_since_update > p.max_age)))
         life.status[dead] = FREE
         life.track_id[dead] = 0
         life.num_held[dead] = 0
+        return confirmed_now
 
     def _start_tracks(self, unmatched):
         """Put each unmatched detection ([S, D] bool) in a free slot; returns new_det [S, T]."""
@@ -379,7 +384,7 @@ class Tracker:
         self.next_id += need
         return new_det
 
-    def _rows(self, matched_det, new_det, gaps, dets, first_row):
+    def _rows(self, matched_det, new_det, gaps, confirmed_now, dets, first_row):
         """Output plan for the tracks matched or started this frame, all streams:
         (stream [K], slot [K], rows [K, 7] with detection boxes, confirmed [K],
         just confirmed [K], gap [K]). dets [N, 5]: the frame's stacked detections, each
@@ -391,9 +396,7 @@ class Tracker:
         rows[:, 0] = self.frame[s]
         rows[:, 1] = life.track_id[s, t]
         rows[:, 2:] = dets[first_row[s] + det_index[s, t]]
-        confirmed = life.status[s, t] == CONFIRMED
-        just_confirmed = confirmed & (life.hits[s, t] == self.params.n_init)
-        return s, t, rows, confirmed, just_confirmed, gaps[s, t]
+        return s, t, rows, life.status[s, t] == CONFIRMED, confirmed_now[s, t], gaps[s, t]
 
     def _write(self, plan):
         """Output rows per stream from a ``_rows`` plan: confirmed tracks' rows, plus
