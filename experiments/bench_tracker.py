@@ -2,6 +2,9 @@
 
 Prints JSON. Tracker time only: detections are parsed and split per frame before timing,
 and each configuration runs once untimed first so that compilation is excluded.
+With --sort, mptjax and SORT runs alternate within each repeat, and the speed-up is the
+median of the per-repeat ratios: on a shared machine whose speed drifts, both then see the
+same slow and fast phases.
 
   python experiments/bench_tracker.py [--data ../shared/data/mot15] [--repeats 3]
       [--streams 1 8 64 256] [--sort]
@@ -44,6 +47,7 @@ def time_single(cfg, frames):
     start = time.perf_counter()
     for dets in frames:
         tracker.step([dets])
+    tracker.finish()
     return time.perf_counter() - start
 
 
@@ -84,9 +88,22 @@ def peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def median_rate(fn, count, repeats):
-    fn()  # warm-up: compilation, caches
-    return statistics.median(count / fn() for _ in range(repeats))
+def median_rates(fns, count, repeats):
+    """fns: name -> (() -> seconds for ``count`` frames). Each runs once untimed (compilation,
+    caches), then ``repeats`` rounds with every fn once per round, alternating. Returns
+    (name -> median frames/s, name -> per-round seconds)."""
+    for fn in fns.values():
+        fn()
+    seconds = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            seconds[name].append(fn())
+    return {name: count / statistics.median(t) for name, t in seconds.items()}, seconds
+
+
+def speedup(seconds):
+    """Median over rounds of SORT's time / mptjax's time."""
+    return statistics.median(s / m for m, s in zip(seconds["mptjax"], seconds["sort"]))
 
 
 def main():
@@ -115,11 +132,13 @@ def main():
            "async_dispatch": args.async_dispatch, "one_core": args.one_core, "single_stream": {}}
     all_frames = [f for frames in seqs.values() for f in frames]
     for name, frames in list(seqs.items()) + [("all", all_frames)]:
-        row = {"frames": len(frames),
-               "mptjax_fps": median_rate(lambda: time_single(cfg, frames), len(frames),
-                                         args.repeats)}
+        fns = {"mptjax": lambda: time_single(cfg, frames)}
         if args.sort:
-            row["sort_fps"] = median_rate(lambda: time_sort(frames), len(frames), args.repeats)
+            fns["sort"] = lambda: time_sort(frames)
+        rates, seconds = median_rates(fns, len(frames), args.repeats)
+        row = {"frames": len(frames), "mptjax_fps": rates["mptjax"]}
+        if args.sort:
+            row.update(sort_fps=rates["sort"], speedup_vs_sort=speedup(seconds))
         out["single_stream"][name] = row
     out["batched"] = {}
     pool = list(seqs.values())
@@ -129,13 +148,14 @@ def main():
                    + pool[i % len(pool)][:(7 * i) % len(pool[i % len(pool)])]
                    for i in range(s)]
         n = args.batched_frames
-        rate = median_rate(lambda: time_batched(cfg, streams, n), n * s, args.repeats)
-        row = {"stream_frames_per_s": rate, "steps_per_s": rate / s,
+        fns = {"mptjax": lambda: time_batched(cfg, streams, n)}
+        if args.sort:
+            fns["sort"] = lambda: time_sort_streams(streams, n)
+        rates, seconds = median_rates(fns, n * s, args.repeats)
+        row = {"stream_frames_per_s": rates["mptjax"], "steps_per_s": rates["mptjax"] / s,
                "peak_rss_mb": peak_rss_mb()}
         if args.sort:
-            row["sort_stream_frames_per_s"] = median_rate(
-                lambda: time_sort_streams(streams, n), n * s, args.repeats)
-            row["speedup_vs_sort"] = rate / row["sort_stream_frames_per_s"]
+            row.update(sort_stream_frames_per_s=rates["sort"], speedup_vs_sort=speedup(seconds))
         out["batched"][str(s)] = row
     print(json.dumps(out, indent=2))
 

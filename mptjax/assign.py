@@ -16,6 +16,7 @@ from scipy.optimize import linear_sum_assignment
 from mptjax.core.costs import INFEASIBLE
 
 _NO_INDEX = np.zeros(0, dtype=np.int64)
+_NO_LEVEL = np.iinfo(np.int64).max   # above every level (np.iinfo per call costs microseconds)
 
 
 def min_cost_matching(cost, rows, cols):
@@ -132,7 +133,7 @@ def _forced_pairs(track, det, level, num_track_nodes, num_det_nodes):
     sole = np.bincount(track, minlength=num_track_nodes)[track] == 1
     if level is None:
         return sole & (np.bincount(det, minlength=num_det_nodes)[det] == 1)
-    lowest = np.full(num_det_nodes, np.iinfo(level.dtype).max)
+    lowest = np.full(num_det_nodes, _NO_LEVEL)
     np.minimum.at(lowest, det, level)
     first = level == lowest[det]
     return sole & first & (np.bincount(det[first], minlength=num_det_nodes)[det] == 1)
@@ -199,7 +200,7 @@ def _solve_components(cost, levels, stream, tracks, dets, matched):
     allowed = (sub < INFEASIBLE) & real_t[:, :, None] & real_d[:, None, :]
     if levels is not None:   # padding rows last (they match nothing either way)
         levels = np.where(real_t, levels[index[0][..., 0], index[1][..., 0]],
-                          np.iinfo(np.int64).max)
+                          _NO_LEVEL)
     choice, tied = _solve_small(sub, allowed, levels)
     k, i = np.nonzero(choice >= 0)
     matched[stream[k], tracks[k, i]] = dets[k, choice[k, i]]

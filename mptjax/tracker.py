@@ -188,8 +188,8 @@ class Tracker:
         if self._deferred is not None:
             assignment, det_tlwh, features = self._deferred
             self.state, self._corrected_boxes = step.correct_and_box(
-                self.state, assignment[..., 0], assignment[..., 1], det_tlwh,
-                step.no_features(det_tlwh) if features is None else features, self.association)
+                self.state, assignment[..., 0], assignment[..., 1], det_tlwh, features,
+                self.association)
             self._deferred = None
 
     @property

@@ -158,16 +158,19 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     )
 
 
+def no_features(det_tlwh):
+    """The features of a tracker without features: [S, D, 0] (use inside jit, where it is
+    free; made eagerly it costs a device call)."""
+    return jnp.zeros(det_tlwh.shape[:-1] + (0,), jnp.float32)
+
+
 @partial(jax.jit, static_argnames="params")
 def correct_and_box(state, matched_det, new_det, det_tlwh, features, params):
-    """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
-    state = correct(state, matched_det, new_det, det_tlwh, features, params)
+    """``correct`` (features may be None: none), also returning every slot's corrected box
+    [S, T, 4] (tlwh)."""
+    state = correct(state, matched_det, new_det, det_tlwh,
+                    no_features(det_tlwh) if features is None else features, params)
     return state, xyah_to_tlwh(state.mean[..., :4])
-
-
-def no_features(det_tlwh):
-    """The features argument of a tracker without features: [S, D, 0]."""
-    return jnp.zeros(det_tlwh.shape[:-1] + (0,), jnp.float32)
 
 
 @partial(jax.jit, static_argnames="params")
@@ -185,9 +188,8 @@ def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, n
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]:
     the cascade cost over confirmed tracks and the IoU-stage cost over all).
     """
-    state, boxes = correct_and_box(
-        state, assignment[..., 0], assignment[..., 1], prev_det_tlwh,
-        no_features(prev_det_tlwh) if prev_features is None else prev_features, params)
+    state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
+                                   prev_det_tlwh, prev_features, params)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
     state, cascade, iou_stage = predict_and_cost(
         state, status != track_state.FREE, det_tlwh, det_mask,
