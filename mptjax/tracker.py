@@ -158,6 +158,7 @@ class Tracker:
     def __init__(self, params=TrackerParams(), association=StepParams(), num_streams=1,
                  feature_dim=0, capacity=32, devices=None, cue_dim=0):
         self.params, self.association = params, association
+        self._advance = step.bind(step.advance, association)
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
         budget = params.budget if feature_dim else 0
@@ -270,9 +271,9 @@ class Tracker:
         tentative, confirmed = status == TENTATIVE, status == CONFIRMED
         valid = tentative | confirmed
 
-        self.state, self._corrected_boxes, costs = step.advance(
+        self.state, self._corrected_boxes, costs = self._advance(
             self.state, *(self._deferred or self._no_correction()), status, det_tlwh,
-            live_counts, det_features, self.association)
+            live_counts, det_features)
         outputs = self._write_previous()
         self.frame[active] += 1
         life.time_since_update += valid

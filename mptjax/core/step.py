@@ -9,6 +9,7 @@ Between the two the host turns cost matrices into pairs (``mptjax.assign``). All
 arrays with a leading stream axis S, track slots T and detection slots D.
 """
 
+import functools
 from dataclasses import dataclass, field
 from functools import partial
 
@@ -196,3 +197,10 @@ def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, n
         no_features(det_tlwh) if features is None else features, params)
     cascade = costs.gate(cascade, (status == track_state.CONFIRMED)[..., None])
     return state, boxes, jnp.stack([cascade, iou_stage])
+
+
+@functools.cache
+def bind(fn, params):
+    """The jitted ``fn`` with its static ``params`` bound, jitted again: JAX then need not
+    hash the (nested) parameters on every call, ~2 us of a single stream's frame."""
+    return jax.jit(partial(fn, params=params))
