@@ -33,6 +33,8 @@ from mptjax.linking import interpolate
 
 # Output rows: frame, id, x, y, w, h, score (MOTChallenge's first seven columns).
 ROW_WIDTH = 7
+# Detections are padded to a power of two at least this big (few shapes, few compilations).
+MIN_DETECTION_SLOTS = 8
 
 
 def use_synchronous_cpu_dispatch():
@@ -204,7 +206,7 @@ class Tracker:
 
         Re-ID features are made unit norm; features are checked in float32, as the device
         gets them."""
-        size = track_state.padded_size(counts.max(), minimum=8)
+        size = track_state.padded_size(counts.max(), minimum=MIN_DETECTION_SLOTS)
         # Stacked row i of stream s goes to padded row s * size + (i - first row of s).
         target = np.arange(len(dets))
         if self.num_streams > 1:
@@ -302,11 +304,13 @@ class Tracker:
         return self._write(rows)
 
     def _no_correction(self):
-        """A deferred correction that changes nothing (the first frame has none)."""
+        """A deferred correction that changes nothing (the first frame has none), shaped
+        like a frame without detections: the first frame runs the same compiled program."""
         width = self.feature_dim + self.cue_dim
         return (np.full((self.num_streams, self.capacity, 2), -1, np.int32),
-                np.zeros((self.num_streams, 1, 4), np.float32),
-                np.zeros((self.num_streams, 1, width), np.float32) if width else None)
+                np.zeros((self.num_streams, MIN_DETECTION_SLOTS, 4), np.float32),
+                np.zeros((self.num_streams, MIN_DETECTION_SLOTS, width), np.float32)
+                if width else None)
 
     def finish(self):
         """Rows still held back at the end of a run (filtered boxes of the last frame).
@@ -373,9 +377,9 @@ class Tracker:
                 capacity *= 2
             life.grow(capacity)
         new_det = np.full(life.status.shape, -1, np.int64)
-        s, d = np.nonzero(unmatched)
-        rank = (np.cumsum(unmatched, axis=1) - 1)[s, d]          # k-th new track of its stream
-        free_first = np.argsort(life.status != FREE, axis=1, kind="stable")
+        s, d = unmatched.nonzero()
+        rank = (unmatched.cumsum(axis=1) - 1)[s, d]              # k-th new track of its stream
+        free_first = (life.status != FREE).argsort(axis=1, kind="stable")
         t = free_first[s, rank]
         new_det[s, t] = d
         life.status[s, t] = TENTATIVE if self.params.n_init > 1 else CONFIRMED
