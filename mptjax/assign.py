@@ -2,8 +2,10 @@
 
 ``min_cost_matching`` and ``matching_cascade`` work on one stream's NumPy cost matrix
 [T, D] and index arrays into it; ``solve_streams`` does the same for all streams [S, T, D]
-at once: lone pairs directly, then the solver stream by stream when few streams are
-contested, else the small connected components (nearly all) by vectorised enumeration.
+at once: the pairs every solution takes (lone ones, and in the cascade a detection's
+most recent track when it has no other choice) directly, then the solver stream by stream
+when few streams are contested, else the small connected components (nearly all) by
+vectorised enumeration.
 Pairs that cost ``INFEASIBLE`` or more are never returned as matches.
 """
 

@@ -419,7 +419,7 @@ class Tracker:
             life.last_row[s, t] = rows
             return self._per_stream(rows, s)
         parts, owners = [rows[confirmed]], [s[confirmed]]
-        if p.fill_gaps:
+        if p.fill_gaps and gap.any():
             i = ((gap > 0) & (gap <= p.fill_gaps)).nonzero()[0]   # only confirmed tracks miss
             if i.size:
                 parts.append(interpolate(life.last_row[s[i], t[i]], rows[i]))
@@ -428,14 +428,19 @@ class Tracker:
         if p.emit_tentative and p.n_init > 1:
             i = (~confirmed).nonzero()[0]            # hold: at most n_init - 1 rows each
             if i.size:
-                life.held[s[i], t[i], life.num_held[s[i], t[i]]] = rows[i]
-                life.num_held[s[i], t[i]] += 1
+                si, ti = s[i], t[i]
+                count = life.num_held[si, ti]
+                life.held[si, ti, count] = rows[i]
+                life.num_held[si, ti] = count + 1
             i = just_confirmed.nonzero()[0]          # release, oldest first
             if i.size:
-                count = life.num_held[s[i], t[i]]
-                parts.append(life.held[s[i], t[i]][np.arange(p.n_init - 1) < count[:, None]])
-                owners.append(s[i].repeat(count))
-                life.num_held[s[i], t[i]] = 0
+                si, ti = s[i], t[i]
+                count = life.num_held[si, ti]
+                parts.append(life.held[si, ti][np.arange(p.n_init - 1) < count[:, None]])
+                owners.append(si.repeat(count))
+                life.num_held[si, ti] = 0
+        if len(parts) == 1:
+            return self._per_stream(parts[0], owners[0])
         return self._per_stream(np.concatenate(parts), np.concatenate(owners))
 
     def _per_stream(self, out, owner):
