@@ -101,8 +101,10 @@ def _stacked_detections(detections):
             raise ValueError(f"stream {stream}: detections (x, y, w, h, score) must be [D, 5], "
                              f"got shape {a.shape}")
     rows = [a.reshape(-1, 5) for a in arrays]
-    return (np.concatenate(rows) if len(rows) > 1 else rows[0] if rows else np.zeros((0, 5)),
-            np.array([len(r) for r in rows], np.int32))
+    counts = np.array([len(r) for r in rows], np.int32)
+    if len(rows) == 1:
+        return rows[0], counts        # one stream: no copy
+    return np.concatenate(rows) if rows else np.zeros((0, 5)), counts
 
 
 def _first_bad(bad, counts):

@@ -9,9 +9,8 @@ Between the two the host turns cost matrices into pairs (``mptjax.assign``). All
 arrays with a leading stream axis S, track slots T and detection slots D.
 """
 
-import functools
 from dataclasses import dataclass, field
-from functools import partial
+from functools import cache, partial
 
 import jax
 import jax.numpy as jnp
@@ -199,7 +198,7 @@ def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, n
     return state, boxes, jnp.stack([cascade, iou_stage])
 
 
-@functools.cache
+@cache
 def bind(fn, params):
     """The jitted ``fn`` with its static ``params`` bound, jitted again: JAX then need not
     hash the (nested) parameters on every call, ~2 us of a single stream's frame."""
