@@ -416,11 +416,9 @@ class Tracker:
         """
         p, life = self.params, self.life
         s, t, rows, confirmed, just_confirmed, gap = plan
-        if confirmed.all() and not (just_confirmed.any() or gap.any()):
-            # The common frame: confirmed tracks' rows only, nothing held back or missed.
-            life.last_row[s, t] = rows
-            return self._per_stream(rows, s)
-        parts, owners = [rows[confirmed]], [s[confirmed]]
+        # Each part is skipped when empty: at S = 1 a NumPy call's fixed cost is what counts.
+        all_confirmed = confirmed.all()
+        parts, owners = ([rows], [s]) if all_confirmed else ([rows[confirmed]], [s[confirmed]])
         if p.fill_gaps and gap.any():
             i = ((gap > 0) & (gap <= p.fill_gaps)).nonzero()[0]   # only confirmed tracks miss
             if i.size:
@@ -428,14 +426,14 @@ class Tracker:
                 owners.append(s[i].repeat(gap[i]))
         life.last_row[s, t] = rows
         if p.emit_tentative and p.n_init > 1:
-            i = (~confirmed).nonzero()[0]            # hold: at most n_init - 1 rows each
-            if i.size:
+            if not all_confirmed:                    # hold: at most n_init - 1 rows each
+                i = (~confirmed).nonzero()[0]
                 si, ti = s[i], t[i]
                 count = life.num_held[si, ti]
                 life.held[si, ti, count] = rows[i]
                 life.num_held[si, ti] = count + 1
-            i = just_confirmed.nonzero()[0]          # release, oldest first
-            if i.size:
+            if just_confirmed.any():                 # release, oldest first
+                i = just_confirmed.nonzero()[0]
                 si, ti = s[i], t[i]
                 count = life.num_held[si, ti]
                 parts.append(life.held[si, ti][np.arange(p.n_init - 1) < count[:, None]])

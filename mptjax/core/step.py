@@ -74,7 +74,7 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
     features [S, D, F + C]: re-ID features (F = the gallery's, may be 0) then cues (C = the
-    state's cue size, may be 0).
+    state's cue size, may be 0), or None for neither.
     Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
     pairs are ``costs.INFEASIBLE``.
     """
@@ -89,7 +89,7 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
     allowed = pairs & (d2 <= params.gating_threshold)
     if params.min_iou > 0:
         allowed &= iou_cost < 1.0 - params.min_iou
-    embedding, det_cues = split_features(state, features)
+    embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_gallery and embedding.shape[-1] > 0:
         app = costs.appearance_cost(state.gallery, state.gallery_mask, embedding)
         terms["appearance"], weights["appearance"] = app, params.weight_appearance
@@ -108,8 +108,11 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
     return state.replace(mean=mean, cov=cov), cascade, iou_stage
 
 
-def split_features(state, features):
-    """[..., D, F + C] -> (re-ID part [..., D, F], cue part [..., D, C]), sizes from the state."""
+def split_features(state, features, det_tlwh):
+    """[..., D, F + C] -> (re-ID part [..., D, F], cue part [..., D, C]), sizes from the state;
+    None (no features) counts as [..., D, 0]."""
+    if features is None:
+        features = jnp.zeros(det_tlwh.shape[:-1] + (0,), jnp.float32)
     cue_dim = state.cues.shape[-1] if state.has_cues else 0
     split = features.shape[-1] - cue_dim
     return features[..., :split], features[..., split:]
@@ -121,7 +124,7 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
 
     matched_det [S, T] int: detection index that updates slot t, or -1.
     new_det [S, T] int: detection index that starts a new track in slot t, or -1.
-    det_tlwh [S, D, 4]; features [S, D, F]. Returns the new TrackState.
+    det_tlwh [S, D, 4]; features [S, D, F + C], or None. Returns the new TrackState.
     """
     gather = jax.vmap(lambda rows, idx: rows[jnp.maximum(idx, 0)])   # per stream: [D, k] -> [T, k]
     det_xyah = tlwh_to_xyah(det_tlwh)
@@ -133,7 +136,7 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
-    embedding, det_cues = split_features(state, features)
+    embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_cues:
         m = params.cues.momentum
         seen = gather(det_cues, matched_det)
@@ -158,18 +161,10 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
     )
 
 
-def no_features(det_tlwh):
-    """The features of a tracker without features: [S, D, 0] (use inside jit, where it is
-    free; made eagerly it costs a device call)."""
-    return jnp.zeros(det_tlwh.shape[:-1] + (0,), jnp.float32)
-
-
 @partial(jax.jit, static_argnames="params")
 def correct_and_box(state, matched_det, new_det, det_tlwh, features, params):
-    """``correct`` (features may be None: none), also returning every slot's corrected box
-    [S, T, 4] (tlwh)."""
-    state = correct(state, matched_det, new_det, det_tlwh,
-                    no_features(det_tlwh) if features is None else features, params)
+    """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
+    state = correct(state, matched_det, new_det, det_tlwh, features, params)
     return state, xyah_to_tlwh(state.mean[..., :4])
 
 
@@ -191,9 +186,8 @@ def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, n
     state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                    prev_det_tlwh, prev_features, params)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
-    state, cascade, iou_stage = predict_and_cost(
-        state, status != track_state.FREE, det_tlwh, det_mask,
-        no_features(det_tlwh) if features is None else features, params)
+    state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
+                                                 det_mask, features, params)
     cascade = costs.gate(cascade, (status == track_state.CONFIRMED)[..., None])
     return state, boxes, jnp.stack([cascade, iou_stage])
 
