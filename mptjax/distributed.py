@@ -72,7 +72,11 @@ def _connect(address):
             else:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
         except (ConnectionError, RuntimeError, ValueError) as err:
-            raise ClusterError(f"cannot connect to the Ray cluster at {address!r}: {err}") from None
+            hint = ""
+            if "auth" in str(err).lower():  # Ray >= 2.61 authenticates every cluster by token
+                hint = (" -- give this process the cluster's token: export RAY_AUTH_MODE=token "
+                        "RAY_AUTH_TOKEN=<`ray get-auth-token` on the head node>")
+            raise ClusterError(f"cannot connect to the Ray cluster at {address!r}: {err}{hint}") from None
     return ray
 
 
