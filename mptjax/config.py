@@ -179,15 +179,25 @@ def _set_path(data, dotted, value):
     node[keys[-1]] = value
 
 
-def load(path=None, overrides=(), schema=None):
+# Tracking what our own detectors found (`mptjax track VIDEO`, `--detector`) without --config
+# starts from the defaults with these changes, and `configs/video.yaml` holds the same (a test
+# keeps them equal): YOLOX scores are calibrated unlike det.txt's. Chosen on PETS09-S2L1
+# frames 1-300 with YOLOX-Nano (README, "From video to trajectories").
+VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6}}
+
+
+def load(path=None, overrides=(), schema=None, defaults=None):
     """Load a YAML config (or the defaults when ``path`` is None) and apply ``key=value`` overrides.
 
     Override values are parsed as YAML (``tracker.max_age=40``, ``association.gating_threshold=9``).
     ``schema``: the dataclass to build (default ``Config``, the tracking config; training
-    configs pass their own).
+    configs pass their own). ``defaults``: changes to the built-in defaults that a config file
+    and the overrides start from (e.g. ``VIDEO_DEFAULTS``).
     """
     schema = schema or Config
     data = to_dict(schema())
+    if defaults:
+        data = _merge(data, defaults, "built-in defaults")
     where = "config"
     if path is not None:
         path = Path(path)

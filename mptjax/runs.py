@@ -95,11 +95,12 @@ def score_tables(tables, benchmark="auto"):
 class DetectorSpec:
     """Detect people in the frames instead of reading det.txt (``mptjax track --detector``)."""
 
-    name: str = "ssdlite"
+    name: str = "yolox"
     tiles: tuple[int, int] | None = None   # (rows, cols) of extra tiles, or None
     every: int = 1                         # detect every n-th frame; boxes in between interpolated
     batch: int = 8
-    weights: str | None = None             # faster_rcnn: a trained weights file (default: shipped)
+    weights: str | None = None             # yolox: an imported model; faster_rcnn: a trained file
+    input_scale: float = 1.0               # yolox: frames scaled by this before detecting
 
 
 def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
@@ -110,7 +111,8 @@ def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
     opened = [open_source(src, video=video) for src in sources]   # bad sources first, then weights
-    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights)
+    options = {"input_scale": spec.input_scale} if spec.name == "yolox" else {}
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights, **options)
     first, last = frames or (1, None)
     seqs, timings = [], {}
     def write_dets(path, d):

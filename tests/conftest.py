@@ -55,6 +55,21 @@ def ssdlite_cache(tmp_path_factory):
         os.environ["MPTJAX_CACHE"] = previous
 
 
+@pytest.fixture(scope="session")
+def yolox_cache(ssdlite_cache):
+    """The same cache with YOLOX-Nano imported from the shared ONNX export (the default
+    detector), as `mptjax weights import-yolox ../shared/models/yolox_nano.onnx` does."""
+    from mptjax.detect.import_yolox import import_yolox
+    from mptjax.detect.weights import save_weights
+
+    onnx = _data_root().parent / "models" / "yolox_nano.onnx"
+    if not onnx.is_file():
+        pytest.fail(f"shared YOLOX-Nano export not found at {onnx}")
+    params, meta = import_yolox(onnx)
+    save_weights("yolox", params, meta, onnx)
+    return ssdlite_cache
+
+
 def killed_then_resumed(monkeypatch, module, step_name, run):
     """Runs `run()` with `module.<step_name>` raising KeyboardInterrupt on its third call (a
     kill after the step-2 checkpoint), checks it was killed, then runs it again unpatched and

@@ -17,6 +17,12 @@ def test_default_yaml_equals_builtin_defaults():
     assert config.load(CONFIGS / "default.yaml") == config.Config()
 
 
+def test_video_yaml_equals_builtin_video_defaults():
+    assert yaml.safe_load((CONFIGS / "video.yaml").read_text()) == config.VIDEO_DEFAULTS
+    assert config.load(CONFIGS / "video.yaml") == config.load(defaults=config.VIDEO_DEFAULTS)
+    assert config.load(defaults=config.VIDEO_DEFAULTS) != config.Config()
+
+
 @pytest.mark.parametrize("name", ["default", "sort", "deepsort"])
 def test_shipped_configs_load(name):
     cfg = config.load(CONFIGS / f"{name}.yaml")

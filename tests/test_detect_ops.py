@@ -14,7 +14,7 @@ from mptjax.detect.graphdef import GraphDefError, read_graphdef
 from mptjax.detect.import_ssdlite import import_ssdlite
 from mptjax.detect.nms import non_max_suppression
 from mptjax.detect.preprocess import resize_bilinear_tf1
-from mptjax.detect.ssdlite import DepthwiseConv
+from mptjax.detect.layers import DepthwiseConv
 from mptjax.detect.tiling import tile_windows
 from mptjax.detections import nms as host_nms
 from mptjax.eval.detection import score_detections
@@ -144,15 +144,16 @@ def test_tf1_resize_follows_its_formula():
     np.testing.assert_array_equal(np.asarray(resize_bilinear_tf1(jnp.asarray(image), 7, 5)), image)
 
 
+@pytest.mark.parametrize("padding", [None, 1])  # TensorFlow's SAME, PyTorch's padding=1
 @pytest.mark.parametrize("size,stride", [((9, 7), 1), ((9, 7), 2), ((10, 10), 2)])
-def test_depthwise_conv_equals_grouped_convolution(size, stride):
+def test_depthwise_conv_equals_grouped_convolution(size, stride, padding):
     x = jax.random.normal(jax.random.key(0), (2, *size, 5))
-    module = DepthwiseConv(3, stride)
+    module = DepthwiseConv(3, stride, padding)
     params = module.init(jax.random.key(1), x)
     params = jax.tree.map(lambda p: jax.random.normal(jax.random.key(2), p.shape), params)
     ours = module.apply(params, x)
     kernel, bias = params["params"]["kernel"], params["params"]["bias"]
-    theirs = jax.lax.conv_general_dilated(x, kernel, (stride, stride), "SAME",
+    theirs = jax.lax.conv_general_dilated(x, kernel, (stride, stride), "SAME" if padding is None else ((1, 1), (1, 1)),
                                           dimension_numbers=("NHWC", "HWIO", "NHWC"),
                                           feature_group_count=5) + bias
     np.testing.assert_allclose(ours, theirs, atol=1e-5)

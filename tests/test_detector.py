@@ -129,11 +129,13 @@ def test_detect_and_eval_det_cli(tmp_path, pets_video, ssdlite_cache, mot15, cap
     for n, image in open_source(pets_video).frames(1, 3):
         cv2.imwrite(str(folder / f"{n:06d}.png"), image)
     out = tmp_path / "det.txt"
-    assert main(["detect", str(folder), "--out", str(out), "--min-score", "0.3", "--quiet"]) == 0
+    assert main(["detect", str(folder), "--detector", "ssdlite", "--out", str(out), "--min-score", "0.3",
+                 "--quiet"]) == 0
     dets = mot.read_detections(out)
     assert set(dets.frames.tolist()) == {1, 2, 3} and (dets.scores >= 0.3).all()
     video_out = tmp_path / "video.txt"
-    assert main(["detect", str(pets_video), "--frames", "1-3", "--out", str(video_out), "--quiet"]) == 0
+    assert main(["detect", str(pets_video), "--detector", "ssdlite", "--frames", "1-3", "--out", str(video_out),
+                 "--quiet"]) == 0
     assert len(mot.read_detections(video_out)) == 300  # 100 per frame at all scores
     gt = mot15 / "PETS09-S2L1" / "gt" / "gt.txt"
     assert main(["eval-det", str(video_out), "--gt", str(gt), "--frames", "1-3",

@@ -23,17 +23,19 @@ def test_fill_between_steps_interpolates_a_track_between_detected_frames():
     assert fill_between_steps(rows, 1) is rows
 
 
-def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video, ssdlite_cache, capsys):
+def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video, yolox_cache, capsys):
     out = tmp_path / "run"
-    assert main(["track", str(pets_video), "--frames", "1-12", "--detect-every", "3", "--config",
-                 "configs/video.yaml", "--out", str(out), "--quiet"]) == 0
+    assert main(["track", str(pets_video), "--frames", "1-12", "--detect-every", "3",
+                 "--out", str(out), "--quiet"]) == 0
     rows = mot.read_results(out / "PETS09-S2L1.txt")
     dets = mot.read_detections(out / "PETS09-S2L1.det.txt")
     assert set(dets.frames.tolist()) == {1, 4, 7, 10}            # detected frames only
     assert {2, 3, 5, 6} <= set(rows[:, 0].astype(int).tolist())   # boxes in between, interpolated
     assert rows[:, 0].max() <= 10
     record = json.loads((out / "run.json").read_text())
-    assert record["detector"] == {"name": "ssdlite", "tiles": None, "every": 3, "batch": 8, "weights": None}
+    assert record["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
+                                  "input_scale": 1.0}
+    assert record["config"]["detections"]["min_confidence"] == 0.6   # the video defaults, no --config
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
     summary = json.loads((out / "summary.json").read_text())

@@ -24,6 +24,8 @@ from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normali
 from mptjax.detect.nms import batched_nms
 from mptjax.detect.preprocess import to_model_input
 from mptjax.detect.ssdlite import SSDLite
+from mptjax.detect.yolox import YOLOX, YOLOXSpec, padded_input_size
+from mptjax.detect.yolox import decode as yolox_decode
 
 
 class ImageError(ValueError):
@@ -206,4 +208,90 @@ class FasterRCNNDetector:
                 n = int(keep[row].sum())
                 out.boxes[i, :n], out.scores[i, :n] = boxes[row, keep[row]], scores[row, keep[row]]
                 out.classes[i, :n], out.valid[i, :n] = ours[row, keep[row]], True
+        return out
+
+
+@partial(jax.jit, static_argnames=("model", "max_detections", "candidates"))
+def _yolox_forward(params, images, class_ids, model, max_detections, candidates, iou_threshold, score_threshold):
+    """uint8 [B, H, W, 3] BGR, letterboxed -> (boxes [B, K, 4] x0 y0 x1 y1 input px, scores [B, K],
+    classes [B, K] (index into class_ids), valid [B, K]); per-class NMS, best first."""
+    height, width = images.shape[1:3]
+    boxes, scores = yolox_decode(model.apply({"params": params}, images.astype(jnp.float32)), height, width)
+    scores = scores[..., class_ids]                                   # [B, N, c]
+    n_classes = scores.shape[-1]
+    top, index = jax.lax.top_k(scores.reshape(scores.shape[0], -1), candidates)  # best (cell, class) pairs
+    cell, cls = index // n_classes, index % n_classes
+    boxes = jnp.take_along_axis(boxes, cell[..., None], axis=1)
+    # Per-class NMS in one pass: each class's boxes shifted apart so that classes never overlap.
+    shifted = boxes + (cls * (height + width))[..., None].astype(boxes.dtype)
+    keep, valid = batched_nms(shifted, top, max_detections, iou_threshold, score_threshold)
+    take = partial(jnp.take_along_axis, axis=1)
+    return take(boxes, keep[..., None]), take(top, keep), take(cls, keep), valid
+
+
+class YOLOXDetector:
+    """YOLOX (`yolox.py`), imported by `mptjax weights import-yolox`, run in JAX.
+
+    Each frame is letterboxed as YOLOX does (scaled by `input_scale` keeping its aspect ratio,
+    bilinear, padded with grey 114 at the bottom and right) to its own size rounded up to a
+    multiple of 32, or to `input_size` (H, W); boxes come back in frame pixels, clipped to
+    the frame. A detection's score is objectness x its class's score; `classes` picks the
+    classes reported (default: person), each with its own NMS.
+    """
+
+    def __init__(self, params, meta: dict, batch_size: int = 8, score_threshold: float = 0.01,
+                 nms_iou: float = 0.45, input_scale: float = 1.0, input_size: tuple[int, int] | None = None,
+                 max_detections: int = 200, classes: tuple[str, ...] = ("person",)):
+        self.spec = config_lib.from_dict(YOLOXSpec, meta["spec"], where="weights spec")
+        names = tuple(meta["classes"])
+        unknown = [c for c in classes if c not in names]
+        if unknown:
+            raise ValueError(f"classes {unknown}: this model has {', '.join(names[:10])}{'...' if len(names) > 10 else ''}")
+        if input_scale <= 0 or (input_size is not None and (min(input_size) < 32 or any(v % 32 for v in input_size))):
+            raise ValueError(f"YOLOX input: scale {input_scale} must be > 0, size {input_size} multiples of 32")
+        self.name = f"yolox-{self.spec.size}"
+        self.classes = tuple(classes)
+        self.params = jax.tree.map(jnp.asarray, params)
+        self.meta, self.batch_size = dict(meta), batch_size
+        self.score_threshold, self.nms_iou, self.max_detections = score_threshold, nms_iou, max_detections
+        self.input_scale, self.input_size = input_scale, input_size
+        self._class_ids = jnp.asarray([names.index(c) for c in classes], jnp.int32)
+        self._model = YOLOX(self.spec)
+
+    def letterbox(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, float]:
+        """[B, h, w, 3] uint8 frames -> ([B, H, W, 3] uint8 BGR network input, scale r)."""
+        h, w = stacked.shape[1:3]
+        in_h, in_w = self.input_size or padded_input_size(h, w, self.input_scale)
+        r = min(in_h / h, in_w / w)
+        frames = stacked if bgr else np.ascontiguousarray(stacked[..., ::-1])
+        if r != 1.0:
+            size = (int(w * r), int(h * r))
+            frames = np.stack([cv2.resize(f, size, interpolation=cv2.INTER_LINEAR) for f in frames])
+        canvas = np.full((len(stacked), in_h, in_w, 3), 114, np.uint8)
+        canvas[:, : frames.shape[1], : frames.shape[2]] = frames
+        return canvas, r
+
+    def _run(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, ...]:
+        h, w = stacked.shape[1:3]
+        canvas, r = self.letterbox(stacked, bgr)
+        candidates = min(1000, canvas.shape[1] * canvas.shape[2] // 64 * len(self.classes))
+
+        def forward(chunk):
+            return _yolox_forward(self.params, jnp.asarray(chunk), self._class_ids, self._model, self.max_detections,
+                                  candidates, self.nms_iou, self.score_threshold)
+
+        boxes, scores, classes, valid = in_padded_batches(forward, canvas, self.batch_size)
+        boxes = np.clip(boxes / r, 0.0, np.asarray([w, h, w, h], np.float32))
+        valid &= (boxes[..., 2] > boxes[..., 0]) & (boxes[..., 3] > boxes[..., 1])
+        order = np.argsort(~valid, axis=1, kind="stable")  # valid first, score order kept
+        take = partial(np.take_along_axis, axis=1)
+        return take(boxes, order[..., None]), take(scores, order), take(classes, order), take(valid, order)
+
+    def __call__(self, images, bgr: bool = True) -> FrameDetections:
+        batch = check_images(images)
+        k = self.max_detections
+        out = FrameDetections(np.zeros((len(batch), k, 4), np.float32), np.zeros((len(batch), k), np.float32),
+                              np.zeros((len(batch), k), np.int32), np.zeros((len(batch), k), bool))
+        for idx, stacked in same_shape_groups(batch):
+            out.boxes[idx], out.scores[idx], out.classes[idx], out.valid[idx] = self._run(stacked, bgr)
         return out

@@ -2,8 +2,8 @@
 
 Only what an importer needs: node names, ops, inputs, and the attributes that carry
 constants (`value` tensors), strides, padding and similar scalars. The protobuf wire
-format is decoded directly (varints and length-delimited fields), which keeps the
-`protobuf` package and TensorFlow's generated schema out of our dependencies.
+format is decoded directly (`protobuf.py`), which keeps the `protobuf` package and
+TensorFlow's generated schema out of our dependencies.
 
 Field numbers are those of tensorflow/core/framework/{graph,node_def,attr_value,tensor,
 tensor_shape,types}.proto.
@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mptjax.detect.protobuf import WireError, fields, packed_or_scalar, signed
 
 
 class GraphDefError(ValueError):
@@ -37,70 +39,14 @@ class Node:
     attr: dict[str, Any]
 
 
-def _varint(buf: bytes, pos: int) -> tuple[int, int]:
-    result = shift = 0
-    while True:
-        if pos >= len(buf):
-            raise GraphDefError("truncated varint")
-        byte = buf[pos]
-        pos += 1
-        result |= (byte & 0x7F) << shift
-        if not byte & 0x80:
-            return result, pos
-        shift += 7
-        if shift > 63:
-            raise GraphDefError("varint longer than 64 bits")
-
-
-def _fields(buf: bytes):
-    """Yields (field number, wire type, value) of one message; value is int or bytes."""
-    pos = 0
-    while pos < len(buf):
-        key, pos = _varint(buf, pos)
-        number, wire = key >> 3, key & 7
-        if wire == 0:
-            value, pos = _varint(buf, pos)
-        elif wire == 1:
-            value, pos = buf[pos : pos + 8], pos + 8
-        elif wire == 2:
-            size, pos = _varint(buf, pos)
-            if pos + size > len(buf):
-                raise GraphDefError("length-delimited field runs past the end of its message")
-            value, pos = buf[pos : pos + size], pos + size
-        elif wire == 5:
-            value, pos = buf[pos : pos + 4], pos + 4
-        else:
-            raise GraphDefError(f"unsupported protobuf wire type {wire}")
-        yield number, wire, value
-
-
-def _signed(value: int) -> int:
-    return value - (1 << 64) if value >= 1 << 63 else value
-
-
-def _packed_or_scalar(wire: int, value, fmt: str) -> list:
-    """Repeated numeric fields come packed (wire 2) or one per field."""
-    if wire == 2:
-        if fmt in "fd":
-            return list(struct.unpack(f"<{len(value) // struct.calcsize(fmt)}{fmt}", value))
-        out, pos = [], 0
-        while pos < len(value):
-            v, pos = _varint(value, pos)
-            out.append(_signed(v))
-        return out
-    if fmt in "fd":
-        return [struct.unpack("<" + fmt, value)[0]]
-    return [_signed(value)]
-
-
 def _shape(buf: bytes) -> tuple[int, ...]:
     dims = []
-    for number, _, value in _fields(buf):
+    for number, _, value in fields(buf):
         if number == 2:  # Dim
             size = 0
-            for n, _, v in _fields(value):
+            for n, _, v in fields(value):
                 if n == 1:
-                    size = _signed(v)
+                    size = signed(v)
             dims.append(size)
     return tuple(dims)
 
@@ -108,7 +54,7 @@ def _shape(buf: bytes) -> tuple[int, ...]:
 def _tensor(buf: bytes) -> np.ndarray:
     dtype_code, shape, content = 1, (), None
     values: list = []
-    for number, wire, value in _fields(buf):
+    for number, wire, value in fields(buf):
         if number == 1:
             dtype_code = value
         elif number == 2:
@@ -116,11 +62,11 @@ def _tensor(buf: bytes) -> np.ndarray:
         elif number == 4:
             content = value
         elif number == 5:
-            values += _packed_or_scalar(wire, value, "f")
+            values += packed_or_scalar(wire, value, "f")
         elif number == 6:
-            values += _packed_or_scalar(wire, value, "d")
+            values += packed_or_scalar(wire, value, "d")
         elif number in (7, 10, 11):  # int_val, int64_val, bool_val
-            values += _packed_or_scalar(wire, value, "q")
+            values += packed_or_scalar(wire, value, "q")
     if dtype_code not in _DTYPES:
         return np.zeros(0)  # string and other tensors: not needed by the importer
     dtype = np.dtype(_DTYPES[dtype_code])
@@ -137,21 +83,21 @@ def _tensor(buf: bytes) -> np.ndarray:
 
 
 def _attr_value(buf: bytes) -> Any:
-    for number, wire, value in _fields(buf):
+    for number, wire, value in fields(buf):
         if number == 1:  # ListValue
             items: list = []
-            for n, w, v in _fields(value):
+            for n, w, v in fields(value):
                 if n == 2:
                     items.append(bytes(v))
                 elif n == 3:
-                    items += _packed_or_scalar(w, v, "q")
+                    items += packed_or_scalar(w, v, "q")
                 elif n == 4:
-                    items += _packed_or_scalar(w, v, "f")
+                    items += packed_or_scalar(w, v, "f")
             return items
         if number == 2:
             return bytes(value)
         if number in (3, 6):
-            return _signed(value)
+            return signed(value)
         if number == 4:
             return struct.unpack("<f", value)[0]
         if number == 5:
@@ -167,7 +113,7 @@ def _node(buf: bytes) -> Node:
     name = op = ""
     inputs: list[str] = []
     attr: dict[str, Any] = {}
-    for number, _, value in _fields(buf):
+    for number, _, value in fields(buf):
         if number == 1:
             name = value.decode()
         elif number == 2:
@@ -176,7 +122,7 @@ def _node(buf: bytes) -> Node:
             inputs.append(value.decode())
         elif number == 5:  # map entry: key = 1, value = 2
             key, val = "", None
-            for n, _, v in _fields(value):
+            for n, _, v in fields(value):
                 if n == 1:
                     key = v.decode()
                 elif n == 2:
@@ -197,11 +143,11 @@ def read_graphdef(path: str | Path) -> dict[str, Node]:
         raise GraphDefError(f"{path}: cannot read: {err.strerror}") from None
     nodes: dict[str, Node] = {}
     try:
-        for number, wire, value in _fields(data):
+        for number, wire, value in fields(data):
             if number == 1 and wire == 2:
                 node = _node(value)
                 nodes[node.name] = node
-    except (GraphDefError, UnicodeDecodeError, struct.error) as err:
+    except (GraphDefError, WireError, UnicodeDecodeError, struct.error) as err:
         raise GraphDefError(f"{path}: not a TensorFlow GraphDef ({err})") from None
     if not nodes or not all(n.op for n in nodes.values()):
         raise GraphDefError(f"{path}: not a TensorFlow GraphDef (no nodes with ops)")

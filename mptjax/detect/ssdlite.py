@@ -18,6 +18,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from mptjax.detect.layers import DepthwiseConv, PointwiseConv
+
 # (expansion factor, output channels, stride) of MobileNetV2's 17 inverted residual blocks.
 MOBILENET_V2_BLOCKS = (
     (1, 16, 1),
@@ -32,56 +34,6 @@ MOBILENET_V2_BLOCKS = (
 FIRST_TAP_BLOCK = 13
 # (1x1 bottleneck channels, output channels) of the four extra stride-2 SSDLite layers.
 EXTRA_LAYERS = ((256, 512), (128, 256), (128, 256), (64, 128))
-
-
-def same_padding(size: int, kernel: int, stride: int) -> tuple[int, int]:
-    """TensorFlow's SAME padding of one axis: (low, high), the odd extra pixel going high."""
-    out = -(-size // stride)
-    total = max((out - 1) * stride + kernel - size, 0)
-    return total // 2, total - total // 2
-
-
-class DepthwiseConv(nn.Module):
-    """Per-channel k x k convolution with SAME padding, written as a sum of k*k shifted products.
-
-    Same parameters as `nn.Conv(feature_group_count=C)` (kernel [k, k, 1, C], bias [C]), but
-    XLA:CPU runs this form 15-30x faster than its grouped convolution (measured on the
-    SSDLite shapes: 150x150x96 stride 2, 14.6 ms -> 1.1 ms).
-    """
-
-    kernel_size: int = 3
-    stride: int = 1
-
-    @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
-        k, s, channels = self.kernel_size, self.stride, x.shape[-1]
-        kernel = self.param("kernel", nn.initializers.lecun_normal(), (k, k, 1, channels))
-        bias = self.param("bias", nn.initializers.zeros, (channels,))
-        (top, bottom), (left, right) = (same_padding(n, k, s) for n in x.shape[1:3])
-        padded = jnp.pad(x, ((0, 0), (top, bottom), (left, right), (0, 0)))
-        out_h, out_w = -(-x.shape[1] // s), -(-x.shape[2] // s)
-        out = bias
-        for i in range(k):
-            for j in range(k):
-                window = padded[:, i : i + (out_h - 1) * s + 1 : s, j : j + (out_w - 1) * s + 1 : s]
-                out = out + window * kernel[i, j, 0]
-        return out
-
-
-class PointwiseConv(nn.Module):
-    """1x1 convolution as a matrix product over channels (kernel [1, 1, in, out], bias [out]).
-
-    Same parameters as `nn.Conv((1, 1))`; XLA:CPU runs the product 2-6x faster than its
-    convolution (measured on the SSDLite shapes at batch 8, e.g. 75x75x144 -> 24: 13.7 ms -> 2.4 ms).
-    """
-
-    features: int
-
-    @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
-        kernel = self.param("kernel", nn.initializers.lecun_normal(), (1, 1, x.shape[-1], self.features))
-        bias = self.param("bias", nn.initializers.zeros, (self.features,))
-        return jnp.einsum("bhwc,cd->bhwd", x, kernel[0, 0]) + bias
 
 
 class ConvReLU6(nn.Module):

@@ -89,29 +89,49 @@ def find_ssdlite_pb(path: str | Path | None = None, download: bool = False) -> P
 
 
 def save_weights(name: str, params, meta: dict, source: Path) -> Path:
-    """Writes `<cache>/<name>.msgpack` and its `.json` (checksums included), atomically."""
+    """Writes `<cache>/<name>.msgpack` and its `.json` (checksums included), atomically.
+
+    The parameters go first: a crash between the two leaves a `.json` that does not match,
+    which `load_weights` reports as corrupted, never a model that loads half-converted."""
     data = serialization.msgpack_serialize(params)
     record = dict(meta, params_sha256=_sha256(data), source=str(source), source_sha256=_sha256(source.read_bytes()))
-    root = cache_dir()
-    write_bytes(root / f"{name}.msgpack", data)
-    write_text(root / f"{name}.json", json.dumps(record, indent=2) + "\n")
-    return root / f"{name}.msgpack"
+    path = cached_weights(name)
+    write_bytes(path, data)
+    write_text(path.with_suffix(".json"), json.dumps(record, indent=2) + "\n")
+    return path
+
+
+IMPORT_HINTS = {
+    "ssdlite": IMPORT_HINT,
+    "yolox": "run `mptjax weights import-yolox FILE` with an official YOLOX or ByteTrack release file "
+             "(e.g. ../shared/models/yolox_nano.onnx), or `mptjax weights import-yolox --download yolox_nano`",
+}
+
+
+def cached_weights(name: str) -> Path:
+    """Where `<name>.msgpack` lives in the cache (whether or not it exists yet)."""
+    return cache_dir() / f"{name}.msgpack"
 
 
 def load_weights(name: str) -> tuple[dict, dict]:
-    """-> (params, metadata) from the cache, after checking the parameter file's SHA-256."""
-    root = cache_dir()
-    params_path, meta_path = root / f"{name}.msgpack", root / f"{name}.json"
+    """-> (params, metadata) of the cached model `name`, after checking its SHA-256."""
+    return load_weights_file(cached_weights(name), IMPORT_HINTS.get(name, IMPORT_HINT))
+
+
+def load_weights_file(params_path: Path, hint: str = IMPORT_HINT) -> tuple[dict, dict]:
+    """`<x>.msgpack` and its `<x>.json` (written by `save_weights`) -> (params, metadata)."""
+    params_path = Path(params_path)
+    meta_path = params_path.with_suffix(".json")
     if not params_path.is_file() or not meta_path.is_file():
-        raise WeightsError(f"no {name} weights in {root}: {IMPORT_HINT}")
+        raise WeightsError(f"no {params_path.stem} weights in {params_path.parent}: {hint}")
     try:
         meta = json.loads(meta_path.read_text())
         expected = meta["params_sha256"]
-    except (ValueError, KeyError):
-        raise WeightsError(f"{meta_path}: corrupted metadata: {IMPORT_HINT}") from None
+    except (ValueError, KeyError, TypeError):
+        raise WeightsError(f"{meta_path}: corrupted metadata: {hint}") from None
     data = params_path.read_bytes()
     if _sha256(data) != expected:
-        raise WeightsError(f"{params_path}: checksum mismatch (corrupted cache): {IMPORT_HINT}")
+        raise WeightsError(f"{params_path}: checksum mismatch (corrupted cache): {hint}")
     return serialization.msgpack_restore(data), meta
 
 

@@ -1,0 +1,250 @@
+"""YOLOX weights from an ONNX export or a PyTorch checkpoint -> Flax parameters (`yolox.YOLOX`).
+
+Both sources become one list of convolutions in the Flax model's execution order, each a
+PyTorch-layout kernel [O, I / groups, k, k] and bias [O] with batch norm folded in, checked
+against the model's shapes (`_assemble`):
+- ONNX: the graph's Conv nodes in file order, which is the order the exporter ran them, and
+  so the order of the model's layers; a BatchNormalization after a Conv (an export without
+  constant folding) is folded here. No node names are used.
+- PyTorch (the official `yolox_*.pth`, ByteTrack's `*.pth.tar`): the state dict's names,
+  which are the official code's module paths (the Flax modules carry the same names).
+The model size and the number of classes are read from the source, never assumed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mptjax.detect.layers import DepthwiseConv, PointwiseConv
+from mptjax.detect.onnx_graph import OnnxError, read_onnx
+from mptjax.detect.torch_checkpoint import CheckpointError, read_checkpoint
+from mptjax.detect.weights import WeightsError, cache_dir
+from mptjax.io.atomic import write_bytes
+from mptjax.detect.yolox import BN_EPS, SIZES, YOLOX, YOLOXSpec
+
+COCO_CLASSES = (
+    "person", "bicycle", "car", "motorcycle", "airplane", "bus", "train", "truck", "boat", "traffic light",
+    "fire hydrant", "stop sign", "parking meter", "bench", "bird", "cat", "dog", "horse", "sheep", "cow",
+    "elephant", "bear", "zebra", "giraffe", "backpack", "umbrella", "handbag", "tie", "suitcase", "frisbee",
+    "skis", "snowboard", "sports ball", "kite", "baseball bat", "baseball glove", "skateboard", "surfboard",
+    "tennis racket", "bottle", "wine glass", "cup", "fork", "knife", "spoon", "bowl", "banana", "apple",
+    "sandwich", "orange", "broccoli", "carrot", "hot dog", "pizza", "donut", "cake", "chair", "couch",
+    "potted plant", "bed", "dining table", "toilet", "tv", "laptop", "mouse", "remote", "keyboard",
+    "cell phone", "microwave", "oven", "toaster", "sink", "refrigerator", "book", "clock", "vase", "scissors",
+    "teddy bear", "hair drier", "toothbrush",
+)  # fmt: skip
+
+
+# Megvii's release files; MPTJAX_YOLOX_URL replaces the base (a mirror, or the tests' local server).
+RELEASE_URL = "https://github.com/Megvii-BaseDetection/YOLOX/releases/download/0.1.1rc0"
+RELEASES = tuple(f"yolox_{size}" for size in SIZES)
+
+
+def class_names(num_classes: int) -> tuple[str, ...]:
+    """COCO's names for an 80-class model; 'person' for a one-class model (ByteTrack's)."""
+    if num_classes == len(COCO_CLASSES):
+        return COCO_CLASSES
+    if num_classes == 1:
+        return ("person",)
+    return tuple(f"class_{i}" for i in range(num_classes))
+
+
+def conv_layers(spec: YOLOXSpec) -> list[tuple[tuple[str, ...], int, int]]:
+    """(parameter path, groups, stride) of every convolution, in execution order.
+
+    Flax stores parameters sorted by name, so the order is recorded by intercepting the
+    convolutions' calls while the model is traced on a small input (no computation).
+    """
+    layers = []
+
+    def record(next_fun, args, kwargs, context):
+        module = context.module
+        if context.method_name == "__call__" and isinstance(module, (DepthwiseConv, PointwiseConv, nn.Conv)):
+            groups, stride = 1, 1
+            if isinstance(module, DepthwiseConv):
+                groups, stride = args[0].shape[-1], module.stride
+            elif isinstance(module, nn.Conv):
+                stride = module.strides if isinstance(module.strides, int) else module.strides[0]
+            layers.append((tuple(module.scope.path), groups, stride))
+        return next_fun(*args, **kwargs)
+
+    with nn.intercept_methods(record):
+        jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
+    return layers
+
+
+def _kernel_shape(spec: YOLOXSpec) -> dict[tuple[str, ...], tuple[int, ...]]:
+    shapes = jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
+    flat = jax.tree_util.tree_flatten_with_path(shapes["params"])[0]
+    return {tuple(k.key for k in path[:-1]): leaf.shape for path, leaf in flat if path[-1].key == "kernel"}
+
+
+def _assemble(spec: YOLOXSpec, convs: list[tuple[np.ndarray, np.ndarray]], source: Path) -> dict:
+    """Kernels [O, I / g, k, k] and biases [O] in execution order -> the Flax parameter tree."""
+    layers, shapes = conv_layers(spec), _kernel_shape(spec)
+    if len(convs) != len(layers):
+        raise WeightsError(f"{source}: {len(convs)} convolutions, YOLOX-{spec.size} has {len(layers)}")
+    params: dict = {}
+    for index, ((path, _, _), (kernel, bias)) in enumerate(zip(layers, convs, strict=True)):
+        hwio = np.ascontiguousarray(np.transpose(kernel, (2, 3, 1, 0)), dtype=np.float32)
+        if hwio.shape != shapes[path] or bias.shape != (hwio.shape[-1],):
+            raise WeightsError(f"{source}: convolution {index} ({'/'.join(path)}) has kernel {tuple(kernel.shape)}, "
+                               f"YOLOX-{spec.size} expects {shapes[path]} (HWIO): not this YOLOX model")
+        node = params
+        for key in path:
+            node = node.setdefault(key, {})
+        node["kernel"], node["bias"] = hwio, np.asarray(bias, np.float32)
+    return params
+
+
+def _fold(kernel, bias, gamma, beta, mean, var, eps):
+    """Batch norm after a convolution, folded into it: -> (kernel, bias)."""
+    scale = gamma / np.sqrt(var + eps)
+    return kernel * scale[:, None, None, None], beta + ((bias if bias is not None else 0.0) - mean) * scale
+
+
+def _meta(spec: YOLOXSpec, source_format: str) -> dict:
+    return {"model": "yolox", "spec": {"size": spec.size, "num_classes": spec.num_classes},
+            "classes": list(class_names(spec.num_classes)), "source_format": source_format}
+
+
+def _onnx_convs(path: Path) -> list[tuple[np.ndarray, np.ndarray, int, int]]:
+    """(kernel, bias, groups, stride) of each Conv node in file order, batch norm folded."""
+    graph = read_onnx(path)
+    consumers: dict[str, list] = {}
+    for node in graph.nodes:
+        for name in node.inputs:
+            consumers.setdefault(name, []).append(node)
+    weights = graph.initializers
+    out = []
+    for node in graph.nodes:
+        if node.op != "Conv":
+            continue
+        if node.inputs[1] not in weights:
+            raise WeightsError(f"{path}: Conv node {node.name or len(out)} has no constant weights")
+        kernel = weights[node.inputs[1]].astype(np.float32)
+        bias = weights[node.inputs[2]].astype(np.float32) if len(node.inputs) > 2 and node.inputs[2] else None
+        after = consumers.get(node.outputs[0], [])
+        if len(after) == 1 and after[0].op == "BatchNormalization":
+            gamma, beta, mean, var = (weights[name].astype(np.float32) for name in after[0].inputs[1:5])
+            kernel, bias = _fold(kernel, bias, gamma, beta, mean, var, after[0].attrs.get("epsilon", 1e-5))
+        if bias is None:
+            bias = np.zeros(kernel.shape[0], np.float32)
+        out.append((kernel, bias, int(node.attrs.get("group", 1)), int(node.attrs.get("strides", (1, 1))[0])))
+    return out
+
+
+def import_onnx(path: str | Path) -> tuple[dict, dict]:
+    """A YOLOX ONNX export -> (params, metadata); the size is the one whose layers match."""
+    path = Path(path)
+    try:
+        convs = _onnx_convs(path)
+    except OnnxError as err:
+        raise WeightsError(str(err)) from None
+    for size in SIZES:
+        layers = conv_layers(YOLOXSpec(size, 1))
+        if len(layers) != len(convs):
+            continue
+        index = next(i for i, (p, _, _) in enumerate(layers) if p == ("head", "cls_preds_0"))
+        spec = YOLOXSpec(size, convs[index][0].shape[0])
+        if all((g, s) == (cg, cs) for (_, g, s), (_, _, cg, cs) in zip(conv_layers(spec), convs, strict=True)):
+            try:
+                return _assemble(spec, [(k, b) for k, b, _, _ in convs], path), _meta(spec, "onnx")
+            except WeightsError:
+                continue
+    raise WeightsError(f"{path}: an ONNX model with {len(convs)} convolutions that match no YOLOX size "
+                       f"({', '.join(SIZES)}): not a YOLOX export")
+
+
+def _torch_name(path: tuple[str, ...]) -> str:
+    """Flax path -> the official module path: list indices `name_3` become `name.3`."""
+    return ".".join(re.sub(r"_(\d+)(?=_\d|$)", r".\1", key) for key in path)
+
+
+def _checkpoint_spec(state: dict, path: Path) -> YOLOXSpec:
+    stem = state.get("backbone.backbone.stem.conv.conv.weight")
+    preds = state.get("head.cls_preds.0.weight")
+    if stem is None or preds is None:
+        raise WeightsError(f"{path}: not a YOLOX checkpoint (no backbone.backbone.stem or head.cls_preds weights)")
+    depthwise = "backbone.backbone.dark2.0.dconv.conv.weight" in state
+    bottlenecks = len({k.split(".")[5] for k in state if k.startswith("backbone.backbone.dark3.1.m.")})
+    for size, (_, _, dw) in SIZES.items():
+        spec = YOLOXSpec(size, int(preds.shape[0]))
+        if spec.channels(64) == stem.shape[0] and dw == depthwise and spec.repeats(3) * 3 == bottlenecks:
+            return spec
+    raise WeightsError(f"{path}: a YOLOX-like checkpoint of no known size (stem width {stem.shape[0]}, "
+                       f"depthwise {depthwise}, {bottlenecks} bottlenecks in dark3)")
+
+
+def import_checkpoint(path: str | Path) -> tuple[dict, dict]:
+    """A YOLOX / ByteTrack PyTorch checkpoint -> (params, metadata). Needs no torch."""
+    path = Path(path)
+    try:
+        saved = read_checkpoint(path)
+    except CheckpointError as err:
+        raise WeightsError(str(err)) from None
+    state = saved.get("model", saved) if isinstance(saved, dict) else None
+    if not isinstance(state, dict) or not all(isinstance(v, np.ndarray) for v in state.values()):
+        raise WeightsError(f"{path}: not a YOLOX checkpoint (no state dict under 'model')")
+    spec = _checkpoint_spec(state, path)
+    convs = []
+    for layer, _, _ in conv_layers(spec):
+        name = _torch_name(layer)
+        if layer[-1] == "conv":  # a BaseConv's convolution; its batch norm is the sibling `bn`
+            parent = name.rsplit(".", 1)[0]
+            keys = [f"{name}.weight", *(f"{parent}.bn.{k}" for k in ("weight", "bias", "running_mean", "running_var"))]
+        else:  # a plain prediction convolution with a bias
+            keys = [f"{name}.weight", f"{name}.bias"]
+        missing = [k for k in keys if k not in state]
+        if missing:
+            raise WeightsError(f"{path}: not a YOLOX-{spec.size} checkpoint (missing {missing[0]})")
+        arrays = [state[k].astype(np.float32) for k in keys]
+        convs.append(_fold(arrays[0], None, *arrays[1:], BN_EPS) if len(arrays) == 5 else tuple(arrays))
+    return _assemble(spec, convs, path), _meta(spec, "pytorch")
+
+
+def import_yolox(path: str | Path, num_classes: int | None = None) -> tuple[dict, dict]:
+    """An ONNX export or a PyTorch checkpoint (told apart by content) -> (params, metadata).
+
+    `num_classes`, when given, must be the source's: a mismatch is an error, not a guess.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"{path}: no such file")
+    with path.open("rb") as file:
+        is_zip = file.read(4) == b"PK\x03\x04"
+    params, meta = import_checkpoint(path) if is_zip else import_onnx(path)
+    found = meta["spec"]["num_classes"]
+    if num_classes is not None and num_classes != found:
+        raise WeightsError(f"{path}: the model has {found} classes, --num-classes says {num_classes}")
+    return params, meta
+
+
+def download_release(name: str, sha256: str | None = None) -> Path:
+    """Downloads the official release checkpoint `name` (e.g. yolox_s) into the cache's
+    sources folder, atomically, checking `sha256` when given -> the file's path."""
+    if name not in RELEASES:
+        raise WeightsError(f"--download {name!r}: choose from {', '.join(RELEASES)}")
+    url = f"{os.environ.get('MPTJAX_YOLOX_URL', RELEASE_URL).rstrip('/')}/{name}.pth"
+    try:
+        with urllib.request.urlopen(url, timeout=60) as response:
+            data = response.read()
+    except (urllib.error.URLError, OSError) as err:
+        raise WeightsError(f"could not download {url}: {getattr(err, 'reason', err)} (no internet? "
+                           "download it elsewhere and run `mptjax weights import-yolox FILE`)") from None
+    digest = hashlib.sha256(data).hexdigest()
+    if sha256 is not None and digest != sha256.lower():
+        raise WeightsError(f"{url}: SHA-256 {digest}, expected {sha256}: not the file you asked for (nothing saved)")
+    target = cache_dir() / "sources" / "yolox" / f"{name}.pth"
+    write_bytes(target, data)
+    return target
