@@ -7,6 +7,7 @@ detections:
   min_confidence: 0.75     # public MOT15 detections start at 0.5; below 0.75 mostly clutter
   min_height: 0.0          # px
   nms_iou: 1.0             # 1.0: no extra NMS
+  low_confidence: 0.0      # BYTE: also keep [this, min_confidence) for a last IoU stage (0: off)
 tracker:
   max_age: 30              # frames a confirmed track lives without a match
   n_init: 3                # consecutive hits to confirm
@@ -33,6 +34,7 @@ association:
   max_appearance_distance: 0.2
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)
   iou_stage_appearance: false  # also apply max_appearance_distance in the IoU stage
+  byte_max_iou_distance: 0.5   # BYTE's low-score stage gate (ByteTrack: 0.5)
   cues:                      # hand-made cues (need frames); weight 0 and gate 0: unused
     rgb: {weight: 0.0, gate: 0.0}         # Bhattacharyya distance of RGB histograms
     hsv: {weight: 0.0, gate: 0.0}         # ... of HSV histograms

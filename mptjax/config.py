@@ -28,6 +28,14 @@ class DetectionFilter:
     min_confidence: float = 0.75  # drop detections scoring below this
     min_height: float = 0.0       # px; drop smaller boxes
     nms_iou: float = 1.0          # greedy NMS at this IoU (1.0: off)
+    # ByteTrack's low-score stage (BYTE): detections scoring in [low_confidence, min_confidence)
+    # are kept too, matched last by IoU to tracks still unmatched, and never start a track.
+    low_confidence: float = 0.0   # 0: off (ByteTrack: 0.1)
+
+    @property
+    def lowest_kept(self) -> float:
+        """The lowest score a kept detection may have (BYTE's low threshold when it is on)."""
+        return self.low_confidence if self.low_confidence > 0 else self.min_confidence
 
 
 @dataclass(frozen=True)
@@ -159,6 +167,10 @@ def _validate(cfg):
         (all(min(getattr(a.cues, n).weight, getattr(a.cues, n).gate) >= 0 for n in a.cues.used()),
          "association.cues.*.weight and .gate must be >= 0"),
         (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
+        (0.0 <= cfg.detections.low_confidence < max(cfg.detections.min_confidence, 1e-12),
+         "detections.low_confidence must be in [0, detections.min_confidence)"),
+        (0.0 < a.byte_max_iou_distance <= a.max_iou_distance,
+         "association.byte_max_iou_distance must be in (0, association.max_iou_distance]"),
         (cfg.linking.max_gap >= 1, "linking.max_gap must be >= 1"),
     ]
     for ok, message in checks:
@@ -181,9 +193,9 @@ def _set_path(data, dotted, value):
 
 # Tracking what our own detectors found (`mptjax track VIDEO`, `--detector`) without --config
 # starts from the defaults with these changes, and `configs/video.yaml` holds the same (a test
-# keeps them equal): YOLOX scores are calibrated unlike det.txt's. Chosen on PETS09-S2L1
-# frames 1-300 with YOLOX-Nano (README, "From video to trajectories").
-VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6}}
+# keeps them equal): YOLOX's scores are not det.txt's, and BYTE's low-score stage pays with
+# them. Chosen on PETS09-S2L1 frames 1-300 with YOLOX-Nano (README, "From video to trajectories").
+VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2}}
 
 
 def load(path=None, overrides=(), schema=None, defaults=None):

@@ -21,7 +21,7 @@ def filter_detections(dets, cfg):
 
     Returns (kept rows [K, 5], their indices into ``dets``).
     """
-    idx = np.flatnonzero((dets[:, 4] >= cfg.min_confidence) & (dets[:, 3] >= cfg.min_height))
+    idx = np.flatnonzero((dets[:, 4] >= cfg.lowest_kept) & (dets[:, 3] >= cfg.min_height))
     if cfg.nms_iou < 1.0 and len(idx) > 1:
         idx = idx[np.sort(nms(dets[idx, :4], dets[idx, 4], cfg.nms_iou))]
     return dets[idx], idx

@@ -253,7 +253,7 @@ def appearance_inputs(sequences, cfg):
         d = s.detections
         parts = [d.features] if file_features else []
         if with_cues or compute_reid:
-            wanted = (d.scores >= cfg.detections.min_confidence) & (d.frames >= s.first_frame) \
+            wanted = (d.scores >= cfg.detections.lowest_kept) & (d.frames >= s.first_frame) \
                 & (d.frames <= s.last_frame)
             parts.append(describe.describe_detections(s.images, d.frames, d.tlwh, wanted, s.first_frame,
                                                       s.last_frame, variables, with_cues))
@@ -302,8 +302,9 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearanc
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg)
     appearance_s = time.perf_counter() - began
     use_features = features is not None
-    tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences),
-                      feature_dim=feature_dim, cue_dim=cue_dim, devices=devices)
+    byte = cfg.detections.low_confidence > 0
+    tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences), feature_dim=feature_dim,
+                      cue_dim=cue_dim, devices=devices, high_confidence=cfg.detections.min_confidence if byte else None)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
     rows = [[] for _ in sequences]

@@ -25,6 +25,7 @@ import numpy as np
 from mptjax import assign
 from mptjax.config import TrackerParams
 from mptjax.core import state as track_state
+from mptjax.core.costs import INFEASIBLE
 from mptjax.core import step
 from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
 from mptjax.core.step import StepParams
@@ -157,11 +158,15 @@ class Tracker:
       capacity: initial track slots per stream (grows by doubling when needed).
       devices: optional list of JAX devices to shard the stream axis over (S must be a
         multiple of their number); results are the same as unsharded.
+      high_confidence: with ByteTrack's low-score stage, detections scoring below this are
+        low-score ones: matched last, by IoU (``association.byte_max_iou_distance``), to
+        confirmed tracks seen in the previous frame and still unmatched; they never start a
+        track. None: every detection is an ordinary one.
     """
 
     def __init__(self, params=TrackerParams(), association=StepParams(), num_streams=1,
-                 feature_dim=0, capacity=32, devices=None, cue_dim=0):
-        self.params, self.association = params, association
+                 feature_dim=0, capacity=32, devices=None, cue_dim=0, high_confidence=None):
+        self.params, self.association, self.high_confidence = params, association, high_confidence
         self._advance = step.bind(step.advance, association)
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
@@ -203,8 +208,9 @@ class Tracker:
 
     def _device_inputs(self, dets, counts, first_row, features):
         """Stacked detections [N, 5] (per-stream counts [S] and first rows [S]) and their
-        features (S arrays [D_s, F + C], or None) -> padded float32 boxes [S, D, 4] (tlwh)
-        and features [S, D, F + C] (None without features).
+        features (S arrays [D_s, F + C], or None) -> padded float32 boxes [S, D, 4] (tlwh),
+        features [S, D, F + C] (None without features) and, with the low-score stage, which
+        padded detections are low-score ones [S, D] (else None).
 
         Re-ID features are made unit norm; features are checked in float32, as the device
         gets them."""
@@ -215,9 +221,13 @@ class Tracker:
             target += (np.arange(self.num_streams) * size - first_row).repeat(counts)
         det_tlwh = np.zeros((self.num_streams, size, 4), np.float32)
         det_tlwh.reshape(-1, 4)[target] = dets[:, :4]
+        low = None
+        if self.high_confidence is not None:
+            low = np.zeros((self.num_streams, size), bool)
+            low.reshape(-1)[target] = dets[:, 4] < self.high_confidence
         width = self.feature_dim + self.cue_dim
         if not width:
-            return det_tlwh, None
+            return det_tlwh, None, low
         if len(features) != self.num_streams:
             raise ValueError(f"expected features for {self.num_streams} streams, "
                              f"got {len(features)}")
@@ -239,7 +249,7 @@ class Tracker:
         flat = padded.reshape(-1, width)
         flat[target, :self.feature_dim] = embedding / np.maximum(norm, 1e-12)
         flat[target, self.feature_dim:] = rows[:, self.feature_dim:]
-        return det_tlwh, padded
+        return det_tlwh, padded, low
 
     def step(self, detections, features=None, active=None):
         """Advance every stream by one frame.
@@ -263,7 +273,7 @@ class Tracker:
         dets, counts = _stacked_detections(detections)
         _validate_detections(dets, counts)
         first_row = counts.cumsum() - counts       # each stream's first row in ``dets``
-        det_tlwh, det_features = self._device_inputs(dets, counts, first_row, features)
+        det_tlwh, det_features, low = self._device_inputs(dets, counts, first_row, features)
         life = self.life
         status = life.status
         if active is None:
@@ -284,7 +294,7 @@ class Tracker:
         cascade, iou_stage = np.asarray(costs)
         det_mask = np.arange(det_tlwh.shape[1]) < live_counts[:, None]
 
-        matched_det, unmatched = self._match(cascade, iou_stage, tentative, confirmed, det_mask)
+        matched_det, unmatched = self._match(cascade, iou_stage, tentative, confirmed, det_mask, low)
 
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
@@ -333,22 +343,32 @@ class Tracker:
         rows, self._unwritten = self._unwritten, None
         return self._write(rows)
 
-    def _match(self, cascade, iou_stage, tentative, confirmed, det_mask):
+    def _match(self, cascade, iou_stage, tentative, confirmed, det_mask, low=None):
         """All streams: cascade (or one Hungarian) over confirmed tracks (the device gated
         ``cascade`` to them), then the IoU stage for tentative tracks and confirmed ones
-        missed this frame only (Deep SORT). tentative, confirmed [S, T]; det_mask [S, D].
+        missed this frame only (Deep SORT), then -- with ``low`` [S, D], the low-score
+        detections -- BYTE's stage: those confirmed tracks still unmatched against the
+        low-score detections, by IoU. tentative, confirmed [S, T]; det_mask [S, D].
 
-        Returns (matched_det [S, T], unmatched detections [S, D] bool).
+        Returns (matched_det [S, T], unmatched ordinary detections [S, D] bool: new tracks).
         """
         life = self.life
         levels = life.time_since_update if self.params.matching == "cascade" else None
-        first = assign.solve_streams(cascade, levels=levels)
-        free_dets = det_mask & ~_used(first, det_mask.shape)
-        candidates = tentative | (confirmed & (first < 0) & (life.time_since_update == 1))
-        if not (candidates.any() and free_dets.any()):
-            return first, free_dets
-        second = assign.solve_streams(iou_stage, candidates, free_dets)
-        return np.maximum(first, second), free_dets & ~_used(second, det_mask.shape)
+        high = det_mask if low is None else det_mask & ~low
+        first = assign.solve_streams(cascade, cols=None if low is None else high, levels=levels)
+        free_dets = high & ~_used(first, det_mask.shape)
+        seen_last = confirmed & (life.time_since_update == 1)
+        candidates = tentative | (seen_last & (first < 0))
+        matched = first
+        if candidates.any() and free_dets.any():
+            second = assign.solve_streams(iou_stage, candidates, free_dets)
+            matched, free_dets = np.maximum(first, second), free_dets & ~_used(second, det_mask.shape)
+        if low is not None and low.any():
+            candidates = seen_last & (matched < 0)
+            if candidates.any():
+                gated = np.where(iou_stage <= self.association.byte_max_iou_distance, iou_stage, INFEASIBLE)
+                matched = np.maximum(matched, assign.solve_streams(gated, candidates, det_mask & low))
+        return matched, free_dets
 
     def _update_lifecycle(self, matched_det, tentative, confirmed):
         """Hits, misses, confirmation and deletion after this frame's matches; tentative and

@@ -219,3 +219,55 @@ def test_zero_size_boxes_track_without_nan():
     rows = run(Tracker(TrackerParams(output_boxes="filtered"), motion_only), frames)
     assert np.isfinite(rows).all()
     assert set(rows[:, 1]) == {1, 2} and len(rows) == 20
+
+
+def test_byte_low_score_detections_keep_tracks_but_start_none():
+    # A walker scored 0.9 for 10 frames, then 0.3 (occluded) for 10, then 0.9 again; a 0.3
+    # clutter box far away the whole time. Below 0.5 is BYTE's low score.
+    def frames(low_score):
+        return [[box(100 + 5 * k, 100, score=0.9 if not 10 <= k < 20 else low_score), box(500, 300, score=0.3)]
+                for k in range(30)]
+
+    params = TrackerParams(fill_gaps=0)
+    byte = run(Tracker(params, high_confidence=0.5), frames(0.3))
+    assert set(byte[:, 1]) == {1}                              # the clutter never became a track
+    assert sorted(byte[:, 0].astype(int)) == list(range(1, 31))  # and the walker was kept throughout
+    assert np.isclose(byte[(byte[:, 0] >= 11) & (byte[:, 0] <= 20), 6], 0.3).all()
+    # Without the stage (the low boxes filtered out before tracking, as the config does) the
+    # walker coasts unseen for those frames and no rows are written for them.
+    plain = run(Tracker(params), [[d for d in f if d[4] >= 0.5] for f in frames(0.3)])
+    assert set(plain[:, 0].astype(int)) == set(range(1, 11)) | set(range(21, 31))
+
+
+def test_byte_low_score_detections_never_confirm_a_tentative_track():
+    # Seen once at 0.9, then only at 0.3: a tentative track is not kept alive by low scores.
+    frames = [[box(100 + 5 * k, 100, score=0.9 if k == 0 else 0.3)] for k in range(6)]
+    rows = run(Tracker(high_confidence=0.5), frames)
+    assert len(rows) == 0
+
+
+def test_byte_ordinary_detections_come_first():
+    # Both a 0.9 box and a 0.3 box overlap the track, the low one better: the cascade takes
+    # the ordinary one, and the low one starts nothing.
+    frames = [[box(100 + 5 * k, 100)] for k in range(5)]
+    frames.append([box(128, 100, score=0.9), box(125, 100, score=0.3)])
+    rows = run(Tracker(TrackerParams(fill_gaps=0), high_confidence=0.5), frames)
+    last = rows[rows[:, 0] == 6]
+    assert len(last) == 1 and last[0, 1] == 1 and np.isclose(last[0, 6], 0.9)
+
+
+def test_byte_batched_streams_equal_single_stream_runs():
+    rng = np.random.default_rng(3)
+    streams = []
+    for s in range(3):
+        frames = []
+        for k in range(40):
+            people = [box(80 + 4 * k + 150 * p, 90 + 30 * s, score=float(rng.choice([0.9, 0.3])))
+                      for p in range(3) if rng.random() > 0.1]
+            frames.append(np.asarray(people, float).reshape(-1, 5))
+        streams.append(frames)
+    alone = [run(Tracker(high_confidence=0.5), f) for f in streams]
+    batched = run_streams(Tracker(num_streams=3, high_confidence=0.5), streams)
+    for a, b in zip(alone, batched, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert sum(len(a) for a in alone) > 100

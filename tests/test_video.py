@@ -35,7 +35,7 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     record = json.loads((out / "run.json").read_text())
     assert record["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
                                   "input_scale": 1.0}
-    assert record["config"]["detections"]["min_confidence"] == 0.6   # the video defaults, no --config
+    assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
     summary = json.loads((out / "summary.json").read_text())

@@ -65,6 +65,7 @@ class StepParams:
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
     iou_stage_appearance: bool = False              # also apply the appearance gate there
+    byte_max_iou_distance: float = 0.5              # low-score stage (BYTE): 1 - IoU at most this
     cues: CueParams = field(default_factory=CueParams)
 
 
