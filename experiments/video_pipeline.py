@@ -3,12 +3,17 @@ effect of --detect-every and of offline tracklet linking. Prints JSON (+ Markdow
 
     mptjax weights import-ssdlite
     python3 experiments/video_pipeline.py > experiments/results_video_pipeline_2026-12-13.json
+    mptjax weights import-yolox ../shared/models/yolox_nano.onnx
+    python3 experiments/video_pipeline.py --yolox > experiments/results_video_pipeline_yolox_2026-12-16.json
 
 Each row is one `mptjax track` run (runs.track_run, as the CLI does it): decode, detect
-(SSDLite, whole frame + 2x2 tiles unless said), track, interpolate; frames per second are for
-the whole pipeline on this CPU, JIT compilation included.
+(SSDLite, whole frame + 2x2 tiles unless said, with configs/ssdlite_video.yaml; with --yolox:
+YOLOX-Nano with the video defaults, as a bare `mptjax track VIDEO` runs, and the shipped Faster
+R-CNN with the same tracker config), track, interpolate; frames per second are for the whole
+pipeline on this CPU, JIT compilation included.
 """
 
+import argparse
 import json
 import sys
 import tempfile
@@ -35,8 +40,25 @@ def track(cfg, sources, frames, detector=None, video=None):
         return row(runs.track_run(sources, cfg, tmp, frames, score=True, video=video, detector=detector))
 
 
+def yolox_rows():
+    video_cfg = config.load(defaults=config.VIDEO_DEFAULTS)   # what a bare `mptjax track VIDEO` uses
+    report = {"end_to_end": {}}
+    report["end_to_end"]["YOLOX-Nano (defaults)"] = track(video_cfg, [PETS], (1, 397), runs.DetectorSpec("yolox"), VIDEO)
+    print(report, file=sys.stderr)
+    report["end_to_end"]["Faster R-CNN (shipped, same tracker config)"] = track(
+        video_cfg, [PETS], (1, 397), runs.DetectorSpec("faster_rcnn"), VIDEO)
+    return report
+
+
 def main():
-    video_cfg = config.load(ROOT / "configs" / "video.yaml")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--yolox", action="store_true", help="only the YOLOX and Faster R-CNN rows")
+    if parser.parse_args().yolox:
+        report = yolox_rows()
+        print(json.dumps(report, indent=2))
+        print(markdown(report), file=sys.stderr)
+        return
+    video_cfg = config.load(ROOT / "configs" / "ssdlite_video.yaml")
     report = {"end_to_end": {}, "detect_every": {}, "linking": {}}
     report["end_to_end"]["public detections (det.txt)"] = track(config.load(None), [PETS], (1, 397))
     report["end_to_end"]["SSDLite whole frame"] = track(
@@ -61,9 +83,11 @@ def markdown(report):
     rule = "|---" * (len(KEYS) + 2) + "|"
     fmt = lambda name, m: f"| {name} | " + " | ".join(str(m[k]) for k in KEYS) + f" | {m['pipeline_fps']} |"
     lines = [head.format("PETS09-S2L1 1-397"), rule] + [fmt(n, m) for n, m in report["end_to_end"].items()]
-    lines += ["", head.format("--detect-every (tiles)"), rule] + [fmt(n, m) for n, m in report["detect_every"].items()]
-    lines += ["", head.format("linking (public detections)"), rule]
-    lines += [fmt(f"{seq}, {mode}", m) for seq, modes in report["linking"].items() for mode, m in modes.items()]
+    if "detect_every" in report:
+        lines += ["", head.format("--detect-every (tiles)"), rule]
+        lines += [fmt(n, m) for n, m in report["detect_every"].items()]
+        lines += ["", head.format("linking (public detections)"), rule]
+        lines += [fmt(f"{seq}, {mode}", m) for seq, modes in report["linking"].items() for mode, m in modes.items()]
     return "\n".join(lines)
 
 

@@ -31,6 +31,7 @@ from mptjax.io import mot
 from mptjax.io.frames import FrameSourceError, open_source
 from mptjax.io.mot import MotFormatError
 from mptjax.pipeline import SequenceError, parse_frame_range, track_sequences
+from mptjax.runtime import use_compilation_cache
 from mptjax.target import TargetError
 from mptjax.tracker import use_one_cpu_core, use_synchronous_cpu_dispatch
 
@@ -600,6 +601,7 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     use_synchronous_cpu_dispatch()
+    use_compilation_cache()
     try:
         return args.func(args)
     except USER_ERRORS as err:

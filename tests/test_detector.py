@@ -145,7 +145,7 @@ def test_detect_and_eval_det_cli(tmp_path, pets_video, ssdlite_cache, mot15, cap
     assert "AP50" in capsys.readouterr().out
 
 
-def test_bad_sources_are_user_errors(tmp_path, capsys, ssdlite_cache, mot15):
+def test_bad_sources_are_user_errors(tmp_path, capsys, yolox_cache, mot15):
     junk = tmp_path / "clip.avi"
     junk.write_text("not a video")
     assert main(["detect", str(junk), "--out", str(tmp_path / "d.txt"), "--quiet"]) == 2
