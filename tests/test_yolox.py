@@ -230,3 +230,24 @@ def test_download_release_from_a_local_server(tmp_path, monkeypatch, capsys):
         assert load_detector("yolox").name == "yolox-nano"
     finally:
         server.shutdown()
+
+
+def test_letterbox_pads_to_multiples_of_32_and_boxes_come_back_in_frame_pixels(onnx_path, pets_frames):
+    params, meta = import_yolox(onnx_path)
+    from mptjax.detect.detector import YOLOXDetector
+
+    odd = np.ascontiguousarray(pets_frames[:, 100:460, 64:704])         # 360 x 640, people in it
+    native = YOLOXDetector(params, meta, score_threshold=0.5)
+    canvas, r = native.letterbox(odd, bgr=True)
+    assert canvas.shape == (2, 384, 640, 3) and r == 1.0
+    assert (canvas[:, 360:] == 114).all() and (canvas[:, :360] == odd).all()
+    scaled = YOLOXDetector(params, meta, score_threshold=0.5, input_scale=1.5)
+    canvas, r = scaled.letterbox(odd[..., ::-1], bgr=False)                # RGB in: flipped to BGR
+    assert canvas.shape == (2, 544, 960, 3) and r == 1.5
+    a, b = native(odd), scaled(odd)
+    for i in range(2):
+        boxes_a, boxes_b = a.boxes[i, a.valid[i]], b.boxes[i, b.valid[i]]
+        assert len(boxes_a) >= 3 and (boxes_b[:, 2] <= 640).all() and (boxes_b[:, 3] <= 360).all()
+        # Each person found at native size is found at 1.5x in the same frame pixels.
+        nearest = np.abs(boxes_a[:, None, :] - boxes_b[None, :, :]).max(axis=2).min(axis=1)
+        assert np.median(nearest) < 4.0

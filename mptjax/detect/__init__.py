@@ -61,7 +61,8 @@ def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: i
                                            **options)
     elif name == "ssdlite":
         if weights is not None:
-            raise WeightsError("--weights is for yolox and faster_rcnn; ssdlite's come from `mptjax weights import-ssdlite`")
+            raise WeightsError("--weights is for yolox and faster_rcnn; "
+                               "ssdlite's come from `mptjax weights import-ssdlite`")
         params, meta = load_weights("ssdlite")
         detector = SSDLiteDetector(params, meta, batch_size=batch_size)
     elif name == "faster_rcnn":
@@ -75,5 +76,6 @@ def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: i
     return detector
 
 
-__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detector", "FasterRCNNDetector", "FrameDetections", "ImageError", "SSDLiteDetector", "TiledDetector",
-           "WeightsError", "YOLOXDetector", "detector_for_weights", "load_detector", "load_weights"]
+__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detector", "FasterRCNNDetector", "FrameDetections", "ImageError",
+           "SSDLiteDetector", "TiledDetector", "WeightsError", "YOLOXDetector", "detector_for_weights",
+           "load_detector", "load_weights"]

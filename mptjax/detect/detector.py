@@ -246,7 +246,8 @@ class YOLOXDetector:
         names = tuple(meta["classes"])
         unknown = [c for c in classes if c not in names]
         if unknown:
-            raise ValueError(f"classes {unknown}: this model has {', '.join(names[:10])}{'...' if len(names) > 10 else ''}")
+            listed = ", ".join(names[:10]) + ("..." if len(names) > 10 else "")
+            raise ValueError(f"classes {unknown}: this model has {listed}")
         if input_scale <= 0 or (input_size is not None and (min(input_size) < 32 or any(v % 32 for v in input_size))):
             raise ValueError(f"YOLOX input: scale {input_scale} must be > 0, size {input_size} multiples of 32")
         self.name = f"yolox-{self.spec.size}"

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+from functools import cache
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -59,7 +60,8 @@ def class_names(num_classes: int) -> tuple[str, ...]:
     return tuple(f"class_{i}" for i in range(num_classes))
 
 
-def conv_layers(spec: YOLOXSpec) -> list[tuple[tuple[str, ...], int, int]]:
+@cache
+def conv_layers(spec: YOLOXSpec) -> tuple[tuple[tuple[str, ...], int, int], ...]:
     """(parameter path, groups, stride) of every convolution, in execution order.
 
     Flax stores parameters sorted by name, so the order is recorded by intercepting the
@@ -80,9 +82,10 @@ def conv_layers(spec: YOLOXSpec) -> list[tuple[tuple[str, ...], int, int]]:
 
     with nn.intercept_methods(record):
         jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
-    return layers
+    return tuple(layers)
 
 
+@cache
 def _kernel_shape(spec: YOLOXSpec) -> dict[tuple[str, ...], tuple[int, ...]]:
     shapes = jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
     flat = jax.tree_util.tree_flatten_with_path(shapes["params"])[0]

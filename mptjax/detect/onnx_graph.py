@@ -23,7 +23,8 @@ class OnnxError(ValueError):
 
 
 # TensorProto.DataType -> NumPy dtype, for the types weights use.
-_DTYPES = {1: np.float32, 2: np.uint8, 3: np.int8, 6: np.int32, 7: np.int64, 9: np.bool_, 10: np.float16, 11: np.float64}
+_DTYPES = {1: np.float32, 2: np.uint8, 3: np.int8, 6: np.int32, 7: np.int64, 9: np.bool_, 10: np.float16,
+           11: np.float64}
 
 
 @dataclasses.dataclass(frozen=True)
