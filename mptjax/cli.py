@@ -288,10 +288,9 @@ def cmd_detect(args):
 
     source = open_source(args.source, video=args.video)
     first, last = args.frames or (1, None)
-    name = args.detector or detector_for_weights(args.weights)
-    options = {"input_scale": args.input_scale} if name == "yolox" else {}
-    detector = load_detector(name, tiles=args.tiles, batch_size=args.batch, weights=args.weights,
-                             score_threshold=args.min_score, **options)
+    detector = load_detector(args.detector or detector_for_weights(args.weights), tiles=args.tiles,
+                             batch_size=args.batch, weights=args.weights, score_threshold=args.min_score,
+                             input_scale=args.input_scale)
     timing = {}
     rows = detect_frames(detector, source, first, last, batch_size=args.batch, timing=timing)
     if not args.quiet:

@@ -304,7 +304,8 @@ def track_sequences(sequences, cfg, progress=sys.stderr, devices=None, appearanc
     use_features = features is not None
     byte = cfg.detections.low_confidence > 0
     tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(sequences), feature_dim=feature_dim,
-                      cue_dim=cue_dim, devices=devices, high_confidence=cfg.detections.min_confidence if byte else None)
+                      cue_dim=cue_dim, devices=devices,
+                      high_confidence=cfg.detections.min_confidence if byte else None)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
     rows = [[] for _ in sequences]

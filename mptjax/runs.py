@@ -111,8 +111,8 @@ def _detected_sequences(sources, frames, video, spec, out_dir, progress=None):
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
     opened = [open_source(src, video=video) for src in sources]   # bad sources first, then weights
-    options = {"input_scale": spec.input_scale} if spec.name == "yolox" else {}
-    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights, **options)
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
+                             input_scale=spec.input_scale)
     first, last = frames or (1, None)
     seqs, timings = [], {}
     def write_dets(path, d):

@@ -251,3 +251,11 @@ def test_letterbox_pads_to_multiples_of_32_and_boxes_come_back_in_frame_pixels(o
         # Each person found at native size is found at 1.5x in the same frame pixels.
         nearest = np.abs(boxes_a[:, None, :] - boxes_b[None, :, :]).max(axis=2).min(axis=1)
         assert np.median(nearest) < 4.0
+
+
+def test_yolox_options_are_refused_for_other_detectors(ssdlite_cache, pets_video, tmp_path, capsys):
+    with pytest.raises(WeightsError, match="input_scale: options of the yolox detector, not ssdlite"):
+        load_detector("ssdlite", input_scale=1.5)
+    assert main(["detect", str(pets_video), "--detector", "ssdlite", "--input-scale", "2",
+                 "--out", str(tmp_path / "d.txt")]) == 2
+    assert "options of the yolox detector" in capsys.readouterr().err

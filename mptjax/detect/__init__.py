@@ -42,23 +42,25 @@ def detector_for_weights(weights: str | Path | None) -> str:
 
 def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: int = 8,
                   weights: str | Path | None = None, score_threshold: float | None = None,
-                  **options) -> Detector:
+                  input_scale: float = 1.0, **options) -> Detector:
     """A detector by name; `tiles` (rows, cols) adds tiling.
 
-    yolox reads `weights` (an imported `.msgpack`; default: the cache's `yolox`) and takes
-    `options` (nms_iou, input_scale, input_size, max_detections, classes); ssdlite reads its
-    converted weights from the cache; faster_rcnn reads `weights` (default: the shipped PETS09
-    model). `score_threshold` defaults to 0.01 (yolox) and 0.7 (faster_rcnn, the chapter's).
+    yolox reads `weights` (an imported `.msgpack`; default: the cache's `yolox`), scales frames
+    by `input_scale` and takes `options` (nms_iou, input_size, max_detections, classes);
+    ssdlite reads its converted weights from the cache; faster_rcnn reads `weights` (default:
+    the shipped PETS09 model). `score_threshold` defaults to 0.01 (yolox) and 0.7 (faster_rcnn,
+    the chapter's).
     """
-    if options and name != "yolox":
-        raise WeightsError(f"{', '.join(options)}: options of the yolox detector, not {name}")
+    if name != "yolox" and (options or input_scale != 1.0):
+        given = [*options, *(["input_scale"] if input_scale != 1.0 else [])]
+        raise WeightsError(f"{', '.join(given)}: options of the yolox detector, not {name}")
     if name == "yolox":
         params, meta = load_weights_file(Path(weights)) if weights is not None else load_weights("yolox")
         if meta.get("model") != "yolox":
             raise WeightsError(f"{weights}: not YOLOX weights (imported as {meta.get('model')!r})")
         detector: Detector = YOLOXDetector(params, meta, batch_size=batch_size,
                                            score_threshold=0.01 if score_threshold is None else score_threshold,
-                                           **options)
+                                           input_scale=input_scale, **options)
     elif name == "ssdlite":
         if weights is not None:
             raise WeightsError("--weights is for yolox and faster_rcnn; "
