@@ -61,13 +61,14 @@ def class_names(num_classes: int) -> tuple[str, ...]:
 
 
 @cache
-def conv_layers(spec: YOLOXSpec) -> tuple[tuple[tuple[str, ...], int, int], ...]:
-    """(parameter path, groups, stride) of every convolution, in execution order.
+def conv_layers(spec: YOLOXSpec) -> tuple[tuple[tuple[str, ...], int, int, tuple[int, ...]], ...]:
+    """(parameter path, groups, stride, kernel shape HWIO) of every convolution, in execution order.
 
     Flax stores parameters sorted by name, so the order is recorded by intercepting the
-    convolutions' calls while the model is traced on a small input (no computation).
+    convolutions' calls while the model is traced on a small input (shapes only, no arithmetic);
+    the same trace gives the kernel shapes.
     """
-    layers = []
+    calls = []
 
     def record(next_fun, args, kwargs, context):
         module = context.module
@@ -77,32 +78,27 @@ def conv_layers(spec: YOLOXSpec) -> tuple[tuple[tuple[str, ...], int, int], ...]
                 groups, stride = args[0].shape[-1], module.stride
             elif isinstance(module, nn.Conv):
                 stride = module.strides if isinstance(module.strides, int) else module.strides[0]
-            layers.append((tuple(module.scope.path), groups, stride))
+            calls.append((tuple(module.scope.path), groups, stride))
         return next_fun(*args, **kwargs)
 
     with nn.intercept_methods(record):
-        jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
-    return tuple(layers)
-
-
-@cache
-def _kernel_shape(spec: YOLOXSpec) -> dict[tuple[str, ...], tuple[int, ...]]:
-    shapes = jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
-    flat = jax.tree_util.tree_flatten_with_path(shapes["params"])[0]
-    return {tuple(k.key for k in path[:-1]): leaf.shape for path, leaf in flat if path[-1].key == "kernel"}
+        variables = jax.eval_shape(YOLOX(spec).init, jax.random.key(0), jnp.zeros((1, 64, 64, 3), jnp.float32))
+    flat = jax.tree_util.tree_flatten_with_path(variables["params"])[0]
+    kernels = {tuple(k.key for k in path[:-1]): leaf.shape for path, leaf in flat if path[-1].key == "kernel"}
+    return tuple((path, groups, stride, kernels[path]) for path, groups, stride in calls)
 
 
 def _assemble(spec: YOLOXSpec, convs: list[tuple[np.ndarray, np.ndarray]], source: Path) -> dict:
     """Kernels [O, I / g, k, k] and biases [O] in execution order -> the Flax parameter tree."""
-    layers, shapes = conv_layers(spec), _kernel_shape(spec)
+    layers = conv_layers(spec)
     if len(convs) != len(layers):
         raise WeightsError(f"{source}: {len(convs)} convolutions, YOLOX-{spec.size} has {len(layers)}")
     params: dict = {}
-    for index, ((path, _, _), (kernel, bias)) in enumerate(zip(layers, convs, strict=True)):
+    for index, ((path, _, _, expected), (kernel, bias)) in enumerate(zip(layers, convs, strict=True)):
         hwio = np.ascontiguousarray(np.transpose(kernel, (2, 3, 1, 0)), dtype=np.float32)
-        if hwio.shape != shapes[path] or bias.shape != (hwio.shape[-1],):
+        if hwio.shape != expected or bias.shape != (hwio.shape[-1],):
             raise WeightsError(f"{source}: convolution {index} ({'/'.join(path)}) has kernel {tuple(kernel.shape)}, "
-                               f"YOLOX-{spec.size} expects {shapes[path]} (HWIO): not this YOLOX model")
+                               f"YOLOX-{spec.size} expects {expected} (HWIO): not this YOLOX model")
         node = params
         for key in path:
             node = node.setdefault(key, {})
@@ -158,9 +154,9 @@ def import_onnx(path: str | Path) -> tuple[dict, dict]:
         layers = conv_layers(YOLOXSpec(size, 1))
         if len(layers) != len(convs):
             continue
-        index = next(i for i, (p, _, _) in enumerate(layers) if p == ("head", "cls_preds_0"))
+        index = next(i for i, (p, *_) in enumerate(layers) if p == ("head", "cls_preds_0"))
         spec = YOLOXSpec(size, convs[index][0].shape[0])
-        if all((g, s) == (cg, cs) for (_, g, s), (_, _, cg, cs) in zip(conv_layers(spec), convs, strict=True)):
+        if all((g, s) == (cg, cs) for (_, g, s, _), (_, _, cg, cs) in zip(conv_layers(spec), convs, strict=True)):
             try:
                 return _assemble(spec, [(k, b) for k, b, _, _ in convs], path), _meta(spec, "onnx")
             except WeightsError:
@@ -201,7 +197,7 @@ def import_checkpoint(path: str | Path) -> tuple[dict, dict]:
         raise WeightsError(f"{path}: not a YOLOX checkpoint (no state dict under 'model')")
     spec = _checkpoint_spec(state, path)
     convs = []
-    for layer, _, _ in conv_layers(spec):
+    for layer, *_ in conv_layers(spec):
         name = _torch_name(layer)
         if layer[-1] == "conv":  # a BaseConv's convolution; its batch norm is the sibling `bn`
             parent = name.rsplit(".", 1)[0]
