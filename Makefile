@@ -27,5 +27,7 @@ install-test: install
 demo: install
 	mptjax demo
 
+# ruff first (its settings are in pyproject.toml): a lint error fails the run in seconds.
 test: install-test
+	$(PYTHON) -m ruff check mptjax tests experiments
 	$(PYTHON) -m pytest -q

@@ -1,6 +1,6 @@
 # Full appearance: re-ID features (the shipped weights) + all hand-made cues, computed from
 # the frames (img1/ or --video). Chosen on PETS09-S2L1 frames 1-300 only, with
-# `python3 experiments/appearance.py --tune` and the probes in README "Appearance".
+# `python3 experiments/appearance.py --tune` and the probes in docs/results.md, "Appearance ablation".
 appearance:
   reid_weights: builtin
 association:

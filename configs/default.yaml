@@ -1,7 +1,7 @@
 # mptjax default: motion only (Kalman + IoU), Deep SORT's life cycle and cascade.
 # Identical to the built-in defaults (mptjax.config.Config(); a test keeps them equal).
 # Tuned on TUD-Campus + TUD-Stadtmitte and PETS09-S2L1 frames 1-300 with
-# experiments/sweep.py; see README "Accuracy".
+# experiments/sweep.py; see docs/results.md, "Tracking accuracy on the public detections".
 seed: 0
 detections:
   min_confidence: 0.75     # public MOT15 detections start at 0.5; below 0.75 mostly clutter
@@ -43,7 +43,7 @@ association:
     area: {weight: 0.0, gate: 0.0}        # |log area ratio| to the track's running area
     neighbours: {weight: 0.0, gate: 0.0}  # distances to the nearest people, in box heights
     momentum: 0.8            # running cues follow detections at 1 - momentum
-linking:                   # offline tracklet linking after tracking (off: see README)
+linking:                   # offline tracklet linking after tracking (off: see docs/guide.md, "Configs")
   enabled: false
   max_gap: 30                # frames between a fragment's end and the next one's start
   max_distance: 0.5          # constant-velocity extrapolation error, in box heights

@@ -1,6 +1,6 @@
 # Tracking SSDLite's detections (--detector ssdlite, usually with --tiles 2x2): score threshold
-# and NMS chosen on PETS09-S2L1 frames 1-300 from the tiled detections (README "From video to
-# trajectories"); the tracker is the default.
+# and NMS chosen on PETS09-S2L1 frames 1-300 from the tiled detections (docs/results.md, "SSDLite
+# from video"); the tracker is the default.
 detections:
   min_confidence: 0.5
   nms_iou: 0.5

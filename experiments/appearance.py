@@ -1,7 +1,7 @@
 """Appearance ablation on PETS09-S2L1 with the public detections: motion only, + re-ID, + each
 hand-made cue alone, all together. Prints JSON (and a Markdown table with --markdown).
 
-    python3 experiments/appearance.py --markdown            # the README table
+    python3 experiments/appearance.py --markdown            # the docs/results.md table
     python3 experiments/appearance.py --tune                # the grid searched on frames 1-300
 
 Re-ID features (the shipped weights, trained on frames 1-300) and cues are computed once from
@@ -19,12 +19,13 @@ import tempfile
 import time
 from pathlib import Path
 
-
 from mptjax import config
+from mptjax.appearance.prepass import appearance_inputs
 from mptjax.core.cues import CUE_DIM
+from mptjax.eval import score_tables
 from mptjax.io import mot
-from mptjax.pipeline import appearance_inputs, load_sequence, track_sequences
-from mptjax.runs import score_tables
+from mptjax.io.sequence import load_sequence
+from mptjax.pipeline import track_sequences
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"

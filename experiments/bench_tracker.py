@@ -26,9 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mptjax import config, runs
+from mptjax import config, records
 from mptjax.io import mot
-from mptjax.tracker import Tracker, use_one_cpu_core, use_synchronous_cpu_dispatch
+from mptjax.runtime import use_one_cpu_core, use_synchronous_cpu_dispatch
+from mptjax.tracker import Tracker
 
 SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
 
@@ -128,7 +129,7 @@ def main():
     seqs = {name: load_frames(args.data, name) for name in SEQUENCES}
     out = {"machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                        "processor": platform.processor() or platform.machine()},
-           "environment": runs.environment(), "repeats": args.repeats,
+           "environment": records.environment(), "repeats": args.repeats,
            "async_dispatch": args.async_dispatch, "one_core": args.one_core, "single_stream": {}}
     all_frames = [f for frames in seqs.values() for f in frames]
     for name, frames in list(seqs.items()) + [("all", all_frames)]:

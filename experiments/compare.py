@@ -1,4 +1,4 @@
-"""The README's accuracy table: mptjax configs beside SORT on the dev splits.
+"""The accuracy table of docs/results.md: mptjax configs beside SORT on the dev splits.
 
   pip install --no-deps simple-online-realtime-tracking && pip install filterpy lap
   python experiments/compare.py [--splits tud pets-tune pets-test pets-dev] [--no-sort]
@@ -17,8 +17,8 @@ import numpy as np
 from common import DATA, SPLITS, run_split
 
 from mptjax import config
+from mptjax.eval import score_tables
 from mptjax.io import mot
-from mptjax.runs import score_tables
 
 
 def run_sort(name, num_frames):

@@ -66,7 +66,8 @@ def main():
     parser.add_argument("--out", default="tests/data/ssdlite_golden.npz")
     parser.add_argument("--all-frames", metavar="DET_TXT")
     parser.add_argument("--last-frame", type=int, default=397)
-    parser.add_argument("--cv-resize", action="store_true", help="resize to 300x300 with OpenCV first, as the wheel's api.py does")
+    parser.add_argument("--cv-resize", action="store_true",
+                        help="resize to 300x300 with OpenCV first, as the wheel's api.py does")
     args = parser.parse_args()
     session = load_graph(args.pb)
 

@@ -37,13 +37,15 @@ def row(record):
 
 def track(cfg, sources, frames, detector=None, video=None):
     with tempfile.TemporaryDirectory() as tmp:
-        return row(runs.track_run(sources, cfg, tmp, frames, score=True, video=video, detector=detector))
+        spec = runs.RunSpec(tuple(map(str, sources)), frames, str(video) if video else None, detector, score=True)
+        return row(runs.track_run(spec, cfg, tmp))
 
 
 def yolox_rows():
     video_cfg = config.load(defaults=config.VIDEO_DEFAULTS)   # what a bare `mptjax track VIDEO` uses
     report = {"end_to_end": {}}
-    report["end_to_end"]["YOLOX-Nano (defaults)"] = track(video_cfg, [PETS], (1, 397), runs.DetectorSpec("yolox"), VIDEO)
+    report["end_to_end"]["YOLOX-Nano (defaults)"] = track(video_cfg, [PETS], (1, 397),
+                                                          runs.DetectorSpec("yolox"), VIDEO)
     print(report, file=sys.stderr)
     report["end_to_end"]["Faster R-CNN (shipped, same tracker config)"] = track(
         video_cfg, [PETS], (1, 397), runs.DetectorSpec("faster_rcnn"), VIDEO)

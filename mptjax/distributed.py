@@ -41,9 +41,7 @@ def _merge(parts):
     results, timing = {}, Timing()
     for part in parts:
         results.update(part.results)
-        timing.frames += part.timing.frames
-        timing.steps += part.timing.steps
-        timing.tracker_s += part.timing.tracker_s
+        timing = timing.merge(part.timing)
     return results, timing
 
 

@@ -17,6 +17,20 @@ import numpy as np
 
 from mptjax.assign import min_cost_matching
 from mptjax.core.costs import INFEASIBLE
+from mptjax.rows import empty, interpolate
+
+
+@dataclass(frozen=True)
+class LinkingParams:
+    """The config's ``linking`` section: offline linking after tracking; off by default."""
+
+    enabled: bool = False
+    max_gap: int = 30             # frames between a fragment's end and the next one's start
+    max_distance: float = 0.5     # extrapolation error, in box heights
+    max_scale: float = 0.3        # |log(height ratio)| at most this
+    fill: bool = True             # interpolate the frames between linked fragments
+    weight_appearance: float = 1.0   # re-ID distance term, when appearance.reid_weights is set
+    max_appearance_distance: float = 0.3  # and its gate (cosine distance of the fragment ends)
 
 
 @dataclass(frozen=True)
@@ -88,20 +102,19 @@ def link_costs(frags, max_gap, max_distance, max_scale, appearance=None, weight_
     return cost
 
 
-def link(rows, max_gap=30, max_distance=0.5, max_scale=0.3, fill=True, appearance=None,
-         weight_appearance=1.0, max_appearance_distance=0.3):
+def link(rows: np.ndarray, params: LinkingParams = LinkingParams(), appearance: dict | None = None) -> np.ndarray:
     """Link fragments in result rows [N, 7] of one sequence; returns new rows [M, 7].
 
-    Linked fragments take the ID of the first fragment of their chain; with ``fill`` the
-    frames between two linked fragments get linearly interpolated rows. ``appearance`` as in
-    ``link_costs``.
+    Linked fragments take the ID of the first fragment of their chain; with ``params.fill``
+    the frames between two linked fragments get linearly interpolated rows. ``appearance``
+    as in ``link_costs``. (``params.enabled`` is the caller's business.)
     """
     rows = np.asarray(rows, float)
     if len(rows) == 0:
-        return rows.reshape(0, 7)
+        return empty()
     frags = fragments(rows)
-    cost = link_costs(frags, max_gap, max_distance, max_scale, appearance, weight_appearance,
-                      max_appearance_distance)
+    cost = link_costs(frags, params.max_gap, params.max_distance, params.max_scale, appearance,
+                      params.weight_appearance, params.max_appearance_distance)
     ends, starts, _, _ = min_cost_matching(cost, np.arange(len(frags)), np.arange(len(frags)))
     successor = dict(zip(ends.tolist(), starts.tolist()))
     has_predecessor = set(starts.tolist())
@@ -115,7 +128,7 @@ def link(rows, max_gap=30, max_distance=0.5, max_scale=0.3, fill=True, appearanc
             j = successor.get(i)
             if j is None:
                 break
-            if fill:
+            if params.fill:
                 between = interpolate(frags[i].last, frags[j].first)
                 between[:, 1] = frags[head].track_id
                 extra.append(between)
@@ -125,22 +138,3 @@ def link(rows, max_gap=30, max_distance=0.5, max_scale=0.3, fill=True, appearanc
     if extra:
         out = np.concatenate([out] + extra)
     return out[np.lexsort((out[:, 1], out[:, 0]))]
-
-
-def interpolate(before, after):
-    """Rows for the frames strictly between pairs of rows of one track, linear in the frame.
-
-    before, after: [G, 7] rows (frame, id, x, y, w, h, score), or one row each. Returns
-    the rows of every pair's gap, pair after pair, each carrying ``after``'s id and the
-    lower of the two scores.
-    """
-    before, after = np.atleast_2d(before, after)
-    gaps = (after[:, 0] - before[:, 0]).astype(np.int64) - 1
-    pair = np.arange(len(gaps)).repeat(gaps)
-    steps = np.arange(1, len(pair) + 1) - (gaps.cumsum() - gaps).repeat(gaps)   # 1..gap
-    w = (steps / (gaps[pair] + 1))[:, None]
-    rows = (1 - w) * before[pair] + w * after[pair]
-    rows[:, 0] = before[pair, 0] + steps      # exact frame numbers, not interpolated floats
-    rows[:, 1] = after[pair, 1]
-    rows[:, 6] = np.minimum(before[pair, 6], after[pair, 6])
-    return rows

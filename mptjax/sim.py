@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mptjax.io import mot
-from mptjax.pipeline import MotSequence
+from mptjax.io.sequence import MotSequence
 
 
 @dataclass(frozen=True)

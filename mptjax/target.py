@@ -8,10 +8,15 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-FIELDS = ("frame", "id", "x", "y", "w", "h", "score")
+from mptjax.io import mot
+from mptjax.io.atomic import write_text
+from mptjax.rows import COLUMNS as FIELDS
+from mptjax.rows import ROW_WIDTH
 
 TARGET = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*,\s*(-?\d+(?:\.\d*)?)\s*@\s*(\d+)\s*$")
 
@@ -31,7 +36,8 @@ def parse_target(text: str) -> tuple[float, float, int]:
 def select_target(rows: np.ndarray, x: float, y: float, frame: int) -> int:
     """Result rows [N, 7] -> the ID of the track at (x, y) in `frame`."""
     here = rows[rows[:, 0] == frame]
-    inside = here[(here[:, 2] <= x) & (x <= here[:, 2] + here[:, 4]) & (here[:, 3] <= y) & (y <= here[:, 3] + here[:, 5])]
+    inside = here[(here[:, 2] <= x) & (x <= here[:, 2] + here[:, 4])
+                  & (here[:, 3] <= y) & (y <= here[:, 3] + here[:, 5])]
     if len(inside) == 0:
         raise TargetError(f"--target {x:g},{y:g}@{frame}: no tracked person there "
                           f"({len(here)} tracked in frame {frame})")
@@ -52,3 +58,28 @@ def trajectory_json(track_id: int, rows: np.ndarray, **extra) -> str:
     """Rows [N, 7] of one track as JSON: {"id", **extra, "rows": [{frame, id, x, ...}]}."""
     body = {"id": track_id, **extra, "rows": [dict(zip(FIELDS, map(float, r), strict=True)) for r in rows]}
     return json.dumps(body, indent=1) + "\n"
+
+
+class TargetExport(NamedTuple):
+    track_id: int
+    rows: np.ndarray      # [N, 7] the target's rows
+    csv_path: Path
+
+
+def result_rows(out_dir, name: str) -> np.ndarray:
+    """A run directory's result rows [N, 7] of sequence `name`."""
+    return mot.read_results(Path(out_dir) / f"{name}.txt")[:, :ROW_WIDTH]
+
+
+def export_target(out_dir, name: str, target: str) -> TargetExport:
+    """`--target X,Y@FRAME` on a run directory's results of `name`: writes the trajectory as
+    OUT/<name>.target.csv and OUT/<name>.target.json."""
+    x, y, frame = parse_target(target)
+    rows = result_rows(out_dir, name)
+    track_id = select_target(rows, x, y, frame)
+    rows = trajectory(rows, track_id)
+    csv_path = Path(out_dir) / f"{name}.target.csv"
+    write_text(csv_path, trajectory_csv(rows))
+    write_text(Path(out_dir) / f"{name}.target.json", trajectory_json(
+        track_id, rows, clicked={"x": x, "y": y, "frame": frame}))
+    return TargetExport(track_id, rows, csv_path)

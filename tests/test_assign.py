@@ -4,8 +4,7 @@ solver against the Hungarian solver on random ones."""
 import numpy as np
 import pytest
 
-from mptjax import assign
-from mptjax.assign import matching_cascade, min_cost_matching, solve_streams
+from mptjax.assign import batched, matching_cascade, min_cost_matching, solve_streams
 from mptjax.core.costs import INFEASIBLE
 
 X = INFEASIBLE
@@ -40,7 +39,7 @@ def test_a_detection_goes_to_its_most_recent_track_without_the_solver(monkeypatc
     # fits nothing else: the cascade gives it to track 1, and solve_streams sees that alone.
     # Tracks 2 and 3 (both seen last frame) contest detection 1: that needs the solver.
     calls = []
-    monkeypatch.setattr(assign, "matching_cascade",
+    monkeypatch.setattr(batched, "matching_cascade",
                         lambda cost, rows, *a: calls.append(rows.tolist()) or
                         matching_cascade(cost, rows, *a))
     cost = np.array([[0.1, X], [0.4, X], [X, 0.3], [X, 0.2]])[None]
@@ -85,9 +84,9 @@ def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, monkeypatc
             return fn(*args)
         return wrapped
 
-    monkeypatch.setattr(assign, "_solve_small", counting("enumerated", assign._solve_small))
+    monkeypatch.setattr(batched, "_solve_small", counting("enumerated", batched._solve_small))
     large = "matching_cascade" if cascade else "min_cost_matching"
-    monkeypatch.setattr(assign, large, counting("hungarian", getattr(assign, large)))
+    monkeypatch.setattr(batched, large, counting("hungarian", getattr(batched, large)))
     for trial in range(150):
         s, t, d = rng.integers(1, 12), rng.integers(1, 10), rng.integers(1, 10)
         cost = rng.uniform(0, 2, (s, t, d)).astype(np.float32)
@@ -109,8 +108,8 @@ def test_batched_streams_match_like_single_streams(monkeypatch):
         tied.extend(streams.tolist())
         return streams
 
-    enumerate_components = assign._solve_components
-    monkeypatch.setattr(assign, "_solve_components", solve_components)
+    enumerate_components = batched._solve_components
+    monkeypatch.setattr(batched, "_solve_components", solve_components)
     rng = np.random.default_rng(8)
     cost = rng.uniform(0, 2, (8, 8, 7)).astype(np.float32)
     cost[rng.random(cost.shape) > 0.35] = X

@@ -6,7 +6,7 @@ import numpy as np
 from mptjax.core import costs, step
 from mptjax.core.boxes import iou_matrix, tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.state import empty_state
-from mptjax.core.step import StepParams
+from mptjax.core.step import AssociationParams
 
 
 def test_iou_matrix_hand_values():
@@ -57,7 +57,7 @@ def test_predict_and_cost_gates_far_pairs_and_padding():
     dets[0, 1] = [400, 100, 40, 100]      # far away: outside the Mahalanobis gate
     det_mask = np.array([[True, True, False, False]])
     _, cascade, iou_stage = step.predict_and_cost(state, valid, dets, det_mask,
-                                                  np.zeros((1, 4, 0), np.float32), StepParams())
+                                                  np.zeros((1, 4, 0), np.float32), AssociationParams())
     cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
     assert cascade[0, 0, 0] < 1.0
     assert cascade[0, 0, 1] == costs.INFEASIBLE
@@ -70,7 +70,7 @@ def test_cascade_cost_equals_weighted_terms():
     state = _one_track_state([100.0, 100.0, 40.0, 100.0])
     valid = np.array([[True, False, False, False]])
     dets = np.array([[[104, 102, 40, 100]]], np.float32)
-    params = StepParams(weight_motion=0.3, weight_iou=2.0)
+    params = AssociationParams(weight_motion=0.3, weight_iou=2.0)
     pred, cascade, iou_stage = step.predict_and_cost(state, valid, dets, np.ones((1, 1), bool),
                                                      np.zeros((1, 1, 0), np.float32), params)
     from mptjax.core import kalman

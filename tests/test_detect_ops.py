@@ -8,15 +8,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from mptjax.core.boxes import greedy_nms
 from mptjax.detect.anchors import SSDAnchorSpec, ssd_anchors
 from mptjax.detect.boxcoder import decode, encode
 from mptjax.detect.graphdef import GraphDefError, read_graphdef
 from mptjax.detect.import_ssdlite import import_ssdlite
+from mptjax.detect.layers import DepthwiseConv
 from mptjax.detect.nms import non_max_suppression
 from mptjax.detect.preprocess import resize_bilinear_tf1
-from mptjax.detect.layers import DepthwiseConv
 from mptjax.detect.tiling import tile_windows
-from mptjax.detections import nms as host_nms
 from mptjax.eval.detection import score_detections
 
 
@@ -116,7 +116,7 @@ def test_nms_matches_the_host_reference_and_pads():
     idx, valid = np.asarray(idx), np.asarray(valid)
     tlwh = np.concatenate([boxes[:, [1, 0]], boxes[:, [3, 2]] - boxes[:, [1, 0]]], axis=1)
     above = np.flatnonzero(scores > 0.3)
-    expected = above[host_nms(tlwh[above], scores[above], 0.5)]
+    expected = above[greedy_nms(tlwh[above], scores[above], 0.5)]
     assert valid.sum() == len(expected) < 150
     np.testing.assert_array_equal(idx[valid], expected)
     assert not valid[len(expected):].any()  # padding at the end

@@ -11,7 +11,8 @@ from mptjax.eval import evaluate_sequences
 from mptjax.eval.data import EvalInputError
 from mptjax.eval.evaluate import SequenceInput, crop_frames
 from mptjax.io import mot
-from mptjax.pipeline import load_sequence, track_sequences
+from mptjax.io.sequence import load_sequence
+from mptjax.pipeline import track_sequences
 
 DATA = Path(__file__).parent / "data"
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import killed_then_resumed
 
+from mptjax.core.boxes import corner_iou
 from mptjax.detect import WeightsError, load_detector
 from mptjax.detect import datasets as ds
 from mptjax.detect.anchors import rpn_anchors
@@ -28,7 +29,6 @@ from mptjax.detect.resnet import ResNet
 from mptjax.detect.roi_align import roi_align
 from mptjax.detect.targets import (
     IGNORE,
-    iou_matrix,
     label_anchors,
     roi_targets,
     sample_labels,
@@ -68,7 +68,7 @@ def test_anchor_labels_follow_the_iou_rules():
     labels, matched = label_anchors(anchors, gt, valid)
     np.testing.assert_array_equal(labels, [1, IGNORE, 0, 1, 0])
     assert matched[0] == 0 and matched[3] == 1
-    np.testing.assert_allclose(iou_matrix(anchors[:1], gt[:1]), [[0.9]], rtol=1e-6)
+    np.testing.assert_allclose(corner_iou(anchors[:1], gt[:1]), [[0.9]], rtol=1e-6)
 
 
 def test_sampling_caps_positives_and_fills_with_background():
@@ -323,8 +323,8 @@ def test_cli_trains_from_a_csv_folder_and_detects_with_the_weights(tmp_path, cap
     assert main(["track", str(tmp_path), "--weights", str(run / "detector.msgpack"), "--out",
                  str(tmp_path / "tracked"), "--quiet"]) == 0
     summary = json.loads((tmp_path / "tracked" / "run.json").read_text())
-    assert summary["detector"]["name"] == "faster_rcnn"
-    assert summary["detector"]["weights"] == str(run / "detector.msgpack")
+    assert summary["spec"]["detector"]["name"] == "faster_rcnn"
+    assert summary["spec"]["detector"]["weights"] == str(run / "detector.msgpack")
 
 
 def test_shipped_weights_find_the_people_of_held_out_pets_frames(mot15, pets_video):

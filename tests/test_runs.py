@@ -22,7 +22,7 @@ def test_rerun_reproduces_metrics_and_files_bit_for_bit(tmp_path, mot15, capsys)
     for name in ("PETS09-S2L1.txt", "metrics.json", "config.yaml"):
         assert (first / name).read_bytes() == (tmp_path / "again" / name).read_bytes()
     record = json.loads((tmp_path / "again" / "run.json").read_text())
-    assert record["config"]["tracker"]["max_age"] == 12 and record["frames"] == [1, 120]
+    assert record["config"]["tracker"]["max_age"] == 12 and record["spec"]["frames"] == [1, 120]
 
 
 def test_sweep_and_report(tmp_path, mot15, capsys):
@@ -113,3 +113,59 @@ def test_one_core_runs_pinned_and_tracks_the_same(tmp_path, mot15):
     record = json.loads((tmp_path / "one" / "run.json").read_text())
     assert len(record["environment"]["cpu_affinity"]) == 1
     assert (tmp_path / "one" / "TUD-Campus.txt").read_bytes() == (tmp_path / "all" / "TUD-Campus.txt").read_bytes()
+
+
+def _rerun_matches(run_dir, again, capsys):
+    """`mptjax rerun RUN --out AGAIN`: exit 0 (metrics identical), the same results files and
+    the same spec; returns the new record."""
+    assert main(["rerun", str(run_dir), "--out", str(again), "--quiet"]) == 0
+    assert "metrics identical to" in capsys.readouterr().out
+    old = json.loads((run_dir / "run.json").read_text())
+    new = json.loads((again / "run.json").read_text())
+    assert new["spec"] == old["spec"]
+    for name in old["sequences"]:
+        assert (again / f"{name}.txt").read_bytes() == (run_dir / f"{name}.txt").read_bytes()
+    return new
+
+
+def test_rerun_reruns_faces_and_grouped_runs_as_they_ran(tmp_path, mot15, pets_video, capsys):
+    faces = tmp_path / "faces"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "1-20", "--faces", "--video",
+                 str(pets_video), "--eval", "--out", str(faces), "--quiet"]) == 0
+    new = _rerun_matches(faces, tmp_path / "faces-again", capsys)
+    assert new["spec"]["faces"] and new["spec"]["video"] == str(pets_video.resolve())
+    assert "PETS09-S2L1" in new["faces"]              # the faces pass ran again
+    grouped = tmp_path / "grouped"
+    assert main(["batch", str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte"), "--frames", "1-40",
+                 "--group-size", "1", "--eval", "--out", str(grouped)]) == 0
+    capsys.readouterr()
+    assert _rerun_matches(grouped, tmp_path / "grouped-again", capsys)["spec"]["group_size"] == 1
+
+
+def test_rerun_reruns_a_sharded_run_sharded(tmp_path, mot15):
+    # Two simulated CPU devices: JAX fixes the device count at start, so both in subprocesses.
+    import os
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    cli = [sys.executable, "-m", "mptjax.cli"]
+    seqs = [str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte")]
+    first, again = tmp_path / "sharded", tmp_path / "again"
+    subprocess.run(cli + ["track", *seqs, "--shard", "--frames", "1-40", "--eval", "--quiet", "--out",
+                          str(first)], env=env, check=True, capture_output=True, timeout=600)
+    out = subprocess.run(cli + ["rerun", str(first), "--out", str(again), "--quiet"], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and "metrics identical to" in out.stdout, out.stderr
+    record = json.loads((again / "run.json").read_text())
+    assert record["spec"]["shard"] and len(record["environment"]["devices"]) == 2
+
+
+def test_run_spec_reads_records_written_before_it_existed(tmp_path):
+    legacy = {"sequences": {"A": {"dir": "/data/A", "frames": [1, 9], "video": "/v/a.avi"}},
+              "frames": [1, 9], "group_size": 2, "ray_address": None,
+              "detector": {"name": "yolox", "tiles": [2, 2], "every": 3, "batch": 8, "weights": None,
+                           "input_scale": 1.0},
+              "faces": {"A": {}}, "metrics": {}}
+    spec = runs.RunSpec.from_record(legacy)
+    assert spec == runs.RunSpec(("/data/A",), (1, 9), "/v/a.avi", runs.DetectorSpec("yolox", (2, 2), 3),
+                                faces=True, group_size=2, score=True)
+    assert runs.RunSpec.from_record({"spec": spec.to_record()}) == spec

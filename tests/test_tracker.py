@@ -4,9 +4,8 @@ batched streams, appearance, bad input."""
 import numpy as np
 import pytest
 
-from mptjax.config import TrackerParams
-from mptjax.core.step import StepParams
-from mptjax.tracker import Tracker
+from mptjax.core.step import AssociationParams
+from mptjax.tracker import Tracker, TrackerParams
 
 
 def box(x, y, w=40.0, h=100.0, score=0.9):
@@ -137,7 +136,7 @@ def test_appearance_features_resolve_an_ambiguous_crossing():
         xb = 300 - 5 * min(k, 20) + 5 * max(k - 40, 0)
         frames.append(np.array([box(xa, 100), box(xb, 102)]))
         feats.append(np.stack([f_a, f_b]))
-    params = StepParams(weight_motion=0.0, weight_iou=0.0, weight_appearance=1.0, min_iou=0.0)
+    params = AssociationParams(weight_motion=0.0, weight_iou=0.0, weight_appearance=1.0, min_iou=0.0)
     t = Tracker(TrackerParams(output_boxes="detection"), params, feature_dim=3)
     rows = np.concatenate([t.step([d], [f])[0] for d, f in zip(frames, feats)] + t.finish())
     late = rows[rows[:, 0] == 60]
@@ -215,7 +214,7 @@ def test_bad_features_raise_clear_errors():
 def test_zero_size_boxes_track_without_nan():
     # Zero-area boxes overlap nothing, so track them on the Mahalanobis distance alone.
     frames = [[box(100 + k, 100, 0.0, 0.0), box(300, 100, 40, 0.0)] for k in range(10)]
-    motion_only = StepParams(weight_iou=0.0, min_iou=0.0, max_iou_distance=1.0)
+    motion_only = AssociationParams(weight_iou=0.0, min_iou=0.0, max_iou_distance=1.0)
     rows = run(Tracker(TrackerParams(output_boxes="filtered"), motion_only), frames)
     assert np.isfinite(rows).all()
     assert set(rows[:, 1]) == {1, 2} and len(rows) == 20

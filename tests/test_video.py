@@ -10,7 +10,7 @@ import pytest
 from mptjax.cli import main
 from mptjax.io import mot
 from mptjax.io.frames import open_source
-from mptjax.pipeline import fill_between_steps
+from mptjax.rows import fill_between_steps
 
 
 def test_fill_between_steps_interpolates_a_track_between_detected_frames():
@@ -33,7 +33,7 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert {2, 3, 5, 6} <= set(rows[:, 0].astype(int).tolist())   # boxes in between, interpolated
     assert rows[:, 0].max() <= 10
     record = json.loads((out / "run.json").read_text())
-    assert record["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
+    assert record["spec"]["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
                                   "input_scale": 1.0}
     assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))

@@ -106,7 +106,7 @@ def test_flax_nano_equals_onnxruntime_on_pets_frames(onnx_path, onnx_session, pe
 def _official_model(size, num_classes, seed):
     """The official PyTorch YOLOX with random weights and batch-norm statistics."""
     sys.modules.setdefault("torchvision", types.ModuleType("torchvision"))  # yolox.utils imports it for
-    import torch                                                          # its NMS, which we never call
+    import torch  # its NMS, which we never call
     from yolox.exp import get_exp
 
     torch.manual_seed(seed)

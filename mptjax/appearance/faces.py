@@ -21,6 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mptjax.io.sequence import SequenceError
+
 FACE_SIZE = 64
 GRID = 4
 CASCADE = "haarcascade_frontalface_default.xml"
@@ -132,3 +134,18 @@ def restore_ids(rows: np.ndarray, faces: dict[int, np.ndarray], max_gap: int = 6
     for new, old in restored.items():
         out[out[:, 1] == new, 1] = old
     return out, restored
+
+
+def restore_sequences(seqs, results: dict) -> dict:
+    """Face-assisted ID restoration on every sequence's rows in ``results`` (in place);
+    returns, per sequence, what was found and done. Every sequence needs its frames."""
+    finder, report = FaceFinder(), {}
+    for seq in seqs:
+        if seq.images is None:
+            raise SequenceError(f"--faces needs the frames of {seq.name}: it has no img1/; pass --video PATH")
+        rows = results[seq.name]
+        faces = track_faces(seq.images.frames(seq.first_frame, seq.last_frame), rows, finder)
+        results[seq.name], restored = restore_ids(rows, faces)
+        report[seq.name] = {"tracks_with_faces": len(faces), "faces": int(sum(len(f) for f in faces.values())),
+                            "restored": {str(k): v for k, v in restored.items()}}
+    return report

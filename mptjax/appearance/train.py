@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TextIO
 
 import flax.linen as nn
 import jax
@@ -22,10 +22,10 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from mptjax import config as config_lib
+from mptjax import schema
 from mptjax.appearance.data import IdentityCrops
 from mptjax.appearance.reid import FEATURE_DIM, ReIDNet
-from mptjax.io.atomic import write_text
+from mptjax.io.atomic import write_json, write_text
 from mptjax.training import (
     TrainState,
     load_half_weights,
@@ -193,7 +193,7 @@ save_reid_weights, load_reid_weights = save_half_weights, load_half_weights
 def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.stderr) -> TrainState:
     """Trains (or resumes) into `out`; returns the final state. Writes metrics as it goes."""
     out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "config.yaml", config_lib.dump(cfg))
+    write_text(out / "config.yaml", schema.dump(cfg))
     o = cfg.train
     state = create_state(cfg, data.num_identities, jax.random.key(cfg.seed))
 
@@ -204,3 +204,62 @@ def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.std
                            o.loss, o.triplet_margin)
 
     return run_steps(state, step_fn, o.steps, out, o.log_every, o.checkpoint_every, progress)
+
+
+def training_crops(cfg: ReIDTrainConfig) -> tuple[IdentityCrops, IdentityCrops | None]:
+    """The identity crops the data section names, and the held-out ones (its sequence's gt
+    on `eval_frames`, when both exist) for rank-1 / mAP; None when there are none."""
+    from mptjax.appearance import data as reid_data
+    from mptjax.io import mot
+    from mptjax.io.frames import open_source
+    from mptjax.io.sequence import parse_frame_range
+
+    d = cfg.data
+    if d.market:
+        return reid_data.from_market_folder(Path(d.market)), None
+    source = open_source(d.sequence, video=d.video or None)
+    gt = Path(d.sequence) / "gt" / "gt.txt"
+    first, last = parse_frame_range(d.frames)
+    if d.tracklets:
+        crops = reid_data.from_tracklets(source, mot.read_results(d.tracklets), first, last or 10**9,
+                                         d.min_track_length)
+    else:
+        crops = reid_data.from_mot_sequence(source, gt, first, last, d.min_height,
+                                            copies=d.copies, box_jitter=d.box_jitter, seed=cfg.seed)
+    held_out = None
+    if gt.is_file() and d.eval_frames:
+        held_out = reid_data.from_mot_sequence(source, gt, *parse_frame_range(d.eval_frames), d.min_height)
+    return crops, held_out
+
+
+def held_out_scores(variables: dict, held_out: IdentityCrops, eval_frames: str) -> dict:
+    """Rank-1 and mAP on held-out crops, queries from the first half of `eval_frames` and the
+    gallery from the second (so a query never finds itself a frame away)."""
+    from mptjax.appearance.metrics import rank1_and_map, split_by_time
+    from mptjax.io.sequence import parse_frame_range
+
+    first, last = parse_frame_range(eval_frames)
+    query, gallery = split_by_time(held_out.frames, held_out.labels, (first + (last or first)) // 2 + 1)
+    feats = embed_crops(variables, held_out.crops)
+    rank1, mean_ap = rank1_and_map(feats[query], held_out.labels[query], feats[gallery], held_out.labels[gallery])
+    return {"eval_frames": eval_frames, "rank1": rank1, "mAP": mean_ap, "queries": int(query.sum()),
+            "gallery": int(gallery.sum())}
+
+
+def train_and_save(cfg: ReIDTrainConfig, out: Path, progress: TextIO | None = None,
+                   log: TextIO | None = None) -> dict:
+    """Train (or resume) into `out` and save OUT/reid.msgpack; OUT/eval.json gets what it was
+    trained on and, with held-out crops, rank-1 and mAP. `log` gets the size of the data,
+    `progress` the steps. Returns that record."""
+    crops, held_out = training_crops(cfg)
+    if log is not None:
+        print(f"{len(crops.crops)} crops of {crops.num_identities} identities", file=log)
+    variables = net_variables(train(cfg, crops, out, progress=progress))
+    d = cfg.data
+    meta = {"trained_on": d.market or d.tracklets or f"{d.sequence} frames {d.frames}", "loss": cfg.train.loss,
+            "steps": cfg.train.steps, "seed": cfg.seed}
+    if held_out is not None:
+        meta.update(held_out_scores(variables, held_out, d.eval_frames))
+    save_reid_weights(out / "reid.msgpack", variables, meta)
+    write_json(out / "eval.json", meta)
+    return meta

@@ -6,23 +6,25 @@ it as "never", and no inf or NaN can enter the host loop.
 """
 
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
 from mptjax.core.boxes import iou_matrix
 
 INFEASIBLE = 1e5
 
 
-def iou_cost(track_tlwh, det_tlwh):
+def iou_cost(track_tlwh: ArrayLike, det_tlwh: ArrayLike) -> Array:
     """1 - IoU. track_tlwh [..., T, 4], det_tlwh [..., D, 4] -> [..., T, D] in [0, 1]."""
     return 1.0 - iou_matrix(track_tlwh, det_tlwh)
 
 
-def motion_cost(gating_d2, gating_threshold):
+def motion_cost(gating_d2: ArrayLike, gating_threshold: float) -> Array:
     """Squared Mahalanobis distance scaled so the gate sits at 1. [..., T, D]."""
     return gating_d2 / gating_threshold
 
 
-def appearance_cost(gallery, gallery_mask, features):
+def appearance_cost(gallery: ArrayLike, gallery_mask: ArrayLike, features: ArrayLike) -> Array:
     """Smallest cosine distance between a detection and any feature in the track's gallery.
 
     gallery [..., T, B, F] (unit rows), gallery_mask [..., T, B], features [..., D, F]
@@ -34,16 +36,16 @@ def appearance_cost(gallery, gallery_mask, features):
     return jnp.where(jnp.isfinite(best), 1.0 - best, 1.0)
 
 
-def fuse(terms, weights):
+def fuse(terms: list, weights: list) -> Array:
     """Weighted sum of cost terms. terms, weights: dicts keyed by term name."""
     return sum(weights[name] * term for name, term in terms.items())
 
 
-def gate(cost, allowed):
+def gate(cost: ArrayLike, allowed: ArrayLike) -> Array:
     """``cost`` where ``allowed`` (bool, broadcastable), else INFEASIBLE."""
     return jnp.where(allowed, cost, INFEASIBLE)
 
 
-def pair_mask(track_mask, det_mask):
+def pair_mask(track_mask: ArrayLike, det_mask: ArrayLike) -> Array:
     """[..., T] and [..., D] validity masks -> [..., T, D]."""
     return track_mask[..., :, None] & det_mask[..., None, :]

@@ -17,6 +17,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import Array
+from jax.typing import ArrayLike
 
 BINS = 16
 NEIGHBOURS = 3
@@ -40,7 +42,7 @@ NAMED_COLOURS = {
 _PALETTE = np.asarray(list(NAMED_COLOURS.values()), np.float32)
 
 
-def rgb_to_hsv(rgb):
+def rgb_to_hsv(rgb: ArrayLike) -> Array:
     """[..., 3] in [0, 1] -> [..., 3] (hue, saturation, value) in [0, 1]."""
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     value = jnp.max(rgb, axis=-1)
@@ -52,14 +54,14 @@ def rgb_to_hsv(rgb):
     return jnp.stack([hue, saturation, value], axis=-1)
 
 
-def channel_histograms(pixels, bins=BINS):
+def channel_histograms(pixels: ArrayLike, bins: int = BINS) -> Array:
     """[N, P, 3] values in [0, 1] -> [N, 3, bins], each channel's histogram summing to 1."""
     index = jnp.clip((pixels * bins).astype(jnp.int32), 0, bins - 1)
     counts = jax.nn.one_hot(index, bins).sum(axis=1)  # [N, 3, bins]
     return counts / jnp.maximum(counts.sum(-1, keepdims=True), 1.0)
 
 
-def dominant_colour(pixels, levels=4):
+def dominant_colour(pixels: ArrayLike, levels: int = 4) -> Array:
     """[N, P, 3] -> [N, 3]: centre of the most populated cell of a levels^3 RGB grid."""
     q = jnp.clip((pixels * levels).astype(jnp.int32), 0, levels - 1)
     cell = (q[..., 0] * levels + q[..., 1]) * levels + q[..., 2]
@@ -68,12 +70,12 @@ def dominant_colour(pixels, levels=4):
     return (rgb + 0.5) / levels
 
 
-def nearest_named_colour(rgb):
+def nearest_named_colour(rgb: ArrayLike) -> Array:
     """[..., 3] -> [...] int index into NAMED_COLOURS."""
     return jnp.argmin(jnp.sum((rgb[..., None, :] - _PALETTE) ** 2, axis=-1), axis=-1)
 
 
-def neighbour_pattern(tlwh, mask):
+def neighbour_pattern(tlwh: ArrayLike, mask: ArrayLike) -> Array:
     """tlwh [D, 4], mask [D] -> [D, NEIGHBOURS]: sorted centre distances to the nearest other
     valid boxes, in units of the box's own height, clipped at FAR (also for missing ones)."""
     centre = tlwh[:, :2] + tlwh[:, 2:] / 2
@@ -85,7 +87,7 @@ def neighbour_pattern(tlwh, mask):
 
 
 @jax.jit
-def describe(crops, tlwh, mask):
+def describe(crops: ArrayLike, tlwh: ArrayLike, mask: ArrayLike) -> Array:
     """crops [D, h, w, 3] RGB in [0, 1], tlwh [D, 4] px, mask [D] -> cue vectors [D, CUE_DIM]."""
     n, h, w, _ = crops.shape
     pixels = crops.reshape(n, -1, 3)
@@ -101,14 +103,14 @@ def describe(crops, tlwh, mask):
     ], axis=1)
 
 
-def bhattacharyya(p, q):
+def bhattacharyya(p: ArrayLike, q: ArrayLike) -> Array:
     """Histograms [..., K, B] (rows sum to 1) -> Bhattacharyya distance [...] in [0, 1],
     the mean over the K channels of sqrt(1 - sum sqrt(p q))."""
     coefficient = jnp.sum(jnp.sqrt(jnp.maximum(p * q, 0.0)), axis=-1)
     return jnp.mean(jnp.sqrt(jnp.maximum(1.0 - coefficient, 0.0)), axis=-1)
 
 
-def cbtf(source_v, target_v):
+def cbtf(source_v: ArrayLike, target_v: ArrayLike) -> Array:
     """Cumulative brightness transfer function from two V histograms [B] -> f at the B + 1
     bin edges [B + 1]: f(b) = C_target^-1(C_source(b)) (Prosser et al.), a monotone map.
 
@@ -130,7 +132,7 @@ def cbtf(source_v, target_v):
     return jnp.clip(f, 0.0, 1.0)
 
 
-def rebin(hist, f):
+def rebin(hist: ArrayLike, f: ArrayLike) -> Array:
     """Histogram [B] over [0, 1] pushed through a monotone map given at the B + 1 bin edges:
     each bin's mass spreads uniformly over [f(left), f(right)] -> [B]."""
     bins = hist.shape[-1]
@@ -148,14 +150,14 @@ def _pairs(track, det, part):
     return track[..., :, None, CUE_SLICES[part]], det[..., None, :, CUE_SLICES[part]]
 
 
-def histogram_cost(track, det, part):
+def histogram_cost(track: ArrayLike, det: ArrayLike, part: slice) -> Array:
     """Bhattacharyya distance of the `rgb` or `hsv` histograms -> [..., T, D]."""
     t, d = _pairs(track, det, part)
     shape = t.shape[:-1] + (3, BINS)
     return bhattacharyya(t.reshape(shape), d.reshape(d.shape[:-1] + (3, BINS)))
 
 
-def cbtf_cost(track, det):
+def cbtf_cost(track: ArrayLike, det: ArrayLike) -> Array:
     """RGB histograms compared after pushing the detection's through the CBTF that maps its
     brightness (V) distribution onto the track's -> [..., T, D]. A lighting change scales
     all channels alike, so the transfer undoes it while colour differences remain."""
@@ -171,7 +173,7 @@ def cbtf_cost(track, det):
     return bhattacharyya(t_rgb, mapped).reshape(shape)
 
 
-def colour_cost(track, det):
+def colour_cost(track: ArrayLike, det: ArrayLike) -> Array:
     """Half for a different nearest named colour of the dominant colours, half their RGB
     distance (scaled to [0, 1]) -> [..., T, D]."""
     t, d = _pairs(track, det, "dominant")
@@ -179,13 +181,13 @@ def colour_cost(track, det):
     return 0.5 * named + 0.5 * jnp.linalg.norm(t - d, axis=-1) / jnp.sqrt(3.0)
 
 
-def area_cost(track, det):
+def area_cost(track: ArrayLike, det: ArrayLike) -> Array:
     """|log(detection area / track's running area)| -> [..., T, D]."""
     t, d = _pairs(track, det, "area")
     return jnp.abs(jnp.log(jnp.maximum(d[..., 0], 1.0) / jnp.maximum(t[..., 0], 1.0)))
 
 
-def neighbour_cost(track, det):
+def neighbour_cost(track: ArrayLike, det: ArrayLike) -> Array:
     """Mean difference of the neighbour-distance patterns, in box heights -> [..., T, D]."""
     t, d = _pairs(track, det, "neighbours")
     return jnp.mean(jnp.abs(t - d), axis=-1)
@@ -202,6 +204,6 @@ COSTS = {
 COST_NAMES = tuple(COSTS)
 
 
-def cue_costs(track, det, names=COST_NAMES):
+def cue_costs(track: ArrayLike, det: ArrayLike, names: tuple[str, ...] = COST_NAMES) -> dict:
     """The named cues' cost terms: {name: [..., T, D]}."""
     return {name: COSTS[name](track, det) for name in names}

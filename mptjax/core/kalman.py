@@ -27,6 +27,8 @@ Noise follows Deep SORT: standard deviations proportional to the box height, wei
 from dataclasses import dataclass
 
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
 # chi2.ppf(0.95, df) for df = 1..9 (as in Deep SORT); index by degrees of freedom.
 CHI2INV95 = {1: 3.8415, 2: 5.9915, 3: 7.8147, 4: 9.4877, 5: 11.070, 6: 12.592, 7: 14.067,
@@ -60,7 +62,7 @@ def _axis_variances(height, height_weight, aspect_std):
     return jnp.stack([std, std, jnp.full_like(std, aspect_std), std], -1) ** 2
 
 
-def full_covariance(cov):
+def full_covariance(cov: ArrayLike) -> Array:
     """Per-axis covariance [..., 3, 4] -> the full 8x8 state covariance [..., 8, 8]."""
     pos, vel = jnp.arange(4), jnp.arange(4, 8)
     full = jnp.zeros(cov.shape[:-2] + (8, 8), cov.dtype)
@@ -70,7 +72,7 @@ def full_covariance(cov):
     return full.at[..., vel, vel].set(cov[..., VAR_VEL, :])
 
 
-def initiate(measurement, p=KalmanParams()):
+def initiate(measurement: ArrayLike, p: KalmanParams = KalmanParams()) -> tuple[Array, Array]:
     """New tracks from measurements [..., 4] (xyah) -> mean [..., 8], cov [..., 3, 4]."""
     h = _height(measurement, p)
     var_pos = _axis_variances(h, 2 * p.std_weight_position, p.std_aspect)
@@ -79,7 +81,7 @@ def initiate(measurement, p=KalmanParams()):
     return mean, jnp.stack([var_pos, jnp.zeros_like(var_pos), var_vel], axis=-2)
 
 
-def predict(mean, cov, mask, p=KalmanParams()):
+def predict(mean: ArrayLike, cov: ArrayLike, mask: ArrayLike, p: KalmanParams = KalmanParams()) -> tuple[Array, Array]:
     """One frame ahead. mean [..., 8], cov [..., 3, 4], mask [...] -> (mean, cov).
 
     Per axis, F P F^T + Q with F = [[1, 1], [0, 1]].
@@ -100,7 +102,7 @@ def _measurement_noise(mean, p):
                            p.std_aspect_measurement) + p.jitter
 
 
-def project(mean, cov, p=KalmanParams()):
+def project(mean: ArrayLike, cov: ArrayLike, p: KalmanParams = KalmanParams()) -> tuple[Array, Array]:
     """State -> measurement space: (mean [..., 4], innovation variances [..., 4]).
 
     The innovation covariance H P H^T + R is diagonal in this model; these are its entries.
@@ -108,7 +110,8 @@ def project(mean, cov, p=KalmanParams()):
     return mean[..., :4], cov[..., VAR_POS, :] + _measurement_noise(mean, p)
 
 
-def update(mean, cov, measurement, mask, p=KalmanParams()):
+def update(mean: ArrayLike, cov: ArrayLike, measurement: ArrayLike, mask: ArrayLike,
+           p: KalmanParams = KalmanParams()) -> tuple[Array, Array]:
     """Correct with measurements [..., 4] (xyah) where mask [...] is True.
 
     Per axis, with measurement noise r and innovation variance s = pp + r: gain
@@ -125,7 +128,8 @@ def update(mean, cov, measurement, mask, p=KalmanParams()):
             jnp.where(mask[..., None, None], new_cov, cov))
 
 
-def gating_distance(mean, cov, measurements, p=KalmanParams(), only_position=False):
+def gating_distance(mean: ArrayLike, cov: ArrayLike, measurements: ArrayLike, p: KalmanParams = KalmanParams(),
+                    only_position: bool = False) -> Array:
     """Squared Mahalanobis distance of every measurement to every track.
 
     mean [..., T, 8], cov [..., T, 3, 4], measurements [..., D, 4] (xyah) -> [..., T, D].

@@ -1,12 +1,13 @@
 """The padded track state that lives on the device, as a pytree.
 
 Only what the jitted functions need is here: filter moments and feature galleries. The
-life cycle (IDs, hits, misses, confirmed or not) is host bookkeeping, see ``tracker.py``;
+life cycle (IDs, hits, misses, confirmed or not) is host bookkeeping, see ``tracker.lifecycle``;
 the host hands the jitted functions a validity mask [S, T] derived from it.
 """
 
 import jax.numpy as jnp
 from flax import struct
+from jax import Array
 
 # Slot status, kept by the host (``tracker.Lifecycle``) and handed to the device each frame.
 FREE, TENTATIVE, CONFIRMED = 0, 1, 2
@@ -28,31 +29,32 @@ class TrackState:
     cues: jnp.ndarray | None = None   # [S, T, C] running hand-made cues (``core.cues`` layout)
 
     @property
-    def has_gallery(self):
+    def has_gallery(self) -> bool:
         return self.gallery is not None
 
     @property
-    def has_cues(self):
+    def has_cues(self) -> bool:
         return self.cues is not None
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         """(S, T)."""
         return self.mean.shape[:2]
 
     @property
-    def gallery_mask(self):
+    def gallery_mask(self) -> Array:
         """[S, T, B] bool: which gallery rows hold a feature."""
         budget = self.gallery.shape[2]
         return jnp.arange(budget) < self.gallery_len[..., None]
 
 
-def padded_size(n, minimum=1):
+def padded_size(n: int, minimum: int = 1) -> int:
     """Smallest power of two >= n (and >= minimum): padded sizes that rarely recompile."""
     return max(minimum, 1 << max(int(n) - 1, 0).bit_length())
 
 
-def empty_state(num_streams, capacity, budget=0, feature_dim=0, cue_dim=0):
+def empty_state(num_streams: int, capacity: int, budget: int = 0, feature_dim: int = 0,
+                cue_dim: int = 0) -> "TrackState":
     """All slots free. Covariances are identities so that padding is always well-posed."""
     s, t = num_streams, capacity
     identity = jnp.asarray([[1.0] * 4, [0.0] * 4, [1.0] * 4], jnp.float32)   # per-axis form
@@ -67,7 +69,7 @@ def empty_state(num_streams, capacity, budget=0, feature_dim=0, cue_dim=0):
                          gallery_pos=jnp.zeros((s, t), jnp.int32))
 
 
-def grow(state, capacity):
+def grow(state: "TrackState", capacity: int) -> "TrackState":
     """Pad the track axis to ``capacity`` slots (new slots free)."""
     extra = capacity - state.shape[1]
     if extra <= 0:

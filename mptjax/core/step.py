@@ -9,16 +9,20 @@ Between the two the host turns cost matrices into pairs (``mptjax.assign``). All
 arrays with a leading stream axis S, track slots T and detection slots D.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache, partial
 
 import jax
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
 from mptjax.core import costs, cues, kalman
 from mptjax.core import state as track_state
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
+from mptjax.core.state import TrackState
 
 
 @dataclass(frozen=True)
@@ -30,7 +34,7 @@ class CueTerm:
     gate: float = 0.0
 
     @property
-    def used(self):
+    def used(self) -> bool:
         return self.weight > 0 or self.gate > 0
 
 
@@ -46,14 +50,14 @@ class CueParams:
     neighbours: CueTerm = field(default_factory=CueTerm)  # distances to the nearest people, in heights
     momentum: float = 0.8   # running cue = momentum * running + (1 - momentum) * detection
 
-    def used(self):
+    def used(self) -> tuple[str, ...]:
         """Names of the cues with a weight or a gate."""
         return tuple(name for name in cues.COST_NAMES if getattr(self, name).used)
 
 
 @dataclass(frozen=True)
-class StepParams:
-    """Static parameters of the jitted step (hashable)."""
+class AssociationParams:
+    """The config's ``association`` section: static parameters of the jitted step (hashable)."""
 
     kalman: KalmanParams = field(default_factory=KalmanParams)
     gating_threshold: float = CHI2INV95[4]   # squared Mahalanobis gate
@@ -70,7 +74,8 @@ class StepParams:
 
 
 @partial(jax.jit, static_argnames="params")
-def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
+def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
+                     features: ArrayLike | None, params: AssociationParams) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
@@ -109,7 +114,7 @@ def predict_and_cost(state, valid, det_tlwh, det_mask, features, params):
     return state.replace(mean=mean, cov=cov), cascade, iou_stage
 
 
-def split_features(state, features, det_tlwh):
+def split_features(state: TrackState, features: ArrayLike | None, det_tlwh: ArrayLike) -> tuple[Array, Array]:
     """[..., D, F + C] -> (re-ID part [..., D, F], cue part [..., D, C]), sizes from the state;
     None (no features) counts as [..., D, 0]."""
     if features is None:
@@ -120,7 +125,8 @@ def split_features(state, features, det_tlwh):
 
 
 @partial(jax.jit, static_argnames="params")
-def correct(state, matched_det, new_det, det_tlwh, features, params):
+def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_tlwh: ArrayLike,
+            features: ArrayLike | None, params: AssociationParams) -> TrackState:
     """Update matched tracks and start new ones.
 
     matched_det [S, T] int: detection index that updates slot t, or -1.
@@ -163,15 +169,17 @@ def correct(state, matched_det, new_det, det_tlwh, features, params):
 
 
 @partial(jax.jit, static_argnames="params")
-def correct_and_box(state, matched_det, new_det, det_tlwh, features, params):
+def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_tlwh: ArrayLike,
+                    features: ArrayLike | None, params: AssociationParams) -> tuple[TrackState, Array]:
     """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
     state = correct(state, matched_det, new_det, det_tlwh, features, params)
     return state, xyah_to_tlwh(state.mean[..., :4])
 
 
 @partial(jax.jit, static_argnames="params")
-def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, num_dets,
-            features, params):
+def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, prev_features: ArrayLike | None,
+            status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike, features: ArrayLike | None,
+            params: AssociationParams) -> tuple[TrackState, Array, Array]:
     """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
 
     One device call per frame instead of two, on few arrays (each host array handed to a
@@ -194,7 +202,7 @@ def advance(state, assignment, prev_det_tlwh, prev_features, status, det_tlwh, n
 
 
 @cache
-def bind(fn, params):
+def bind(fn: Callable, params: AssociationParams) -> Callable:
     """The jitted ``fn`` with its static ``params`` bound, jitted again: JAX then need not
     hash the (nested) parameters on every call, ~2 us of a single stream's frame."""
     return jax.jit(partial(fn, params=params))

@@ -58,7 +58,8 @@ def ssd_anchors(spec: SSDAnchorSpec = SSDAnchorSpec()) -> np.ndarray:
     return np.concatenate(out).astype(np.float32)
 
 
-def rpn_anchors(feature_shape: tuple[int, int], stride: int, scales, aspect_ratios) -> np.ndarray:
+def rpn_anchors(feature_shape: tuple[int, int], stride: int, scales: tuple[float, ...],
+                aspect_ratios: tuple[float, ...]) -> np.ndarray:
     """Anchors of a region proposal network -> [Hf * Wf * len(scales) * len(ratios), 4] px yxyx.
 
     One anchor per (scale, ratio) at the centre of every feature cell, ((i + 0.5) * stride).

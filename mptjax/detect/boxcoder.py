@@ -6,6 +6,8 @@ Boxes are `[..., 4]` (ymin, xmin, ymax, xmax), in any one unit shared by boxes a
 """
 
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
 # Keeps log() and division finite for degenerate boxes, as the TF API's coder does.
 EPSILON = 1e-8
@@ -17,7 +19,7 @@ def _centre_size(boxes):
     return boxes[..., 0] + h / 2, boxes[..., 1] + w / 2, h, w
 
 
-def encode(boxes, anchors, scales=(10.0, 10.0, 5.0, 5.0)):
+def encode(boxes: ArrayLike, anchors: ArrayLike, scales: tuple[float, ...] = (10.0, 10.0, 5.0, 5.0)) -> Array:
     """boxes, anchors [..., 4] yxyx -> codes [..., 4]."""
     yc, xc, h, w = _centre_size(boxes)
     yca, xca, ha, wa = _centre_size(anchors)
@@ -26,7 +28,7 @@ def encode(boxes, anchors, scales=(10.0, 10.0, 5.0, 5.0)):
     return codes * jnp.asarray(scales, codes.dtype)
 
 
-def decode(codes, anchors, scales=(10.0, 10.0, 5.0, 5.0)):
+def decode(codes: ArrayLike, anchors: ArrayLike, scales: tuple[float, ...] = (10.0, 10.0, 5.0, 5.0)) -> Array:
     """codes [..., 4], anchors [..., 4] yxyx -> boxes [..., 4] yxyx."""
     ty, tx, th, tw = (codes[..., i] / scales[i] for i in range(4))
     yca, xca, ha, wa = _centre_size(anchors)

@@ -8,6 +8,7 @@ each original image, scores and classes, padded to a fixed K with a validity mas
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from functools import partial
 from typing import Protocol
 
@@ -16,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mptjax import config as config_lib
+from mptjax import schema
 from mptjax.core.state import padded_size
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
@@ -61,10 +62,10 @@ class Detector(Protocol):
     name: str
     classes: tuple[str, ...]
 
-    def __call__(self, images, bgr: bool = True) -> FrameDetections: ...
+    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections: ...
 
 
-def check_images(images) -> list[np.ndarray] | np.ndarray:
+def check_images(images: np.ndarray | list) -> list[np.ndarray] | np.ndarray:
     """Validates a batch: a uint8 array [B, H, W, 3] or a list of uint8 [H, W, 3]."""
     batch = images if isinstance(images, np.ndarray) and images.ndim == 4 else list(images)
     for i, image in enumerate(batch):
@@ -76,7 +77,7 @@ def check_images(images) -> list[np.ndarray] | np.ndarray:
     return batch
 
 
-def same_shape_groups(batch) -> list[tuple[list[int], np.ndarray]]:
+def same_shape_groups(batch: np.ndarray | list) -> list[tuple[list[int], np.ndarray]]:
     """Splits a batch into (indices, stacked images) of equal shape, one jitted call each."""
     groups: dict[tuple[int, ...], list[int]] = {}
     for i, image in enumerate(batch):
@@ -84,7 +85,7 @@ def same_shape_groups(batch) -> list[tuple[list[int], np.ndarray]]:
     return [(idx, np.stack([np.asarray(batch[i]) for i in idx])) for idx in groups.values()]
 
 
-def in_padded_batches(forward, stacked: np.ndarray, batch_size: int) -> tuple[np.ndarray, ...]:
+def in_padded_batches(forward: Callable, stacked: np.ndarray, batch_size: int) -> tuple[np.ndarray, ...]:
     """Runs `forward` (a jitted function of a batch returning arrays with a leading batch axis)
     over `stacked` in chunks of `batch_size`, each padded to a power of two (a handful of
     compiled shapes), and concatenates the outputs of the real images."""
@@ -127,7 +128,7 @@ class SSDLiteDetector:
     name = "ssdlite"
     classes = ("person",)
 
-    def __init__(self, params, meta: dict, batch_size: int = 8):
+    def __init__(self, params: dict, meta: dict, batch_size: int = 8):
         self.params = jax.tree.map(jnp.asarray, params)
         self.meta = dict(meta)
         self.batch_size = batch_size
@@ -147,7 +148,7 @@ class SSDLiteDetector:
         boxes = boxes[..., [1, 0, 3, 2]] * np.asarray([w, h, w, h], np.float32)  # yxyx -> xyxy px
         return boxes, scores, valid
 
-    def __call__(self, images, bgr: bool = True) -> FrameDetections:
+    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
         batch = check_images(images)
         k = self.meta["max_detections"]
         boxes = np.zeros((len(batch), k, 4), np.float32)
@@ -168,9 +169,9 @@ class FasterRCNNDetector:
 
     name = "faster_rcnn"
 
-    def __init__(self, variables, meta: dict, batch_size: int = 8, score_threshold: float = 0.7,
+    def __init__(self, variables: dict, meta: dict, batch_size: int = 8, score_threshold: float = 0.7,
                  classes: tuple[str, ...] = ("body",)):
-        self.spec = config_lib.from_dict(FasterRCNNSpec, meta["spec"], where="weights spec")
+        self.spec = schema.from_dict(FasterRCNNSpec, meta["spec"], where="weights spec")
         unknown = set(classes) - set(self.spec.classes)
         if unknown:
             raise ValueError(f"classes {sorted(unknown)}: this model has {', '.join(self.spec.classes)}")
@@ -195,7 +196,7 @@ class FasterRCNNDetector:
         scale = np.asarray([w / in_w, h / in_h, w / in_w, h / in_h], np.float32)
         return boxes[..., [1, 0, 3, 2]] * scale, scores, classes, valid
 
-    def __call__(self, images, bgr: bool = True) -> FrameDetections:
+    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
         batch = check_images(images)
         k = len(self.spec.classes) * self.spec.max_per_class
         out = FrameDetections(np.zeros((len(batch), k, 4), np.float32), np.zeros((len(batch), k), np.float32),
@@ -239,10 +240,10 @@ class YOLOXDetector:
     classes reported (default: person), each with its own NMS.
     """
 
-    def __init__(self, params, meta: dict, batch_size: int = 8, score_threshold: float = 0.01,
+    def __init__(self, params: dict, meta: dict, batch_size: int = 8, score_threshold: float = 0.01,
                  nms_iou: float = 0.45, input_scale: float = 1.0, input_size: tuple[int, int] | None = None,
                  max_detections: int = 200, classes: tuple[str, ...] = ("person",)):
-        self.spec = config_lib.from_dict(YOLOXSpec, meta["spec"], where="weights spec")
+        self.spec = schema.from_dict(YOLOXSpec, meta["spec"], where="weights spec")
         names = tuple(meta["classes"])
         unknown = [c for c in classes if c not in names]
         if unknown:
@@ -288,7 +289,7 @@ class YOLOXDetector:
         take = partial(np.take_along_axis, axis=1)
         return take(boxes, order[..., None]), take(scores, order), take(classes, order), take(valid, order)
 
-    def __call__(self, images, bgr: bool = True) -> FrameDetections:
+    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
         batch = check_images(images)
         k = self.max_detections
         out = FrameDetections(np.zeros((len(batch), k, 4), np.float32), np.zeros((len(batch), k), np.float32),

@@ -19,6 +19,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import Array
+from jax.typing import ArrayLike
 
 from mptjax.detect.anchors import rpn_anchors
 from mptjax.detect.boxcoder import decode
@@ -77,7 +79,7 @@ class RPNHead(nn.Module):
     anchors_per_cell: int
 
     @nn.compact
-    def __call__(self, features):
+    def __call__(self, features: ArrayLike) -> tuple:
         x = nn.relu(nn.Conv(self.channels, (3, 3), padding="SAME", name="window")(features))
         logits = nn.Conv(self.anchors_per_cell, (1, 1), name="objectness",
                          kernel_init=nn.initializers.normal(0.01))(x)
@@ -97,7 +99,7 @@ class BoxHead(nn.Module):
     dim: int
 
     @nn.compact
-    def __call__(self, pooled):
+    def __call__(self, pooled: ArrayLike) -> tuple:
         x = pooled.reshape(pooled.shape[0], -1)
         x = nn.relu(nn.Dense(self.dim, name="fc1")(x))
         x = nn.relu(nn.Dense(self.dim, name="fc2")(x))
@@ -111,33 +113,34 @@ class FasterRCNN(nn.Module):
 
     spec: FasterRCNNSpec
 
-    def setup(self):
+    def setup(self) -> None:
         self.backbone = ResNet(self.spec.depth, self.spec.width, self.spec.stride)
         self.rpn = RPNHead(self.spec.rpn_channels, self.spec.anchors_per_cell)
         self.head = BoxHead(len(self.spec.classes), self.spec.head_dim)
 
-    def __call__(self, images, train: bool = False):
+    def __call__(self, images: ArrayLike, train: bool = False) -> tuple:
         """images [B, H, W, 3] floats in [-1, 1] -> (features, rpn logits [B, A], deltas [B, A, 4])."""
         features = self.backbone(images, train)
         return (features, *self.rpn(features))
 
-    def classify(self, pooled):
+    def classify(self, pooled: ArrayLike) -> tuple:
         return self.head(pooled)
 
-    def init_all(self, images):
+    def init_all(self, images: ArrayLike) -> tuple:
         """Touches every submodule (for `init`)."""
         features, _, _ = self(images)
         pooled = jnp.zeros((1, self.spec.roi_size, self.spec.roi_size, features.shape[-1]))
         return self.classify(pooled)
 
 
-def clip_boxes(boxes, size):
+def clip_boxes(boxes: ArrayLike, size: tuple[int, int]) -> Array:
     """boxes [..., 4] yxyx -> clipped to an image of (height, width)."""
     h, w = size
     return jnp.clip(boxes, 0.0, jnp.asarray([h, w, h, w], boxes.dtype))
 
 
-def propose(logits, deltas, anchors, spec: FasterRCNNSpec, count: int, min_size: float = 2.0):
+def propose(logits: ArrayLike, deltas: ArrayLike, anchors: ArrayLike, spec: FasterRCNNSpec, count: int,
+            min_size: float = 2.0) -> tuple[Array, Array]:
     """One image's proposals: logits [A], deltas [A, 4], anchors [A, 4] -> (boxes [count, 4],
     valid [count]), best objectness first, after NMS at `spec.rpn_nms_iou`."""
     top_scores, top = jax.lax.top_k(logits, min(spec.pre_nms, logits.shape[0]))
@@ -148,13 +151,13 @@ def propose(logits, deltas, anchors, spec: FasterRCNNSpec, count: int, min_size:
     return jax.lax.stop_gradient(boxes[keep]), valid
 
 
-def normalise(images, bgr: bool):
+def normalise(images: ArrayLike, bgr: bool) -> Array:
     """uint8 images [B, H, W, 3] -> float32 RGB in [-1, 1] (no resize)."""
     x = images.astype(jnp.float32)
     return (x[..., ::-1] if bgr else x) * (2.0 / 255.0) - 1.0
 
 
-def pool_rois(features, rois, spec: FasterRCNNSpec):
+def pool_rois(features: ArrayLike, rois: ArrayLike, spec: FasterRCNNSpec) -> Array:
     """features [B, Hf, Wf, C], rois [B, R, 4] -> pooled [B * R, S, S, C]."""
     pooled = jax.vmap(roi_align, in_axes=(0, 0, None, None))(features, rois, float(spec.stride), spec.roi_size)
     return pooled.reshape(-1, *pooled.shape[2:])
@@ -180,7 +183,7 @@ def _final_nms(probs, deltas, rois, roi_valid, spec: FasterRCNNSpec):
 
 
 @partial(jax.jit, static_argnames=("model",))
-def infer(variables, images, anchors, model: FasterRCNN):
+def infer(variables: dict, images: ArrayLike, anchors: ArrayLike, model: FasterRCNN) -> tuple:
     """images [B, h, w, 3] floats in [-1, 1] at the spec's input size -> (boxes [B, D, 4] px yxyx,
     scores [B, D], classes [B, D], valid [B, D]), D = classes * max_per_class, best first."""
     spec = model.spec

@@ -18,7 +18,8 @@ from mptjax.detect.graphdef import GraphDefError, Node, read_graphdef
 from mptjax.detect.ssdlite import EXTRA_LAYERS, MOBILENET_V2_BLOCKS, SSDLite
 
 MOBILENET = "FeatureExtractor/MobilenetV2"
-POSTPROCESS_NMS = "Postprocessor/BatchMultiClassNonMaxSuppression/map/while/MultiClassNonMaxSuppression/non_max_suppression"
+POSTPROCESS_NMS = ("Postprocessor/BatchMultiClassNonMaxSuppression/map/while/MultiClassNonMaxSuppression/"
+                   "non_max_suppression")
 
 
 def _tf_names() -> dict[tuple[str, ...], str]:

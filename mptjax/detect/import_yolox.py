@@ -16,9 +16,9 @@ from __future__ import annotations
 import hashlib
 import os
 import re
-from functools import cache
 import urllib.error
 import urllib.request
+from functools import cache
 from pathlib import Path
 
 import flax.linen as nn
@@ -30,8 +30,8 @@ from mptjax.detect.layers import DepthwiseConv, PointwiseConv
 from mptjax.detect.onnx_graph import OnnxError, read_onnx
 from mptjax.detect.torch_checkpoint import CheckpointError, read_checkpoint
 from mptjax.detect.weights import WeightsError, cache_dir
-from mptjax.io.atomic import write_bytes
 from mptjax.detect.yolox import BN_EPS, SIZES, YOLOX, YOLOXSpec
+from mptjax.io.atomic import write_bytes
 
 COCO_CLASSES = (
     "person", "bicycle", "car", "motorcycle", "airplane", "bus", "train", "truck", "boat", "traffic light",

@@ -22,9 +22,9 @@ class DepthwiseConv(nn.Module):
     """Per-channel k x k convolution, written as a sum of k*k shifted products.
 
     Same parameters as `nn.Conv(feature_group_count=C)` (kernel [k, k, 1, C], bias [C]), but
-    XLA:CPU runs this form 15-30x faster than its grouped convolution (measured on the
-    SSDLite shapes: 150x150x96 stride 2, 14.6 ms -> 1.1 ms). `padding` None is TensorFlow's
-    SAME; an int p pads p on every side (PyTorch's `padding=p`).
+    XLA:CPU runs this form an order of magnitude faster than its grouped convolution
+    (docs/performance.md). `padding` None is TensorFlow's SAME; an int p pads p on every side
+    (PyTorch's `padding=p`).
     """
 
     kernel_size: int = 3
@@ -54,8 +54,8 @@ class DepthwiseConv(nn.Module):
 class PointwiseConv(nn.Module):
     """1x1 convolution as a matrix product over channels (kernel [1, 1, in, out], bias [out]).
 
-    Same parameters as `nn.Conv((1, 1))`; XLA:CPU runs the product 2-6x faster than its
-    convolution (measured on the SSDLite shapes at batch 8, e.g. 75x75x144 -> 24: 13.7 ms -> 2.4 ms).
+    Same parameters as `nn.Conv((1, 1))`; XLA:CPU runs the product several times faster than
+    its convolution on the SSDLite and YOLOX shapes.
     """
 
     features: int

@@ -8,24 +8,24 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
+
+from mptjax.core.boxes import corner_iou
 
 
-def iou_one_to_many(box, boxes):
+def iou_one_to_many(box: ArrayLike, boxes: ArrayLike) -> Array:
     """box [4], boxes [N, 4] (yxyx, corners in any order) -> [N] IoU; 0 where an area is 0."""
     def corners(b):
-        return jnp.minimum(b[..., 0], b[..., 2]), jnp.minimum(b[..., 1], b[..., 3]), \
-            jnp.maximum(b[..., 0], b[..., 2]), jnp.maximum(b[..., 1], b[..., 3])
+        return jnp.stack([jnp.minimum(b[..., 0], b[..., 2]), jnp.minimum(b[..., 1], b[..., 3]),
+                          jnp.maximum(b[..., 0], b[..., 2]), jnp.maximum(b[..., 1], b[..., 3])], axis=-1)
 
-    y0, x0, y1, x1 = corners(box)
-    ys0, xs0, ys1, xs1 = corners(boxes)
-    inter = jnp.maximum(jnp.minimum(y1, ys1) - jnp.maximum(y0, ys0), 0.0) * \
-        jnp.maximum(jnp.minimum(x1, xs1) - jnp.maximum(x0, xs0), 0.0)
-    union = (y1 - y0) * (x1 - x0) + (ys1 - ys0) * (xs1 - xs0) - inter
-    return jnp.where(union > 0.0, inter / jnp.where(union > 0.0, union, 1.0), 0.0)
+    return corner_iou(corners(box)[None], corners(boxes))[0]
 
 
 @partial(jax.jit, static_argnames=("max_outputs",))
-def non_max_suppression(boxes, scores, max_outputs, iou_threshold, score_threshold):
+def non_max_suppression(boxes: ArrayLike, scores: ArrayLike, max_outputs: int, iou_threshold: float,
+                        score_threshold: float) -> tuple[Array, Array]:
     """One image: boxes [N, 4], scores [N] -> (indices [K] int32, valid [K] bool), K = max_outputs.
 
     Repeatedly keeps the best remaining box whose score is above `score_threshold` and drops
@@ -44,7 +44,8 @@ def non_max_suppression(boxes, scores, max_outputs, iou_threshold, score_thresho
     return indices, valid
 
 
-def batched_nms(boxes, scores, max_outputs, iou_threshold, score_threshold):
+def batched_nms(boxes: ArrayLike, scores: ArrayLike, max_outputs: int, iou_threshold: float,
+                score_threshold: float) -> tuple[Array, Array]:
     """boxes [B, N, 4], scores [B, N] -> (indices [B, K], valid [B, K])."""
     return jax.vmap(non_max_suppression, in_axes=(0, 0, None, None, None))(
         boxes, scores, max_outputs, iou_threshold, score_threshold

@@ -1,6 +1,8 @@
 """Image preprocessing as jitted functions: channel order, TensorFlow's legacy resize, scaling."""
 
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
 
 def _resize_axis(x, size, axis):
@@ -21,12 +23,12 @@ def _resize_axis(x, size, axis):
     return a + (b - a) * frac
 
 
-def resize_bilinear_tf1(images, height, width):
+def resize_bilinear_tf1(images: ArrayLike, height: int, width: int) -> Array:
     """images [B, H, W, C] float32 -> [B, height, width, C] (columns first, then rows, as TF)."""
     return _resize_axis(_resize_axis(images, width, 2), height, 1)
 
 
-def to_model_input(images, height, width, bgr):
+def to_model_input(images: ArrayLike, height: int, width: int, bgr: bool) -> Array:
     """uint8 images [B, H, W, 3] -> float32 [B, height, width, 3] RGB in [-1, 1]."""
     x = images.astype(jnp.float32)
     if bgr:

@@ -6,6 +6,7 @@ length-delimited bytes decoded again by `fields`.
 """
 
 import struct
+from collections.abc import Iterator
 
 
 class WireError(ValueError):
@@ -27,7 +28,7 @@ def varint(buf: bytes, pos: int) -> tuple[int, int]:
             raise WireError("varint longer than 64 bits")
 
 
-def fields(buf: bytes):
+def fields(buf: bytes) -> Iterator[tuple[int, int, int | bytes]]:
     """Yields (field number, wire type, value) of one message; value is int or bytes."""
     pos = 0
     while pos < len(buf):
@@ -53,7 +54,7 @@ def signed(value: int) -> int:
     return value - (1 << 64) if value >= 1 << 63 else value
 
 
-def packed_or_scalar(wire: int, value, fmt: str) -> list:
+def packed_or_scalar(wire: int, value: int | bytes, fmt: str) -> list:
     """Repeated numeric fields come packed (wire 2) or one per field."""
     if wire == 2:
         if fmt in "fd":

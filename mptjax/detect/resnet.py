@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import flax.linen as nn
 import jax
+from jax import Array
+from jax.typing import ArrayLike
 
 # depth -> (block kind, blocks per stage)
 DEPTHS = {
@@ -50,7 +52,7 @@ class BasicBlock(nn.Module):
     dilation: int = 1
 
     @nn.compact
-    def __call__(self, x, train: bool):
+    def __call__(self, x: ArrayLike, train: bool) -> Array:
         y = ConvBN(self.features, 3, self.stride, self.dilation)(x, train)
         y = ConvBN(self.features, 3, 1, self.dilation, relu=False)(y, train)
         return nn.relu(y + shortcut(x, self.features, self.stride, train))
@@ -64,14 +66,14 @@ class BottleneckBlock(nn.Module):
     dilation: int = 1
 
     @nn.compact
-    def __call__(self, x, train: bool):
+    def __call__(self, x: ArrayLike, train: bool) -> Array:
         y = ConvBN(self.features, 1)(x, train)
         y = ConvBN(self.features, 3, self.stride, self.dilation)(y, train)
         y = ConvBN(self.features * 4, 1, relu=False)(y, train)
         return nn.relu(y + shortcut(x, self.features * 4, self.stride, train))
 
 
-def shortcut(x, features: int, stride: int, train: bool):
+def shortcut(x: ArrayLike, features: int, stride: int, train: bool) -> Array:
     """Identity when shapes match (Eq. 1), else a strided 1x1 projection (Eq. 2)."""
     if stride == 1 and x.shape[-1] == features:
         return x

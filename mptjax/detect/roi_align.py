@@ -12,6 +12,8 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
 
 def _bilinear(features, y, x):
@@ -31,7 +33,8 @@ def _bilinear(features, y, x):
 
 
 @partial(jax.jit, static_argnames=("output_size", "sampling_ratio"))
-def roi_align(features, rois, stride: float, output_size: int = 7, sampling_ratio: int = 2):
+def roi_align(features: ArrayLike, rois: ArrayLike, stride: float, output_size: int = 7,
+              sampling_ratio: int = 2) -> Array:
     """One image: features [H, W, C], rois [R, 4] yxyx px -> pooled [R, S, S, C], S = output_size.
 
     Each of the S x S bins averages `sampling_ratio`^2 bilinear samples at evenly spaced points.

@@ -1,17 +1,50 @@
-"""Running a detector over a frame source and caching the result as a MOTChallenge det.txt."""
+"""Detecting a sequence: a detector over a frame source, as a ``MotSequence`` to track (what
+``mptjax track VIDEO`` does) or as a MOTChallenge det.txt; partial results kept on failure."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
 from mptjax.detect.detector import Detector
+from mptjax.io import mot
 from mptjax.io.atomic import write_text
-from mptjax.io.frames import FrameSource
+from mptjax.io.frames import FrameSource, open_source
+from mptjax.io.interrupt import StopOnInterrupt
+from mptjax.io.sequence import MotSequence, SequenceError
+
+
+@dataclasses.dataclass(frozen=True)
+class DetectorSpec:
+    """Detect people in the frames instead of reading det.txt (``mptjax track --detector``)."""
+
+    name: str = "yolox"
+    tiles: tuple[int, int] | None = None   # (rows, cols) of extra tiles, or None
+    every: int = 1                         # detect every n-th frame; boxes in between interpolated
+    batch: int = 8
+    weights: str | None = None             # yolox: an imported model; faster_rcnn: a trained file
+    input_scale: float = 1.0               # yolox: frames scaled by this before detecting
+
+    @classmethod
+    def from_record(cls, record: dict) -> DetectorSpec:
+        """The spec of a run record's ``detector`` entry (``dataclasses.asdict`` of one)."""
+        tiles = record.get("tiles")
+        return cls(**dict(record, tiles=tuple(tiles) if tiles else None))
+
+
+class DetectionFailed(SequenceError):
+    """The detector or the frame source failed part-way; `done` holds the detections of the
+    frames finished before (a `mot.Detections`, possibly empty) so that they are not lost."""
+
+    def __init__(self, message: str, done: mot.Detections):
+        super().__init__(message)
+        self.done = done
 
 
 def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last: int | None = None,
@@ -70,3 +103,91 @@ def write_det_file(path: Path, rows: Iterator[tuple[int, np.ndarray, np.ndarray]
         if frames:  # a source that yields no frame at all leaves no file behind
             write_text(path, "".join(lines))
     return len(lines)
+
+
+def write_detections(path: Path, dets: mot.Detections) -> None:
+    """A ``mot.Detections`` as a det.txt, atomically."""
+    lines = [line for f in np.unique(dets.frames) for line in
+             det_lines(int(f), dets.tlwh[dets.frames == f], dets.scores[dets.frames == f])]
+    write_text(path, "".join(lines))
+
+
+def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, last: int | None = None,
+                      detect_every: int = 1, batch_size: int = 8, timing: dict | None = None,
+                      progress: TextIO | None = None) -> MotSequence:
+    """A MotSequence whose detections come from `detector` on `source`'s frames first,
+    first + detect_every, ... (the tracker then steps once per detected frame).
+
+    timing: optional dict, gets "decode" and "detect" seconds, the frames detected and, when
+    Ctrl-C stopped the detection early, "interrupted": the sequence then ends at the last
+    frame detected, so that what was done is still tracked and written.
+    progress: optional stream for a line every 25 detected frames with frames per second.
+    """
+    timing = {} if timing is None else timing
+    numbers, boxes, scores = [], [], []
+
+    def so_far():
+        if not numbers:
+            return mot.Detections(np.zeros(0, int), np.zeros((0, 4)), np.zeros(0), None)
+        return mot.Detections(np.concatenate(numbers), np.concatenate(boxes), np.concatenate(scores), None)
+
+    with StopOnInterrupt() as stop:
+        try:
+            for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing,
+                                                     every=detect_every):
+                numbers.append(np.full(len(score), number, int))
+                boxes.append(tlwh.astype(float).reshape(-1, 4))
+                scores.append(score.astype(float))
+                done = timing.get("frames", 0)
+                if progress is not None and len(numbers) % 25 == 0:
+                    fps = len(numbers) / max(timing.get("decode", 0.0) + timing.get("detect", 0.0), 1e-9)
+                    print(f"  detecting {source.name}: frame {number}  {fps:.1f} frames/s", file=progress)
+                if stop.requested and len(numbers) == done:   # a whole batch is in: stop here
+                    timing["interrupted"] = True
+                    timing["last_frame"] = number
+                    break
+        except Exception as error:  # any failure of the detector or the decoder: keep what is done
+            reached = f"after frame {first + (len(numbers) - 1) * detect_every}" if numbers else "at the start"
+            raise DetectionFailed(f"{source.name}: detection failed {reached}: {type(error).__name__}: {error}",
+                                  so_far()) from error
+    if not numbers:
+        raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
+    length = timing["last_frame"]
+    info = mot.SeqInfo(source.name, source.frame_rate(), length)
+    # the tracker steps over frames first, first + step, ...: the last detected one ends it
+    last_step = first + (length - first) // detect_every * detect_every
+    return MotSequence(source.name, info, so_far(), None, first, last_step, source, detect_every)
+
+
+def detected_sequences(sources: list, frames: tuple[int, int | None] | None, video: str | None,
+                       spec: DetectorSpec, out_dir: Path,
+                       progress: TextIO | None = None) -> tuple[list[MotSequence], dict]:
+    """Sequences from a detector run over each source's frames, and each one's detection
+    timing; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
+    frames done, when the detector fails part-way)."""
+    from mptjax.detect import load_detector
+
+    if spec.every < 1:
+        raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
+    opened = [open_source(src, video=video) for src in sources]   # bad sources first, then weights
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
+                             input_scale=spec.input_scale)
+    first, last = frames or (1, None)
+    seqs, timings = [], {}
+    for src, source in zip(sources, opened, strict=True):
+        timing = {}
+        try:
+            seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress)
+        except DetectionFailed as failure:
+            if not len(failure.done.frames):
+                raise
+            kept = Path(out_dir) / f"{source.name}.partial.det.txt"
+            write_detections(kept, failure.done)
+            raise SequenceError(f"{failure}; the detections made so far are kept in {kept}") from failure
+        gt = Path(src) / "gt" / "gt.txt"
+        seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
+        write_detections(Path(out_dir) / f"{seq.name}.det.txt", seq.detections)
+        timings[seq.name] = {k: timing.get(k, 0.0) for k in ("decode", "detect", "frames")}
+        if timing.get("interrupted"):
+            timings[seq.name]["interrupted_at_frame"] = timing["last_frame"]
+    return seqs, timings

@@ -9,31 +9,25 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+from jax import Array
+from jax.typing import ArrayLike
 
+from mptjax.core.boxes import corner_iou
 from mptjax.detect.boxcoder import encode
 
 # Labels of anchors and RoIs: positives are 1, background 0, ignored -1.
 IGNORE = -1
 
 
-def iou_matrix(a, b):
-    """a [N, 4], b [M, 4] yxyx -> IoU [N, M]; 0 where a union is empty."""
-    top_left = jnp.maximum(a[:, None, :2], b[None, :, :2])
-    bottom_right = jnp.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = jnp.prod(jnp.clip(bottom_right - top_left, 0.0), axis=-1)
-    area = lambda x: jnp.prod(jnp.clip(x[:, 2:] - x[:, :2], 0.0), axis=-1)
-    union = area(a)[:, None] + area(b)[None, :] - inter
-    return jnp.where(union > 0.0, inter / jnp.where(union > 0.0, union, 1.0), 0.0)
-
-
-def label_anchors(anchors, gt_boxes, gt_valid, positive_iou=0.7, negative_iou=0.3):
+def label_anchors(anchors: ArrayLike, gt_boxes: ArrayLike, gt_valid: ArrayLike, positive_iou: float = 0.7,
+                  negative_iou: float = 0.3) -> Array:
     """The RPN's anchor labels (Ren et al. 2015).
 
     anchors [A, 4], gt_boxes [G, 4], gt_valid [G] -> (labels [A] in {1, 0, -1}, matched gt [A]).
     Positive: IoU > `positive_iou` with some box, or the best anchor of a box (ties included,
     so that every box gets one); background: IoU < `negative_iou` with all boxes; else ignored.
     """
-    iou = jnp.where(gt_valid[None, :], iou_matrix(anchors, gt_boxes), -1.0)  # [A, G]
+    iou = jnp.where(gt_valid[None, :], corner_iou(anchors, gt_boxes), -1.0)  # [A, G]
     best_iou = jnp.max(iou, axis=1)
     matched = jnp.argmax(iou, axis=1)
     best_of_box = jnp.max(iou, axis=0)  # [G]
@@ -43,7 +37,7 @@ def label_anchors(anchors, gt_boxes, gt_valid, positive_iou=0.7, negative_iou=0.
     return labels.astype(jnp.int32), matched
 
 
-def sample_labels(key, labels, size: int, positive_fraction: float):
+def sample_labels(key: ArrayLike, labels: ArrayLike, size: int, positive_fraction: float) -> Array:
     """Keeps at most `size * positive_fraction` random positives and fills up to `size` with
     random background; the rest become ignored. labels [N] -> labels [N]."""
     n_pos_max = int(size * positive_fraction)
@@ -63,8 +57,9 @@ def sample_labels(key, labels, size: int, positive_fraction: float):
     return jnp.where(positives, 1, jnp.where(negatives, 0, IGNORE)).astype(jnp.int32)
 
 
-def roi_targets(key, rois, roi_valid, gt_boxes, gt_classes, gt_valid, size: int, positive_fraction: float,
-                foreground_iou: float = 0.5, scales=(10.0, 10.0, 5.0, 5.0)):
+def roi_targets(key: ArrayLike, rois: ArrayLike, roi_valid: ArrayLike, gt_boxes: ArrayLike, gt_classes: ArrayLike,
+                gt_valid: ArrayLike, size: int, positive_fraction: float, foreground_iou: float = 0.5,
+                scales: tuple[float, ...] = (10.0, 10.0, 5.0, 5.0)) -> tuple:
     """Second-stage targets: samples `size` RoIs from the proposals plus the gt boxes.
 
     rois [P, 4], roi_valid [P], gt_boxes [G, 4], gt_classes [G] (1..C), gt_valid [G] ->
@@ -76,7 +71,7 @@ def roi_targets(key, rois, roi_valid, gt_boxes, gt_classes, gt_valid, size: int,
     if len(candidates) < size:  # static: pad so that `size` RoIs can always be returned
         candidates = jnp.pad(candidates, ((0, size - len(candidates)), (0, 0)))
         valid = jnp.pad(valid, (0, size - len(valid)))
-    iou = jnp.where(gt_valid[None, :], iou_matrix(candidates, gt_boxes), -1.0)
+    iou = jnp.where(gt_valid[None, :], corner_iou(candidates, gt_boxes), -1.0)
     best_iou, matched = jnp.max(iou, axis=1), jnp.argmax(iou, axis=1)
     labels = jnp.where(best_iou >= foreground_iou, 1, 0)
     labels = jnp.where(valid, labels, IGNORE)

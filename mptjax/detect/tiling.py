@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
+from mptjax.core.boxes import greedy_nms
 from mptjax.detect.detector import Detector, FrameDetections, check_images
-from mptjax.detections import nms
 
 # A tile box this close (px) to a tile edge inside the frame is a cut-off person: the
 # neighbouring tile or the whole frame sees them whole.
@@ -41,7 +41,7 @@ class TiledDetector:
         self.name = f"{inner.name}+tiles{rows}x{cols}"
         self.classes = inner.classes
 
-    def __call__(self, images, bgr: bool = True) -> FrameDetections:
+    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
         batch = check_images(images)
         crops, owners, offsets, inner_edges = [], [], [], []
         for b, image in enumerate(batch):
@@ -68,7 +68,7 @@ class TiledDetector:
         for b, parts in enumerate(per_image):
             boxes, scores, classes = (np.concatenate(p) for p in zip(*parts, strict=True))
             tlwh = np.concatenate([boxes[:, :2], boxes[:, 2:] - boxes[:, :2]], axis=1)
-            kept = nms(tlwh, scores, self.merge_iou)
+            kept = greedy_nms(tlwh, scores, self.merge_iou)
             n = len(kept)
             out.boxes[b, :n], out.scores[b, :n], out.classes[b, :n] = boxes[kept], scores[kept], classes[kept]
             out.valid[b, :n] = True

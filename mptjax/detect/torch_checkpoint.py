@@ -71,7 +71,7 @@ class _StateDictUnpickler(pickle.Unpickler):
         return np.frombuffer(raw, dtype=dtype.newbyteorder("<"), count=numel).astype(dtype)
 
 
-def read_checkpoint(path: str | Path):
+def read_checkpoint(path: str | Path) -> object:
     """`torch.save`'s zip file -> the saved object, tensors as NumPy arrays.
 
     Raises CheckpointError naming the file for anything else (the pre-1.6 legacy format, a

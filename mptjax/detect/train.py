@@ -15,13 +15,16 @@ import dataclasses
 import sys
 from functools import partial
 from pathlib import Path
+from typing import TextIO
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+from jax import Array
+from jax.typing import ArrayLike
 
-from mptjax import config as config_lib
+from mptjax import schema
 from mptjax.detect import datasets, load_detector
 from mptjax.detect.boxcoder import encode
 from mptjax.detect.datasets import DetectionData
@@ -34,12 +37,12 @@ from mptjax.detect.faster_rcnn import (
 )
 from mptjax.detect.run import detect_frames
 from mptjax.detect.targets import label_anchors, roi_targets, sample_labels
-from mptjax.eval.detection import score_detections
+from mptjax.eval.detection import score_frame_range
 from mptjax.io import mot
-from mptjax.io.atomic import write_text
+from mptjax.io.atomic import write_json, write_text
 from mptjax.io.frames import open_source
-from mptjax.pipeline import parse_frame_range
-from mptjax.training import TrainState, run_steps, warmup_cosine
+from mptjax.io.sequence import parse_frame_range
+from mptjax.training import TrainState, run_steps, save_half_weights, warmup_cosine
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +92,7 @@ class DetectorTrainConfig:
     train: DetectorOptim = dataclasses.field(default_factory=DetectorOptim)
 
 
-def create_state(cfg: DetectorTrainConfig, key) -> TrainState:
+def create_state(cfg: DetectorTrainConfig, key: ArrayLike) -> TrainState:
     model = FasterRCNN(cfg.model)
     h, w = cfg.model.input_size
     variables = model.init(key, jnp.zeros((1, h, w, 3)), method=FasterRCNN.init_all)
@@ -100,7 +103,7 @@ def create_state(cfg: DetectorTrainConfig, key) -> TrainState:
                              batch_stats=variables["batch_stats"])
 
 
-def augment(key, images, boxes, valid, o: DetectorOptim):
+def augment(key: ArrayLike, images: ArrayLike, boxes: ArrayLike, valid: ArrayLike, o: DetectorOptim) -> tuple:
     """uint8 RGB [B, H, W, 3], boxes [B, G, 4] yxyx px -> (floats in [-1, 1], boxes, valid):
     colour jitter, horizontal flip and a random zoom (uncovered parts mid-grey). A box keeps its
     label if at least 40% of it stays in the image."""
@@ -130,14 +133,15 @@ def augment(key, images, boxes, valid, o: DetectorOptim):
     return x, clipped, valid
 
 
-def smooth_l1(x, beta: float = 1.0 / 9.0):
+def smooth_l1(x: ArrayLike, beta: float = 1.0 / 9.0) -> Array:
     """Huber-like loss of Fast R-CNN (beta 1/9 as Detectron's RPN), summed over the last axis."""
     ax = jnp.abs(x)
     return jnp.sum(jnp.where(ax < beta, 0.5 * ax**2 / beta, ax - 0.5 * beta), axis=-1)
 
 
-def detection_losses(variables, images, gt_boxes, gt_classes, gt_valid, key, anchors, spec: FasterRCNNSpec,
-                     o: DetectorOptim, model: FasterRCNN):
+def detection_losses(variables: dict, images: ArrayLike, gt_boxes: ArrayLike, gt_classes: ArrayLike,
+                     gt_valid: ArrayLike, key: ArrayLike, anchors: ArrayLike, spec: FasterRCNNSpec,
+                     o: DetectorOptim, model: FasterRCNN) -> tuple:
     """-> (total loss, (updated batch stats, {rpn_cls, rpn_box, cls, box, accuracy}))."""
     b = images.shape[0]
     k_rpn, k_roi = jax.random.split(key)
@@ -170,8 +174,9 @@ def detection_losses(variables, images, gt_boxes, gt_classes, gt_valid, key, anc
 
 
 @partial(jax.jit, static_argnames=("spec", "o"))
-def train_step(state: TrainState, images, gt_boxes, gt_classes, gt_valid, key, anchors,
-               spec: FasterRCNNSpec, o: DetectorOptim):
+def train_step(state: TrainState, images: ArrayLike, gt_boxes: ArrayLike, gt_classes: ArrayLike,
+               gt_valid: ArrayLike, key: ArrayLike, anchors: ArrayLike, spec: FasterRCNNSpec,
+               o: DetectorOptim) -> tuple:
     """One optimiser step on uint8 RGB images [B, H, W, 3] and padded gt -> (state, metrics)."""
     k_aug, k_loss = jax.random.split(key)
     x, gt_boxes, gt_valid = augment(k_aug, images, gt_boxes, gt_valid, o)
@@ -194,10 +199,10 @@ def model_variables(state: TrainState) -> dict:
     return {"params": state.params, "batch_stats": state.batch_stats}
 
 
-def train(cfg: DetectorTrainConfig, data: DetectionData, out: Path, progress=sys.stderr) -> TrainState:
+def train(cfg: DetectorTrainConfig, data: DetectionData, out: Path, progress: TextIO | None = sys.stderr) -> TrainState:
     """Trains (or resumes) into `out`; returns the final state."""
     out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "config.yaml", config_lib.dump(cfg))
+    write_text(out / "config.yaml", schema.dump(cfg))
     if data.images.shape[1:3] != tuple(cfg.model.input_size):
         raise ValueError(f"training images are {data.images.shape[1:3]}, the model's input is {cfg.model.input_size}")
     o = cfg.train
@@ -244,6 +249,25 @@ def evaluate(weights: Path, d: DetectorData, score_threshold: float = 0.7) -> di
     frames = np.concatenate([np.full(len(t), n) for n, t, _ in rows])
     tlwh, scores = np.concatenate([t for _, t, _ in rows]), np.concatenate([s for _, _, s in rows])
     gt = mot.read_ground_truth(Path(d.sequence) / "gt" / "gt.txt")
-    gt = gt[(gt[:, 0] >= first) & (gt[:, 0] <= (last or np.inf))]
-    result = score_detections(frames, tlwh, scores, gt[:, 0], gt[:, 2:6], gt[:, 6] == 0, score_threshold)
+    result = score_frame_range(frames, tlwh, scores, gt, first, last, score_threshold)
     return dict(result.as_dict(), frames=d.eval_frames, weights=str(weights))
+
+
+def train_and_save(cfg: DetectorTrainConfig, out: Path, progress: TextIO | None = None,
+                   log: TextIO | None = None) -> dict:
+    """Train (or resume) into `out`, save OUT/detector.msgpack and, with held-out frames,
+    score it into OUT/eval.json. `log` gets the size of the data, `progress` the steps.
+    Returns {"weights": path, "eval": scores or None}."""
+    data = training_data(cfg.data, cfg.model.input_size)
+    if log is not None:
+        print(f"{len(data)} images, {int(data.valid.sum())} boxes", file=log)
+    state = train(cfg, data, out, progress=progress)
+    meta = {"spec": schema.to_dict(cfg.model), "trained_on": f"{cfg.data.sequence} frames {cfg.data.frames}",
+            "steps": cfg.train.steps, "seed": cfg.seed}
+    path = out / "detector.msgpack"
+    save_half_weights(path, model_variables(state), meta)
+    scores = None
+    if cfg.data.eval_frames and cfg.data.sequence:
+        scores = evaluate(path, cfg.data)
+        write_json(out / "eval.json", scores)
+    return {"weights": path, "eval": scores}

@@ -88,7 +88,7 @@ def find_ssdlite_pb(path: str | Path | None = None, download: bool = False) -> P
     )
 
 
-def save_weights(name: str, params, meta: dict, source: Path) -> Path:
+def save_weights(name: str, params: dict, meta: dict, source: Path) -> Path:
     """Writes `<cache>/<name>.msgpack` and its `.json` (checksums included), atomically.
 
     The parameters go first: a crash between the two leaves a `.json` that does not match,

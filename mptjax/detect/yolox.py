@@ -70,8 +70,8 @@ class YOLOXSpec:
 
 def silu(x: jax.Array) -> jax.Array:
     """x * sigmoid(x), as x / (1 + exp(-x)): the same to float32 rounding (<= 1e-6 here), and
-    XLA:CPU runs it 2.4x faster than `jax.nn.silu` (measured on [4, 288, 384, 16]: 12.6 ->
-    5.2 ms an image); SiLU after every convolution is a large part of YOLOX's time on a CPU."""
+    XLA:CPU runs it about twice as fast as `jax.nn.silu`; SiLU after every convolution is a
+    large part of YOLOX's time on a CPU."""
     return x / (1.0 + jnp.exp(-x))
 
 
@@ -238,7 +238,7 @@ class YOLOXHead(nn.Module):
     spec: YOLOXSpec
 
     @nn.compact
-    def __call__(self, features) -> jax.Array:
+    def __call__(self, features: list) -> jax.Array:
         spec, hidden = self.spec, self.spec.channels(256)
         outputs = []
         for k, x in enumerate(features):

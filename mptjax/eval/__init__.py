@@ -7,6 +7,6 @@ opencv-python-headless. The tests score the same files with TrackEval itself and
 identical numbers.
 """
 
-from mptjax.eval.evaluate import SUMMARY_FIELDS, evaluate_sequences, format_table
+from mptjax.eval.evaluate import SUMMARY_FIELDS, evaluate_sequences, format_table, score_tables
 
-__all__ = ["SUMMARY_FIELDS", "evaluate_sequences", "format_table"]
+__all__ = ["SUMMARY_FIELDS", "evaluate_sequences", "format_table", "score_tables"]

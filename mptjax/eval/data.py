@@ -35,7 +35,10 @@ class SequenceData:
 
 
 def box_iou(gt_tlwh, tr_tlwh):
-    """IoU [G, K] with TrackEval's conventions (float64; empty boxes and unions give 0)."""
+    """IoU [G, K] with TrackEval's conventions (float64; empty boxes and unions give 0).
+
+    The scorer's own copy on purpose, apart from ``core.boxes``: TrackEval zeroes areas and
+    unions below EPS, and scores must match it number for number."""
     a = np.concatenate([gt_tlwh[:, :2], gt_tlwh[:, :2] + gt_tlwh[:, 2:4]], axis=1)
     b = np.concatenate([tr_tlwh[:, :2], tr_tlwh[:, :2] + tr_tlwh[:, 2:4]], axis=1)
     lo = np.maximum(a[:, None, :2], b[None, :, :2])

@@ -95,4 +95,15 @@ def score_detections(det_frames, det_tlwh, det_scores, gt_frames, gt_tlwh, gt_ig
             max_recall = int((outcome == 1).sum()) / num_gt if num_gt else float("nan")
             recall = hits / num_gt if num_gt else float("nan")
             precision = hits / int(above.sum()) if above.any() else float("nan")
-    return DetectionScores(aps[0], float(np.mean(aps)), max_recall, recall, precision, score_threshold, num_gt, len(det_frames))
+    return DetectionScores(aps[0], float(np.mean(aps)), max_recall, recall, precision, score_threshold, num_gt,
+                           len(det_frames))
+
+
+def score_frame_range(det_frames, det_tlwh, det_scores, gt, first=1, last=None, score_threshold=0.5):
+    """``score_detections`` on frames first..last (last None: to the end) of detections and of
+    a gt table [G, C >= 7] (MOTChallenge gt.txt columns; boxes flagged 0 are ignored)."""
+    det_frames = np.asarray(det_frames)
+    kept = (det_frames >= first) & (det_frames <= (np.inf if last is None else last))
+    gt = gt[(gt[:, 0] >= first) & (gt[:, 0] <= (np.inf if last is None else last))]
+    return score_detections(det_frames[kept], det_tlwh[kept], det_scores[kept], gt[:, 0], gt[:, 2:6],
+                            gt[:, 6] == 0, score_threshold=score_threshold)

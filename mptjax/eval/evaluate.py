@@ -1,11 +1,14 @@
 """Score sequences and combine them the way MOTChallenge (TrackEval) does."""
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from mptjax.eval import clear, hota, identity
-from mptjax.eval.data import detect_benchmark, prepare
+from mptjax.eval.data import EvalInputError, detect_benchmark, prepare
+from mptjax.io import mot
+from mptjax.io.sequence import frame_span
 
 # Columns of the printed table, in order; fractions are printed as percentages.
 SUMMARY_FIELDS = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "MT", "PT", "ML", "FP", "FN",
@@ -66,6 +69,35 @@ def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
     if all_counts:
         results["COMBINED"] = _finalise(_combine(all_counts))
     return results
+
+
+def score_tables(tables, benchmark="auto"):
+    """tables: [(name, gt, results, first, last)] -> metrics on frames first..last of each
+    (both tables cropped and renumbered so that ``first`` is frame 1)."""
+    inputs = [SequenceInput(name, crop_frames(gt, first, last), crop_frames(res, first, last),
+                            last - first + 1) for name, gt, res, first, last in tables]
+    return evaluate_sequences(inputs, benchmark=benchmark)
+
+
+def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmark="auto"):
+    """Score RESULTS_DIR/<seq>.txt (every *.txt, or those of ``names``) against
+    GT_ROOT/<seq>/gt/gt.txt, on ``frames`` (first, last or None) or every frame."""
+    results_dir, gt_root = Path(results_dir), Path(gt_root)
+    if not results_dir.is_dir():
+        raise EvalInputError(f"{results_dir}: no such results folder")
+    files = [results_dir / f"{name}.txt" for name in names] if names else sorted(results_dir.glob("*.txt"))
+    if not files:
+        raise EvalInputError(f"{results_dir}: no result files (*.txt)")
+    tables = []
+    for path in files:
+        seq_dir = gt_root / path.stem
+        gt_path = seq_dir / "gt" / "gt.txt"
+        if not gt_path.is_file():
+            raise EvalInputError(f"no ground truth for {path.stem}: {gt_path} does not exist")
+        info = mot.read_seqinfo(seq_dir / "seqinfo.ini")
+        tables.append((path.stem, mot.read_ground_truth(gt_path), mot.read_results(path),
+                       *frame_span(frames, info.length)))
+    return score_tables(tables, benchmark)
 
 
 def _cell(name, value):

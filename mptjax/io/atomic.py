@@ -3,6 +3,7 @@
 A crash or Ctrl-C mid-write leaves the old file (or none), never a half-written one.
 """
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -27,3 +28,8 @@ def write_bytes(path, data):
 def write_text(path, text):
     """Atomically replace ``path`` with ``text`` (UTF-8)."""
     write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path, data):
+    """Atomically replace ``path`` with ``data`` as indented JSON (NumPy scalars as floats)."""
+    write_text(path, json.dumps(data, indent=2, sort_keys=False, default=float) + "\n")

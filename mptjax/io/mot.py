@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mptjax.io.atomic import write_text
+from mptjax.rows import ROW_WIDTH  # files hold at least the seven columns of a row
 
 DET_FIELDS = ("frame", "id", "x", "y", "w", "h", "score", "x3d", "y3d", "z3d")
 GT_FIELDS = ("frame", "id", "x", "y", "w", "h", "zero_marked", "class", "visibility")
@@ -135,7 +136,7 @@ def read_detections(path):
             row, column = np.argwhere(bad)[0]
             raise MotFormatError(f"{path}: row {row}: field '{DET_FIELDS[column]}' is not finite")
     else:
-        table = _parse_rows(path, 7, DET_FIELDS)
+        table = _parse_rows(path, ROW_WIDTH, DET_FIELDS)
     _check_rows(path, table, DET_FIELDS)
     order = np.argsort(table[:, 0], kind="stable")
     table = table[order]
@@ -145,14 +146,14 @@ def read_detections(path):
 
 def read_ground_truth(path):
     """``gt.txt`` -> float64 array [N, C] (C >= 7), as in the file; see ``GT_FIELDS``."""
-    table = _parse_rows(path, 7, GT_FIELDS)
+    table = _parse_rows(path, ROW_WIDTH, GT_FIELDS)
     _check_rows(path, table, GT_FIELDS)
     return table
 
 
 def read_results(path):
     """A tracker's results file -> float64 array [N, C] (C >= 7)."""
-    table = _parse_rows(path, 7, DET_FIELDS)
+    table = _parse_rows(path, ROW_WIDTH, DET_FIELDS)
     _check_rows(path, table, DET_FIELDS)
     return table
 
@@ -162,7 +163,7 @@ def write_results(path, rows):
 
     Rows are sorted by frame then id; the three trailing columns are -1.
     """
-    rows = np.asarray(rows, dtype=np.float64).reshape(-1, rows.shape[1] if len(rows) else 7)
+    rows = np.asarray(rows, dtype=np.float64).reshape(-1, rows.shape[1] if len(rows) else ROW_WIDTH)
     rows = rows[np.lexsort((rows[:, 1], rows[:, 0]))]
     lines = [f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},"
              f"{r[6]:.6g},-1,-1,-1\n" for r in rows]

@@ -21,6 +21,7 @@ import numpy as np
 
 from mptjax import viz
 from mptjax.io.frames import FrameSource, FrameSourceError
+from mptjax.rows import ROW_WIDTH
 from mptjax.target import trajectory, trajectory_csv, trajectory_json
 
 PAGE = Path(__file__).with_name("page.html")
@@ -30,7 +31,7 @@ class Viewer:
     """Frames (as JPEG) and result rows [N, 7] of one sequence, served on 127.0.0.1:port."""
 
     def __init__(self, source: FrameSource, rows: np.ndarray, first: int = 1, last: int | None = None):
-        self.source, self.rows = source, rows[:, :7]
+        self.source, self.rows = source, rows[:, :ROW_WIDTH]
         self.jpegs: dict[int, bytes] = {}
         for number, image in source.frames(first, last):
             self.jpegs[number] = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes()

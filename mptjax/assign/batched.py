@@ -1,67 +1,21 @@
-"""Host-side assignment: Hungarian matching on gated cost matrices, and Deep SORT's cascade.
+"""The batched assignment: all streams' gated matchings [S, T, D] at once, agreeing with
+the reference (``assign.hungarian``).
 
-``min_cost_matching`` and ``matching_cascade`` work on one stream's NumPy cost matrix
-[T, D] and index arrays into it; ``solve_streams`` does the same for all streams [S, T, D]
-at once: the pairs every solution takes (lone ones, and in the cascade a detection's
-most recent track when it has no other choice) directly, then the solver stream by stream
-when few streams are contested, else the small connected components (nearly all) by
-vectorised enumeration.
-Pairs that cost ``INFEASIBLE`` or more are never returned as matches.
+Pairs every solution takes (lone ones, and in the cascade a detection's most recent track
+when it has no other choice) are matched directly; then the solver stream by stream when
+few streams are contested, else the small connected components (nearly all) by
+vectorised enumeration. Pairs that cost ``INFEASIBLE`` or more are never matched.
 """
 
 import functools
 import itertools
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from mptjax.assign.hungarian import matching_cascade, min_cost_matching
 from mptjax.core.costs import INFEASIBLE
 
-_NO_INDEX = np.zeros(0, dtype=np.int64)
-_NO_LEVEL = np.iinfo(np.int64).max   # above every level (np.iinfo per call costs microseconds)
-
-
-def min_cost_matching(cost, rows, cols):
-    """Hungarian matching of ``rows`` (tracks) to ``cols`` (detections) of ``cost`` [T, D].
-
-    Returns (matched rows [K], matched cols [K], unmatched rows, unmatched cols).
-    """
-    if len(rows) == 0 or len(cols) == 0:
-        return _NO_INDEX, _NO_INDEX, rows, cols
-    sub = cost[rows][:, cols]
-    r, c = linear_sum_assignment(sub)   # then drop the infeasible pairs it had to take
-    keep = sub[r, c] < INFEASIBLE
-    r, c = r[keep], c[keep]
-    rows_left = np.ones(len(rows), bool)
-    rows_left[r] = False
-    cols_left = np.ones(len(cols), bool)
-    cols_left[c] = False
-    return rows[r], cols[c], rows[rows_left], cols[cols_left]
-
-
-def matching_cascade(cost, rows, levels, cols):
-    """Deep SORT's matching cascade: tracks seen most recently get first pick.
-
-    rows [K]: candidate tracks; levels [K]: their frames since the last update (>= 1);
-    cols: candidate detections. Returns (matched rows, matched cols, unmatched rows,
-    unmatched cols), the same as ``min_cost_matching``.
-    """
-    if len(rows) == 0 or levels.min() == levels.max():   # one level: a single Hungarian
-        return min_cost_matching(cost, rows, cols)
-    order = levels.argsort(kind="stable")
-    rows, levels = rows[order], levels[order]
-    bounds = [0, *((levels[1:] != levels[:-1]).nonzero()[0] + 1).tolist(), len(rows)]
-    matched_r, matched_c, unmatched_r = [_NO_INDEX], [_NO_INDEX], []
-    for start, stop in zip(bounds[:-1], bounds[1:]):
-        if not len(cols):   # every detection taken: the older tracks stay unmatched
-            unmatched_r.append(rows[start:])
-            break
-        r, c, left_r, cols = min_cost_matching(cost, rows[start:stop], cols)
-        matched_r.append(r)
-        matched_c.append(c)
-        unmatched_r.append(left_r)
-    return (np.concatenate(matched_r), np.concatenate(matched_c),
-            np.concatenate(unmatched_r), cols)
+_NO_LEVEL = np.iinfo(np.int64).max   # above every level
 
 
 def solve_streams(cost, rows=None, cols=None, levels=None):

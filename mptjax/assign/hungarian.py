@@ -1,0 +1,56 @@
+"""The reference assignment on one stream: gated Hungarian matching and Deep SORT's cascade.
+
+Both take one stream's NumPy cost matrix [T, D] and index arrays into it. Pairs that cost
+``INFEASIBLE`` or more are never returned as matches. The batched solver
+(``assign.batched``) must agree with these.
+"""
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from mptjax.core.costs import INFEASIBLE
+
+_NO_INDEX = np.zeros(0, dtype=np.int64)
+
+
+def min_cost_matching(cost, rows, cols):
+    """Hungarian matching of ``rows`` (tracks) to ``cols`` (detections) of ``cost`` [T, D].
+
+    Returns (matched rows [K], matched cols [K], unmatched rows, unmatched cols).
+    """
+    if len(rows) == 0 or len(cols) == 0:
+        return _NO_INDEX, _NO_INDEX, rows, cols
+    sub = cost[rows][:, cols]
+    r, c = linear_sum_assignment(sub)   # then drop the infeasible pairs it had to take
+    keep = sub[r, c] < INFEASIBLE
+    r, c = r[keep], c[keep]
+    rows_left = np.ones(len(rows), bool)
+    rows_left[r] = False
+    cols_left = np.ones(len(cols), bool)
+    cols_left[c] = False
+    return rows[r], cols[c], rows[rows_left], cols[cols_left]
+
+
+def matching_cascade(cost, rows, levels, cols):
+    """Deep SORT's matching cascade: tracks seen most recently get first pick.
+
+    rows [K]: candidate tracks; levels [K]: their frames since the last update (>= 1);
+    cols: candidate detections. Returns (matched rows, matched cols, unmatched rows,
+    unmatched cols), the same as ``min_cost_matching``.
+    """
+    if len(rows) == 0 or levels.min() == levels.max():   # one level: a single Hungarian
+        return min_cost_matching(cost, rows, cols)
+    order = levels.argsort(kind="stable")
+    rows, levels = rows[order], levels[order]
+    bounds = [0, *((levels[1:] != levels[:-1]).nonzero()[0] + 1).tolist(), len(rows)]
+    matched_r, matched_c, unmatched_r = [_NO_INDEX], [_NO_INDEX], []
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        if not len(cols):   # every detection taken: the older tracks stay unmatched
+            unmatched_r.append(rows[start:])
+            break
+        r, c, left_r, cols = min_cost_matching(cost, rows[start:stop], cols)
+        matched_r.append(r)
+        matched_c.append(c)
+        unmatched_r.append(left_r)
+    return (np.concatenate(matched_r), np.concatenate(matched_c),
+            np.concatenate(unmatched_r), cols)

@@ -1,0 +1,56 @@
+"""Argument types and argument groups that several commands share."""
+
+import argparse
+from pathlib import Path
+
+from mptjax.io.sequence import SequenceError, parse_frame_range
+
+
+def frames(text):
+    """--frames FIRST-LAST -> (first, last or None); None for an empty value."""
+    try:
+        return parse_frame_range(text) if text else None
+    except SequenceError as err:      # argparse then names the argument and exits 2
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def tiles(text):
+    """--tiles RxC -> (rows, cols)."""
+    try:
+        rows, cols = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected ROWSxCOLS (e.g. 2x2), got {text!r}") from None
+    if rows < 1 or cols < 1:
+        raise argparse.ArgumentTypeError(f"expected ROWSxCOLS of at least 1x1, got {text!r}")
+    return rows, cols
+
+
+def add_config(p):
+    p.add_argument("--config", type=Path, help="YAML config (default: the built-in defaults, "
+                   "identical to configs/default.yaml)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set tracker.max_age=40 (repeatable)")
+
+
+def add_run(p):
+    """What every command that tracks sequence folders takes."""
+    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
+                   help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt); `track` also "
+                   "takes video files and image folders (people found by --detector)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    add_config(p)
+    p.add_argument("--frames", type=frames, help="track only frames FIRST-LAST (e.g. 1-397)")
+
+
+def add_source(p):
+    """What every command that reads frames takes: SOURCE, --video, --frames."""
+    p.add_argument("source", type=Path, metavar="SOURCE", help="video file, image folder or sequence folder")
+    p.add_argument("--video", type=Path, help="frames for a sequence folder without img1/")
+    p.add_argument("--frames", type=frames, help="only frames FIRST-LAST")
+
+
+def add_training(p, example_config):
+    p.add_argument("--config", type=Path, help=f"YAML training config (e.g. {example_config})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--quiet", action="store_true")

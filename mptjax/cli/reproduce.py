@@ -1,0 +1,67 @@
+"""`mptjax rerun`, `report` and `sweep`: reproduce, compare and grid-search run directories."""
+
+import sys
+from pathlib import Path
+
+from mptjax import records, runs
+from mptjax.cli import args as common
+from mptjax.eval import format_table
+from mptjax.eval.evaluate import format_report
+from mptjax.io.sequence import SequenceError
+
+
+def cmd_rerun(args):
+    old, new = runs.rerun(args.run_dir, args.out, progress=None if args.quiet else sys.stderr)
+    if "metrics" not in old:
+        print(f"re-ran {args.run_dir} into {args.out} (it has no metrics to compare)")
+        return 0
+    same = old["metrics"] == new["metrics"]
+    print(format_table(new["metrics"]))
+    print(f"metrics {'identical to' if same else 'DIFFER from'} {args.run_dir}")
+    return 0 if same else 1
+
+
+def cmd_report(args):
+    rows = []
+    for run_dir in args.run_dirs:
+        record = records.read_run(run_dir)
+        metrics = record.get("metrics")
+        if not metrics:
+            raise SequenceError(f"{run_dir}: no metrics (track with --eval)")
+        rows.append((str(run_dir), metrics["COMBINED"], record["timing"]["tracker_fps"]))
+    print(format_report(rows))
+    return 0
+
+
+def cmd_sweep(args):
+    spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames)
+    rows = runs.sweep(spec, args.config, args.overrides, args.grid, args.out, progress=sys.stderr)
+    print(format_report([(" ".join(r["overrides"]), r["metrics"], r["tracker_fps"]) for r in rows]))
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("rerun", help="re-track a run directory with its own config and compare",
+                       description="Track RUN_DIR's sequences again as they ran, with "
+                       "RUN_DIR/config.yaml, into OUT; exit 0 when the metrics are identical, "
+                       "1 when they differ.")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_rerun)
+
+    p = sub.add_parser("report", help="compare run directories in one table",
+                       description="One row per run directory (tracked with --eval): "
+                       "combined metrics and tracker frames/s (which include JIT compilation; "
+                       "experiments/bench_tracker.py measures steady-state speed).")
+    p.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("sweep", help="grid search over config keys, one run directory each",
+                       description="Track and score SEQ_DIRs once per combination of the "
+                       "--grid values; writes OUT/<k>_<values>/ run directories and "
+                       "OUT/sweep.json, prints a table.")
+    common.add_run(p)
+    p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2,...",
+                   help="e.g. --grid tracker.max_age=15,30 (repeatable: all combinations)")
+    p.set_defaults(func=cmd_sweep)

@@ -1,0 +1,59 @@
+"""`mptjax eval` (tracking results, as MOTChallenge scores them) and `mptjax eval-det`
+(detections: AP50, AP50:95, recall)."""
+
+import json
+from pathlib import Path
+
+from mptjax.cli import args as common
+from mptjax.eval import format_table
+from mptjax.eval.data import BENCHMARKS
+from mptjax.eval.detection import score_frame_range
+from mptjax.eval.evaluate import score_results_folder
+from mptjax.io import mot
+from mptjax.io.atomic import write_json, write_text
+
+
+def cmd_eval(args):
+    metrics = score_results_folder(args.results, args.gt, args.seqs, args.frames, args.benchmark)
+    print(format_table(metrics))
+    if args.json:
+        write_json(args.json, metrics)
+    return 0
+
+
+def cmd_eval_det(args):
+    dets, gt = mot.read_detections(args.detections), mot.read_ground_truth(args.gt)
+    scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, *(args.frames or (1, None)),
+                               score_threshold=args.score_threshold)
+    print(f"{args.detections}: AP50 {scores.ap50:.3f}  AP50:95 {scores.ap50_95:.3f}  "
+          f"max recall {scores.max_recall:.3f}  recall@{args.score_threshold:g} {scores.recall:.3f}  "
+          f"precision@{args.score_threshold:g} {scores.precision:.3f}  "
+          f"({scores.num_detections} detections, {scores.num_gt} gt boxes)")
+    if args.json:
+        write_text(args.json, json.dumps(scores.as_dict(), indent=2) + "\n")
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("eval-det", help="score detections against ground truth: AP50, AP50:95, recall",
+                       description="PASCAL VOC matching (all-point AP); gt boxes flagged 0 are ignored.")
+    p.add_argument("detections", type=Path, metavar="DET_TXT")
+    p.add_argument("--gt", type=Path, required=True, metavar="GT_TXT")
+    p.add_argument("--frames", type=common.frames, help="only frames FIRST-LAST (e.g. 1-397)")
+    p.add_argument("--score-threshold", type=float, default=0.5, help="for recall/precision (default 0.5)")
+    p.add_argument("--json", type=Path, help="also write the scores as JSON")
+    p.set_defaults(func=cmd_eval_det)
+
+    p = sub.add_parser("eval", help="score result files against ground truth (HOTA, CLEAR, IDF1)",
+                       description="Score RESULTS_DIR/<seq>.txt against GT/<seq>/gt/gt.txt "
+                       "exactly as MOTChallenge (TrackEval) does; prints a table.")
+    p.add_argument("results", type=Path, metavar="RESULTS_DIR")
+    p.add_argument("--gt", type=Path, required=True, metavar="GT_ROOT",
+                   help="folder of sequence folders with gt/gt.txt and seqinfo.ini")
+    p.add_argument("--seqs", nargs="+", help="only these sequences (default: every *.txt)")
+    p.add_argument("--frames", type=common.frames, help="score only frames FIRST-LAST (e.g. 301-397)")
+    p.add_argument("--benchmark", choices=("auto",) + BENCHMARKS, default="auto",
+                   help="MOT15: no preprocessing; MOT16/17/20: distractor removal "
+                   "(default: auto, from the gt columns)")
+    p.add_argument("--json", type=Path, help="also write the metrics as JSON")
+    p.set_defaults(func=cmd_eval)

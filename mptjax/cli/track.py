@@ -1,0 +1,143 @@
+"""`mptjax track` (one batch of streams, here) and `mptjax batch` (in groups, or on Ray)."""
+
+import sys
+from pathlib import Path
+
+from mptjax import config, runs
+from mptjax.cli import args as common
+from mptjax.detect import DETECTORS, detector_for_weights
+from mptjax.eval import format_table
+from mptjax.io.sequence import SequenceError
+from mptjax.runtime import use_one_cpu_core
+from mptjax.target import parse_target
+
+
+def _detector_spec(args):
+    """The DetectorSpec the arguments ask for, or None to read det/det.txt."""
+    raw_frames = any(Path(d).exists() and not (Path(d) / "seqinfo.ini").is_file() for d in args.seq_dirs)
+    if not (args.detector or args.detect_every != 1 or args.tiles or raw_frames or args.weights):
+        return None
+    return runs.DetectorSpec(args.detector or detector_for_weights(args.weights), args.tiles,
+                             args.detect_every, weights=str(args.weights) if args.weights else None,
+                             input_scale=args.input_scale)
+
+
+def cmd_track(args):
+    if args.one_core:
+        use_one_cpu_core()   # first: before JAX starts its CPU client
+    if (args.target or args.video_out) and len(args.seq_dirs) != 1:
+        raise SequenceError("--target and --video-out take one SEQ_DIR / video")
+    if args.target:
+        parse_target(args.target)    # a malformed target fails now, not after tracking
+    detector = _detector_spec(args)
+    video_defaults = config.VIDEO_DEFAULTS if detector is not None and args.config is None else None
+    cfg = config.load(args.config, args.overrides + (["linking.enabled=true"] if args.link else []),
+                      defaults=video_defaults)
+    spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames,
+                        str(args.video) if args.video else None, detector, args.faces,
+                        shard=args.shard, score=args.eval)
+    names = ", ".join(Path(d).name for d in args.seq_dirs)
+    print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
+    record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr)
+    t = record["timing"]
+    print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
+          f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
+          f"{record['output_boxes']})", file=sys.stderr)
+    if args.target or args.video_out:
+        _target_and_video(args, record)
+    if "interrupted" in record:
+        print(f"interrupted after {record['interrupted']['after_steps']} frames: partial "
+              f"results written, not scored", file=sys.stderr)
+        return 130
+    if "metrics" in record:
+        print(format_table(record["metrics"]))
+    elif args.eval:
+        print("no ground truth in these sequences: nothing to score", file=sys.stderr)
+    return 0
+
+
+def _target_and_video(args, record):
+    """--target: keep the clicked person's trajectory; --video-out: draw the results."""
+    from mptjax import target as target_mode
+    from mptjax import viz
+    from mptjax.io.frames import open_source
+
+    name, entry = next(iter(record["sequences"].items()))
+    if args.target:
+        found = target_mode.export_target(args.out, name, args.target)
+        print(f"target: track {found.track_id}, {len(found.rows)} frames -> {found.csv_path}", file=sys.stderr)
+    if args.video_out:
+        rows = found.rows if args.target else target_mode.result_rows(args.out, name)
+        first, last = entry["frames"]
+        count = viz.write_annotated_video(args.video_out, open_source(args.seq_dirs[0], video=args.video),
+                                          rows, first, last)
+        print(f"annotated video: {count} frames -> {args.video_out}", file=sys.stderr)
+
+
+def cmd_batch(args):
+    cfg = config.load(args.config, args.overrides)
+    where = f"on the Ray cluster at {args.ray}" if args.ray else "here"
+    print(f"tracking {len(args.seq_dirs)} sequence(s) in groups of {args.group_size or 'all'} "
+          f"{where}", file=sys.stderr)
+    spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames, group_size=args.group_size,
+                        ray_address=args.ray, score=args.eval)
+    record = runs.track_run(spec, cfg, args.out)
+    print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/", file=sys.stderr)
+    if "metrics" in record:
+        print(format_table(record["metrics"]))
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("track", help="track MOTChallenge sequence folders from their detections",
+                       description="Track one or more MOTChallenge sequence folders (each with "
+                       "seqinfo.ini and det/det.txt) as one batch of streams. Writes "
+                       "OUT/<sequence>.txt, OUT/config.yaml (the resolved config) and "
+                       "OUT/run.json (timing, versions).")
+    common.add_run(p)
+    p.add_argument("--eval", action="store_true",
+                   help="score against SEQ_DIR/gt/gt.txt where it exists; writes metrics.json")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--video", type=Path, help="the frames of a SEQ_DIR without img1/ (needed by "
+                   "appearance configs and --detector), e.g. ../shared/data/video/PETS09-S2L1.avi")
+    p.add_argument("--detector", choices=DETECTORS, help="detect people in the frames instead of "
+                   "reading det/det.txt (default for video files and image folders: yolox, imported "
+                   "by `mptjax weights import-yolox`); without --config, a run with a detector "
+                   "starts from configs/video.yaml's settings")
+    p.add_argument("--tiles", type=common.tiles, metavar="RxC", help="with --detector: also detect on tiles")
+    p.add_argument("--weights", type=Path, help="yolox: an imported model (CACHE/NAME.msgpack, default "
+                   "CACHE/yolox.msgpack); faster_rcnn: trained weights (default: the shipped PETS09 "
+                   "model); without --detector, the file says which")
+    p.add_argument("--input-scale", type=float, default=1.0, metavar="S",
+                   help="yolox: scale frames by S before detecting (1.5 or 2 help with people under ~40 px)")
+    p.add_argument("--detect-every", type=int, default=1, metavar="N",
+                   help="with --detector: detect every N-th frame, interpolate the boxes in between")
+    p.add_argument("--link", action="store_true", help="link fragments offline after tracking "
+                   "(= --set linking.enabled=true; see the linking section of the config)")
+    p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "
+                   "whose face (OpenCV Haar cascade, LBP descriptor) matches a track that ended shortly before")
+    p.add_argument("--video-out", type=Path, metavar="FILE.avi",
+                   help="also write the frames with boxes, IDs and 2-second trails (MJPG AVI)")
+    p.add_argument("--target", metavar="X,Y@FRAME",
+                   help="follow the person at pixel (X, Y) in FRAME: writes OUT/<name>.target.csv/.json "
+                   "(and draws only them with --video-out)")
+    p.add_argument("--shard", action="store_true",
+                   help="shard the streams over all local JAX devices (their number must "
+                   "divide the number of sequences)")
+    p.add_argument("--one-core", action="store_true",
+                   help="run on one CPU core: faster for tracking from det files (tiny jitted "
+                   "programs), slower with a detector or re-ID net (they want every core)")
+    p.set_defaults(func=cmd_track)
+
+    p = sub.add_parser("batch", help="track many sequences in groups, here or on a Ray cluster",
+                       description="Like `track`, but sequences run in groups of "
+                       "--group-size streams; with --ray the groups are Ray tasks on a cluster "
+                       "(workers need mptjax installed; the driver sends them the detections "
+                       "and writes every result). Results equal a local run.")
+    common.add_run(p)
+    p.add_argument("--group-size", type=int, default=None,
+                   help="streams per group (default: all in one group)")
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="'local' (start Ray here), 'auto', HOST:PORT or ray://HOST:PORT")
+    p.add_argument("--eval", action="store_true", help="score where ground truth exists")
+    p.set_defaults(func=cmd_batch)

@@ -1,0 +1,85 @@
+"""Sequences to track: a MOTChallenge sequence folder read into a ``MotSequence``, and the
+frame ranges (``--frames FIRST-LAST``) that pick part of one."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from mptjax.io import mot
+from mptjax.io.frames import FrameSource, FrameSourceError, open_source
+
+
+class SequenceError(ValueError):
+    """A sequence folder that cannot be tracked; the message names the folder and file."""
+
+
+@dataclass(frozen=True)
+class MotSequence:
+    """One stream's input: its detections, and optionally its frames and ground truth."""
+
+    name: str
+    info: mot.SeqInfo
+    detections: mot.Detections
+    gt_path: Path | None
+    first_frame: int = 1
+    last_frame: int = 0          # inclusive; 0 until set from the sequence length
+    images: FrameSource | None = None   # the frames (img1/ or a video), when there are any
+    frame_step: int = 1          # detections every frame_step-th frame (``detect.run``)
+
+    @property
+    def num_frames(self) -> int:
+        return self.last_frame - self.first_frame + 1
+
+
+def parse_frame_range(text: str) -> tuple[int, int | None]:
+    """'1-397' -> (1, 397); '301-' -> (301, None)."""
+    first, sep, last = text.partition("-")
+    try:
+        first = int(first)
+        last = int(last) if last else None
+    except ValueError:
+        raise SequenceError(f"--frames {text!r}: expected FIRST-LAST, e.g. 1-397") from None
+    if not sep or first < 1 or (last is not None and last < first):
+        raise SequenceError(f"--frames {text!r}: expected FIRST-LAST with 1 <= FIRST <= LAST")
+    return first, last
+
+
+def frame_span(frames: tuple[int, int | None] | None, length: int) -> tuple[int, int]:
+    """An optional (first, last or None) range -> (first, last) within 1..length."""
+    first, last = frames or (1, length)
+    return first, length if last is None else min(last, length)
+
+
+def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSequence:
+    """Read a MOTChallenge sequence folder.
+
+    frames: optional (first, last) to track a part of the sequence (last None: to the end).
+    detections: optional path to a det file other than ``SEQ_DIR/det/det.txt``.
+    video: the sequence's frames as a video, for folders without ``img1/`` (appearance).
+    """
+    seq_dir = Path(seq_dir)
+    if not seq_dir.is_dir():
+        raise SequenceError(f"{seq_dir}: no such sequence folder")
+    ini = seq_dir / "seqinfo.ini"
+    if not ini.is_file():
+        raise SequenceError(f"{seq_dir}: no seqinfo.ini (is this a MOTChallenge sequence folder?)")
+    info = mot.read_seqinfo(ini)
+    det_path = Path(detections) if detections else seq_dir / "det" / "det.txt"
+    if not det_path.is_file():
+        raise SequenceError(f"{seq_dir}: no detections at {det_path}")
+    dets = mot.read_detections(det_path)
+    if len(dets) and dets.frames.max() > info.length:
+        raise SequenceError(f"{det_path}: detections for frame {dets.frames.max()}, but "
+                            f"{ini} says seqLength={info.length}")
+    first, last = frames or (1, None)
+    last = info.length if last is None else min(last, info.length)
+    if first > last:
+        raise SequenceError(f"{seq_dir}: frames {first}-{last} are outside 1-{info.length}")
+    gt = seq_dir / "gt" / "gt.txt"
+    try:
+        images = open_source(seq_dir, video=video)
+    except FrameSourceError:
+        if video is not None:
+            raise
+        images = None   # motion-only tracking needs no frames
+    return MotSequence(info.name or seq_dir.name, info, dets, gt if gt.is_file() else None,
+                       first, last, images)

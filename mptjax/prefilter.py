@@ -1,0 +1,37 @@
+"""The detection prefilter: which input detections the tracker sees (score, size, NMS)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mptjax.core.boxes import greedy_nms
+
+
+@dataclass(frozen=True)
+class DetectionsParams:
+    """The config's ``detections`` section."""
+
+    min_confidence: float = 0.75  # drop detections scoring below this
+    min_height: float = 0.0       # px; drop smaller boxes
+    nms_iou: float = 1.0          # greedy NMS at this IoU (1.0: off)
+    # ByteTrack's low-score stage (BYTE): detections scoring in [low_confidence, min_confidence)
+    # are kept too, matched last by IoU to tracks still unmatched, and never start a track.
+    low_confidence: float = 0.0   # 0: off (ByteTrack: 0.1)
+
+    @property
+    def lowest_kept(self) -> float:
+        """The lowest score a kept detection may have (BYTE's low threshold when it is on)."""
+        return self.low_confidence if self.low_confidence > 0 else self.min_confidence
+
+    @property
+    def high_confidence(self) -> float | None:
+        """With BYTE on, the score below which a detection is a low-score one; else None."""
+        return self.min_confidence if self.low_confidence > 0 else None
+
+
+def prefilter(dets: np.ndarray, params: DetectionsParams) -> tuple[np.ndarray, np.ndarray]:
+    """dets [D, 5] (x, y, w, h, score) -> (kept rows [K, 5], their indices into ``dets``)."""
+    idx = np.flatnonzero((dets[:, 4] >= params.lowest_kept) & (dets[:, 3] >= params.min_height))
+    if params.nms_iou < 1.0 and len(idx) > 1:
+        idx = idx[np.sort(greedy_nms(dets[idx, :4], dets[idx, 4], params.nms_iou))]
+    return dets[idx], idx

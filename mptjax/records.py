@@ -1,0 +1,97 @@
+"""Run records: what made a result (config, seed, code version, machine) and what it holds
+(tracks, timing), as JSON and YAML files written atomically."""
+
+import json
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from mptjax import __version__, config
+from mptjax.io.atomic import write_json, write_text
+from mptjax.io.sequence import SequenceError
+
+PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")
+
+
+def _git_commit():
+    root = Path(__file__).resolve().parent.parent
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "mptjax"],
+                               capture_output=True, text=True, timeout=5, check=False).stdout.strip()
+        return out + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def environment() -> dict:
+    """Versions and machine, for the run record."""
+    import jax
+
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "mptjax": __version__, "git_commit": _git_commit(), "python": sys.version.split()[0],
+        "packages": versions, "platform": platform.platform(), "machine": platform.machine(),
+        "processor": platform.processor() or None,
+        "devices": [str(d) for d in jax.devices()],
+        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+    }
+
+
+def write_run_record(out_dir, cfg, command, **extra) -> None:
+    """Write ``config.yaml`` (the resolved config) and ``run.json`` into ``out_dir``."""
+    out_dir = Path(out_dir)
+    write_text(out_dir / "config.yaml", config.dump(cfg))
+    write_json(out_dir / "run.json", {"command": command, "seed": cfg.seed,
+                                      "config": config.to_dict(cfg), "environment": environment(),
+                                      **extra})
+
+
+def read_run(run_dir) -> dict:
+    """A run directory's record (run.json), with a clear error when it is not one."""
+    path = Path(run_dir) / "run.json"
+    try:
+        return json.loads(path.read_text())
+    except OSError:
+        raise SequenceError(f"{run_dir}: not a run directory (no run.json)") from None
+    except json.JSONDecodeError as err:
+        raise SequenceError(f"{path}: not valid JSON: {err}") from None
+
+
+def run_summary(record: dict) -> dict:
+    """The short JSON summary of a run: tracks and their lengths, and frames per second of each
+    stage (decode, detect, embed = appearance, associate = tracker) and of the whole run."""
+    t = record["timing"]
+    frames = t["stream_frames"]
+    detection = t.get("detection") or {}
+
+    def fps(seconds):
+        return frames / seconds if seconds > 0 else None
+
+    return {"tracks": record["tracks"], "frames": frames, "frames_per_s": {
+        "decode": fps(sum(d["decode"] for d in detection.values())) if detection else None,
+        "detect": fps(sum(d["detect"] for d in detection.values())) if detection else None,
+        "embed": fps(t["appearance_s"]),
+        "associate": fps(t["tracker_s"]),
+        "pipeline": t.get("pipeline_fps", fps(t["wall_s"])),
+    }}
+
+
+def track_summary(rows: np.ndarray) -> dict:
+    """Tracks of one sequence's result rows: how many, and their lengths in frames."""
+    ids, lengths = np.unique(rows[:, 1], return_counts=True) if len(rows) else (np.zeros(0), np.zeros(0, int))
+    if len(ids) == 0:
+        return {"tracks": 0, "frames_per_track": None}
+    return {"tracks": len(ids), "frames_per_track": {"min": int(lengths.min()), "median": float(np.median(lengths)),
+                                                     "max": int(lengths.max())}}

@@ -1,0 +1,52 @@
+"""Output rows, the tracker's result format, and the row arithmetic shared by its users.
+
+A row is (frame, id, x, y, w, h, score): MOTChallenge's first seven result columns, boxes
+tlwh in pixels, float64. ``interpolate`` fills a track's missing frames between two rows
+(gap filling, tracklet linking, frames between detections).
+"""
+
+import numpy as np
+
+COLUMNS = ("frame", "id", "x", "y", "w", "h", "score")
+ROW_WIDTH = len(COLUMNS)
+
+
+def empty(*leading):
+    """No rows: a float64 array [*leading, 0, 7]."""
+    return np.zeros((*leading, 0, ROW_WIDTH))
+
+
+def interpolate(before, after):
+    """Rows for the frames strictly between pairs of rows of one track, linear in the frame.
+
+    before, after: [G, 7] rows, or one row each. Returns the rows of every pair's gap, pair
+    after pair, each carrying ``after``'s id and the lower of the two scores.
+    """
+    before, after = np.atleast_2d(before, after)
+    gaps = (after[:, 0] - before[:, 0]).astype(np.int64) - 1
+    pair = np.arange(len(gaps)).repeat(gaps)
+    steps = np.arange(1, len(pair) + 1) - (gaps.cumsum() - gaps).repeat(gaps)   # 1..gap
+    w = (steps / (gaps[pair] + 1))[:, None]
+    rows = (1 - w) * before[pair] + w * after[pair]
+    rows[:, 0] = before[pair, 0] + steps      # exact frame numbers, not interpolated floats
+    rows[:, 1] = after[pair, 1]
+    rows[:, 6] = np.minimum(before[pair, 6], after[pair, 6])
+    return rows
+
+
+def fill_between_steps(rows, step):
+    """Rows [N, 7] -> with rows added for the frames between a track's consecutive rows
+    `step` frames apart, linear in the frame: what a run detecting every `step`-th frame needs."""
+    if step == 1 or len(rows) == 0:
+        return rows
+    rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
+    same = (rows[1:, 1] == rows[:-1, 1]) & (rows[1:, 0] - rows[:-1, 0] == step)
+    pairs = np.flatnonzero(same)
+    out = np.concatenate([rows, interpolate(rows[pairs], rows[pairs + 1])])
+    return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
+def to_frames(rows, first_frame, frame_step):
+    """Rows numbered by tracker step (1, 2, ...) -> numbered by the sequence's frames, in place."""
+    rows[:, 0] = first_frame + (rows[:, 0] - 1) * frame_step
+    return rows

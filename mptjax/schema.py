@@ -1,0 +1,132 @@
+"""Frozen dataclasses from YAML and back: type-checked, unknown keys refused, ``key=value``
+overrides; every error a ``ConfigError`` naming the file and key. Used by the tracking
+config (``config``), the training configs and the specs stored beside weights."""
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A config file or override that does not fit the schema; the message names the key."""
+
+
+def _check_value(value, annotation, where):
+    origin = typing.get_origin(annotation)
+    if origin is tuple:  # tuple[float, ...] (any length) or tuple[int, int] (that length)
+        args = typing.get_args(annotation)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(value)
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
+        return tuple(_check_value(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    if origin is Literal:
+        if value not in typing.get_args(annotation):
+            raise ConfigError(f"{where}: {value!r} is not one of {typing.get_args(annotation)}")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {annotation} at {where}")  # a bug, not user input
+
+
+def from_dict(cls, data, where="config"):
+    """Build dataclass ``cls`` from a nested dict; unknown keys and bad types are errors."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                          f"valid keys: {', '.join(fields)}")
+    kwargs = {}
+    for name, value in data.items():
+        hint, key = hints[name], f"{where}.{name}"
+        if dataclasses.is_dataclass(hint):
+            kwargs[name] = from_dict(hint, value, key)
+        else:
+            kwargs[name] = _check_value(value, hint, key)
+    return cls(**kwargs)
+
+
+def to_dict(cfg):
+    """Nested plain dict of a config dataclass (for YAML/JSON); tuples become lists."""
+    return dataclasses.asdict(cfg, dict_factory=lambda items: {k: list(v) if isinstance(v, tuple) else v
+                                                               for k, v in items})
+
+
+def _set_path(data, dotted, value):
+    node = data
+    keys = dotted.split(".")
+    for key in keys[:-1]:
+        if not isinstance(node.get(key), dict):
+            raise ConfigError(f"--set {dotted}: {key!r} is not a config section")
+        node = node[key]
+    if keys[-1] not in node:
+        raise ConfigError(f"--set {dotted}: unknown key {keys[-1]!r}")
+    node[keys[-1]] = value
+
+
+def load(schema, path=None, overrides=(), defaults=None):
+    """Build dataclass ``schema`` from a YAML file (or its defaults when ``path`` is None),
+    then apply ``key=value`` overrides (values parsed as YAML, e.g. ``tracker.max_age=40``).
+
+    ``defaults``: changes to the schema's defaults that the file and overrides start from.
+    """
+    data = to_dict(schema())
+    if defaults:
+        data = _merge(data, defaults, "built-in defaults")
+    where = "config"
+    if path is not None:
+        path = Path(path)
+        where = str(path)
+        try:
+            loaded = yaml.safe_load(path.read_text()) or {}
+        except OSError as err:
+            raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{path}: not valid YAML: {err}") from None
+        data = _merge(data, loaded, where)
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected key=value")
+        _set_path(data, key.strip(), yaml.safe_load(raw))
+    return from_dict(schema, data, where)
+
+
+def _merge(base, extra, where):
+    if not isinstance(extra, dict):
+        raise ConfigError(f"{where}: expected a mapping at the top level")
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            out[key] = _merge(base[key], value, f"{where}.{key}")
+        else:
+            out[key] = value
+    return out
+
+
+def dump(cfg):
+    """YAML text of a config."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=False)

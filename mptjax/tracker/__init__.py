@@ -1,0 +1,205 @@
+"""The tracker: one jitted device call per frame around a thin, vectorised host step.
+
+``Tracker`` runs S >= 1 streams in lock step. Per frame:
+
+1. device (``core.step.advance``): Kalman-correct the previous frame's matches and start its
+   new tracks (nothing on the first frame), then predict every track and build the gated
+   cascade (confirmed tracks only) and IoU-stage cost matrices [S, T, D] for this frame;
+2. host: the matching stages (``matching``, over ``assign``), the life cycle
+   (``lifecycle``) and the output rows (``output``), on NumPy arrays [S, T].
+
+The correction of frame t runs inside frame t+1's call; ``finish()`` (or ``flush()``) runs
+the last one. The host never does filter arithmetic and keeps no Python object per track.
+"""
+
+from typing import TYPE_CHECKING
+
+import jax
+import numpy as np
+
+from mptjax.core import state as track_state
+from mptjax.core import step
+from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
+from mptjax.core.step import AssociationParams
+from mptjax.rows import empty
+from mptjax.tracker import inputs, output
+from mptjax.tracker.lifecycle import Lifecycle
+from mptjax.tracker.matching import match
+from mptjax.tracker.params import TrackerParams
+
+__all__ = ["Tracker", "TrackerParams"]
+
+if TYPE_CHECKING:       # config sits above the tracker: named for the type only
+    from mptjax.config import Config
+
+
+def _stream_sharding(devices, num_streams):
+    """NamedSharding that splits the leading (stream) axis over ``devices``, or None."""
+    if devices is None or len(devices) <= 1:
+        return None
+    if num_streams % len(devices):
+        raise ValueError(f"cannot shard {num_streams} streams over {len(devices)} devices: "
+                         "the number of streams must be a multiple of the number of devices")
+    mesh = jax.sharding.Mesh(np.asarray(devices), ("streams",))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("streams"))
+
+
+class Tracker:
+    """Multi-object tracker over ``num_streams`` independent streams.
+
+    Args:
+      params: life cycle and output (``TrackerParams``).
+      association: jitted-step parameters (``AssociationParams``).
+      num_streams: S.
+      feature_dim: F, the re-ID feature size, or 0 for none (features are made unit norm).
+      cue_dim: C, the hand-made cue vector size (``core.cues.CUE_DIM``), or 0 for none;
+        each detection's features row is then its F re-ID values followed by its C cues.
+      capacity: initial track slots per stream (grows by doubling when needed).
+      devices: optional list of JAX devices to shard the stream axis over (S must be a
+        multiple of their number); results are the same as unsharded.
+      high_confidence: with ByteTrack's low-score stage, detections scoring below this are
+        low-score ones: matched last, by IoU (``association.byte_max_iou_distance``), to
+        confirmed tracks seen in the previous frame and still unmatched; they never start a
+        track. None: every detection is an ordinary one.
+    """
+
+    def __init__(self, params: TrackerParams = TrackerParams(),
+                 association: AssociationParams = AssociationParams(), num_streams: int = 1,
+                 feature_dim: int = 0, capacity: int = 32, devices: list | None = None, cue_dim: int = 0,
+                 high_confidence: float | None = None):
+        self.params, self.association, self.high_confidence = params, association, high_confidence
+        self._advance = step.bind(step.advance, association)
+        self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
+        self.sharding = _stream_sharding(devices, num_streams)
+        budget = params.budget if feature_dim else 0
+        self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
+                                                         feature_dim, cue_dim))
+        self.life = Lifecycle.empty(num_streams, capacity, params.n_init)
+        self.frame = np.zeros(num_streams, np.int64)
+        # The last frame's correction, fused into the next frame's device call, and (with
+        # filtered output boxes) the output plan that waits for its corrected boxes.
+        self._deferred = None
+        self._unwritten = None
+        self._corrected_boxes = None
+
+    @classmethod
+    def from_config(cls, cfg: "Config", num_streams: int = 1, **options) -> "Tracker":
+        """A tracker for ``config.Config`` cfg: its tracker and association sections, and
+        BYTE's threshold from its detections section. options: as the constructor's."""
+        return cls(cfg.tracker, cfg.association, num_streams=num_streams,
+                   high_confidence=cfg.detections.high_confidence, **options)
+
+    @property
+    def capacity(self) -> int:
+        return self.life.capacity
+
+    def _place(self, state):
+        """Put the state's leaves on the stream sharding (no-op when unsharded)."""
+        if self.sharding is None:
+            return state
+        return jax.device_put(state, self.sharding)
+
+    def flush(self) -> track_state.TrackState:
+        """Run the last frame's deferred correction now; returns the device ``TrackState``."""
+        if self._deferred is not None:
+            assignment, det_tlwh, features = self._deferred
+            self.state, self._corrected_boxes = step.correct_and_box(
+                self.state, assignment[..., 0], assignment[..., 1], det_tlwh, features,
+                self.association)
+            self._deferred = None
+        return self.state
+
+    def step(self, detections: list, features: list | None = None, active: np.ndarray | None = None) -> list:
+        """Advance every stream by one frame.
+
+        detections: S arrays [D_s, 5] (x, y, w, h, score; px), possibly empty.
+        features: S arrays [D_s, F + C] when ``feature_dim`` or ``cue_dim`` > 0, else None.
+        active: optional [S] bool; inactive streams (ended, or not started) are left untouched.
+        Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score) that became
+        final in this step. Rows carry their frame number: with ``emit_tentative`` and
+        ``fill_gaps`` some are for earlier frames, and with filtered boxes a frame's rows are
+        returned by the next step (or by ``finish``), once its correction has run.
+        """
+        stacked, packed = self._inputs(detections, features)
+        life = self.life
+        status, live_counts = life.status, stacked.counts
+        if active is None:
+            active = slice(None)                                # every stream
+        else:
+            active = np.asarray(active, bool)
+            status = np.where(active[:, None], status, FREE)
+            live_counts = np.where(active, live_counts, 0)
+        tentative, confirmed = status == TENTATIVE, status == CONFIRMED
+
+        self.state, self._corrected_boxes, costs = self._advance(
+            self.state, *(self._deferred or self._no_correction()), status, packed.det_tlwh,
+            live_counts, packed.features)
+        outputs = self._write_previous()
+        self.frame[active] += 1
+        life.time_since_update += tentative | confirmed
+        cascade, iou_stage = np.asarray(costs)
+        det_mask = np.arange(packed.det_tlwh.shape[1]) < live_counts[:, None]
+        matched_det, unmatched = match(cascade, iou_stage, tentative, confirmed, det_mask,
+                                       life.time_since_update, self.params.matching == "cascade",
+                                       packed.low, self.association.byte_max_iou_distance)
+        # Frames missed before this match (for gap filling), read before the counter resets.
+        gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
+        confirmed_now = life.update(matched_det, tentative, confirmed, self.params)
+        new_det = life.start(unmatched, self.params.n_init)
+        if self.capacity > matched_det.shape[1]:     # start() needed more slots
+            pad = ((0, 0), (0, self.capacity - matched_det.shape[1]))
+            matched_det = np.pad(matched_det, pad, constant_values=-1)
+            gaps, confirmed_now = np.pad(gaps, pad), np.pad(confirmed_now, pad)
+            self.state = self._place(track_state.grow(self.state, self.capacity))
+        # The correction runs fused into the next frame's device call: one call per frame.
+        assignment = np.empty((*matched_det.shape, 2), np.int32)
+        assignment[..., 0], assignment[..., 1] = matched_det, new_det
+        self._deferred = (assignment, packed.det_tlwh, packed.features)
+        planned = output.plan(life, self.frame, matched_det, new_det, gaps, confirmed_now,
+                              stacked.rows, stacked.first_row)
+        if self.params.output_boxes == "filtered":
+            self._unwritten = planned     # boxes replaced once the correction has run
+            return outputs or self._no_rows()
+        return output.write(planned, life, self.params, self.num_streams)
+
+    def finish(self) -> list:
+        """Rows still held back at the end of a run (filtered boxes of the last frame).
+
+        Tentative tracks that never confirmed are dropped, as they would be on a miss.
+        """
+        self.flush()
+        return self._write_previous() or self._no_rows()
+
+    def _inputs(self, detections, features):
+        """Check a frame's inputs against this tracker; -> (stacked, packed device inputs)."""
+        if len(detections) != self.num_streams:
+            raise ValueError(f"expected detections for {self.num_streams} streams, "
+                             f"got {len(detections)}")
+        wants = self.feature_dim + self.cue_dim
+        if wants and features is None:
+            raise ValueError("this tracker was built with feature_dim or cue_dim > 0: pass features")
+        if not wants and features is not None:
+            raise ValueError("features given, but this tracker was built with feature_dim=0, cue_dim=0")
+        stacked = inputs.stack_detections(detections)
+        return stacked, inputs.pack(stacked, features, self.feature_dim, self.cue_dim,
+                                    self.high_confidence)
+
+    def _no_correction(self):
+        """A deferred correction that changes nothing (the first frame has none), shaped
+        like a frame without detections: the first frame runs the same compiled program."""
+        width = self.feature_dim + self.cue_dim
+        slots = inputs.MIN_DETECTION_SLOTS
+        return (np.full((self.num_streams, self.capacity, 2), -1, np.int32),
+                np.zeros((self.num_streams, slots, 4), np.float32),
+                np.zeros((self.num_streams, slots, width), np.float32) if width else None)
+
+    def _write_previous(self):
+        """Write the last frame's rows with their Kalman-corrected boxes (filtered mode)."""
+        if self._unwritten is None:
+            return None
+        planned, self._unwritten = self._unwritten, None
+        planned.rows[:, 2:6] = np.asarray(self._corrected_boxes)[planned.stream, planned.slot]
+        return output.write(planned, self.life, self.params, self.num_streams)
+
+    def _no_rows(self):
+        return [empty() for _ in range(self.num_streams)]

@@ -1,0 +1,109 @@
+"""A frame's detections and features in, checked and packed into the padded device arrays."""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from mptjax.core import state as track_state
+
+# Detections are padded to a power of two at least this big (few shapes, few compilations).
+MIN_DETECTION_SLOTS = 8
+
+
+class StackedDetections(NamedTuple):
+    """All streams' detections of one frame, stacked."""
+
+    rows: np.ndarray       # [N, 5] float64 (x, y, w, h, score; px)
+    counts: np.ndarray     # [S] int32: rows per stream
+    first_row: np.ndarray  # [S]: each stream's first row in ``rows``
+
+
+class DeviceInputs(NamedTuple):
+    """What the jitted step takes for one frame's detections."""
+
+    det_tlwh: np.ndarray           # [S, D, 4] float32 px, zero padding
+    features: np.ndarray | None    # [S, D, F + C] float32 (re-ID made unit norm), or None
+    low: np.ndarray | None         # [S, D] bool: low-score detections (BYTE), or None
+
+
+def stack_detections(detections: list) -> StackedDetections:
+    """S arrays [D_s, 5] (an empty one may have any shape) -> ``StackedDetections``; a wrong
+    shape, a non-finite value or a negative size is an error naming the stream and row."""
+    arrays = [np.asarray(d, np.float64) for d in detections]
+    for stream, a in enumerate(arrays):
+        if a.size and (a.ndim != 2 or a.shape[1] != 5):
+            raise ValueError(f"stream {stream}: detections (x, y, w, h, score) must be [D, 5], "
+                             f"got shape {a.shape}")
+    rows = [a.reshape(-1, 5) for a in arrays]
+    counts = np.array([len(r) for r in rows], np.int32)
+    if len(rows) == 1:
+        dets = rows[0]                # one stream: no copy
+    else:
+        dets = np.concatenate(rows) if rows else np.zeros((0, 5))
+    _check_detections(dets, counts)
+    return StackedDetections(dets, counts, counts.cumsum() - counts)
+
+
+def _first_bad(bad, counts):
+    """bad [N] bool over stacked rows -> (stream, row within it) of the first True."""
+    row = int(np.argmax(bad))
+    stream = int(np.searchsorted(np.cumsum(counts), row, side="right"))
+    return stream, row - int(np.sum(counts[:stream]))
+
+
+def _check_detections(dets, counts):
+    """Stacked detections [N, 5] (x, y, w, h, score): finite, no negative sizes."""
+    if (dets[:, 2:4] >= 0).all() and np.isfinite(dets).all():
+        return
+    for bad, problem in ((~np.isfinite(dets).all(axis=1), "is not finite"),
+                         ((dets[:, 2:4] < 0).any(axis=1), "has a negative width or height")):
+        if bad.any():
+            stream, row = _first_bad(bad, counts)
+            raise ValueError(f"stream {stream}: detection {row} {problem}: "
+                             f"{dets[np.argmax(bad)].tolist()}")
+
+
+def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cue_dim: int,
+         high_confidence: float | None) -> DeviceInputs:
+    """Stacked detections and their features (S arrays [D_s, F + C], or None) -> padded
+    ``DeviceInputs`` for S = len(counts) streams.
+
+    Re-ID features are made unit norm; features are checked in float32, as the device
+    gets them. high_confidence: detections scoring below it are low-score ones (BYTE)."""
+    dets, counts, first_row = stacked
+    num_streams = len(counts)
+    size = track_state.padded_size(counts.max(), minimum=MIN_DETECTION_SLOTS)
+    # Stacked row i of stream s goes to padded row s * size + (i - first row of s).
+    target = np.arange(len(dets))
+    if num_streams > 1:
+        target += (np.arange(num_streams) * size - first_row).repeat(counts)
+    det_tlwh = np.zeros((num_streams, size, 4), np.float32)
+    det_tlwh.reshape(-1, 4)[target] = dets[:, :4]
+    low = None
+    if high_confidence is not None:
+        low = np.zeros((num_streams, size), bool)
+        low.reshape(-1)[target] = dets[:, 4] < high_confidence
+    width = feature_dim + cue_dim
+    if not width:
+        return DeviceInputs(det_tlwh, None, low)
+    if len(features) != num_streams:
+        raise ValueError(f"expected features for {num_streams} streams, got {len(features)}")
+    rows = []
+    for s, (f, n) in enumerate(zip(features, counts, strict=True)):
+        f = np.asarray(f, np.float32)
+        if f.shape != (n, width) and not (n == 0 and f.size == 0):
+            raise ValueError(f"stream {s}: features must be [{n}, {width}] "
+                             f"(one row per detection), got shape {f.shape}")
+        rows.append(f.reshape(n, width))
+    rows = np.concatenate(rows)
+    bad = ~np.isfinite(rows).all(axis=1)
+    if bad.any():
+        s, row = _first_bad(bad, counts)
+        raise ValueError(f"stream {s}: features of detection {row} are not finite")
+    embedding = rows[:, :feature_dim]
+    norm = np.linalg.norm(embedding, axis=1, keepdims=True)
+    padded = np.zeros((num_streams, size, width), np.float32)
+    flat = padded.reshape(-1, width)
+    flat[target, :feature_dim] = embedding / np.maximum(norm, 1e-12)
+    flat[target, feature_dim:] = rows[:, feature_dim:]
+    return DeviceInputs(det_tlwh, padded, low)
