@@ -16,6 +16,7 @@ from mptjax import rows as row_ops
 from mptjax.appearance.prepass import appearance_inputs, fragment_appearance
 from mptjax.config import Config
 from mptjax.io.interrupt import StopOnInterrupt
+from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence
 from mptjax.linking import link
 from mptjax.prefilter import prefilter
@@ -42,15 +43,6 @@ class Timing:
         return Timing(self.frames + other.frames, self.steps + other.steps,
                       self.tracker_s + other.tracker_s, self.appearance_s + other.appearance_s,
                       self.interrupted or other.interrupted)
-
-
-def _progress(done, total, timing, stream):
-    if stream is None:
-        return
-    every = max(1, total // 10)
-    if done == total or done % every == 0 or stream.isatty():
-        end = "\n" if done == total or not stream.isatty() else "\r"
-        print(f"  frame {done}/{total}  {timing.fps:8.0f} stream-frames/s", end=end, file=stream)
 
 
 def _collect(acc, outputs, sequences):
@@ -87,13 +79,14 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
     """
     began = time.perf_counter()
-    features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg)
-    timing = Timing(appearance_s=time.perf_counter() - began)
+    features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)
+    timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
     tracker = Tracker.from_config(cfg, len(sequences), feature_dim=feature_dim, cue_dim=cue_dim,
                                   devices=devices)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
     acc = [[] for _ in sequences]
+    shown = Progress("tracking", steps, progress, unit="frame")
     with StopOnInterrupt() as stop:
         for k in range(steps):
             if stop.requested:
@@ -106,7 +99,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
             timing.steps += 1
             timing.frames += int(active.sum())
             _collect(acc, out, sequences)
-            _progress(k + 1, steps, timing, progress)
+            shown.update(k + 1)
+    shown.close()
     start = time.perf_counter()
     _collect(acc, tracker.finish(), sequences)
     timing.tracker_s += time.perf_counter() - start

@@ -15,6 +15,7 @@ from mptjax import __version__, config
 from mptjax.io.atomic import write_json, write_text
 from mptjax.io.sequence import SequenceError
 
+METRICS = "metrics.json"   # where a run directory's metrics live (``read_metrics``)
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "numpy", "scipy", "opencv-python-headless", "pyyaml")
 
 
@@ -67,6 +68,28 @@ def read_run(run_dir) -> dict:
         raise SequenceError(f"{run_dir}: not a run directory (no run.json)") from None
     except json.JSONDecodeError as err:
         raise SequenceError(f"{path}: not valid JSON: {err}") from None
+
+
+def read_metrics(run_dir, record: dict | None = None) -> dict | None:
+    """A run directory's metrics: RUN/metrics.json (what `track --eval` wrote, or what
+    `mptjax eval RUN --json RUN/metrics.json` wrote over it), else run.json's; None if neither."""
+    path = Path(run_dir) / METRICS
+    if path.is_file():
+        try:
+            return json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise SequenceError(f"{path}: not readable metrics: {err}") from None
+    return (record if record is not None else read_run(run_dir)).get("metrics")
+
+
+def same_results(run_dir, other_dir, record: dict) -> list[str]:
+    """The sequences of ``record`` whose result files differ between the two run directories."""
+    return [name for name in record.get("sequences", {})
+            if _bytes(Path(run_dir) / f"{name}.txt") != _bytes(Path(other_dir) / f"{name}.txt")]
+
+
+def _bytes(path: Path) -> bytes | None:
+    return path.read_bytes() if path.is_file() else None
 
 
 def run_summary(record: dict) -> dict:

@@ -7,6 +7,7 @@ import dataclasses
 import itertools
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import TextIO
 
@@ -20,9 +21,10 @@ from mptjax.distributed import track_groups
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.atomic import write_json
+from mptjax.io.rundir import claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
 from mptjax.pipeline import Timing, track_sequences
-from mptjax.records import read_run, run_summary, track_summary, write_run_record
+from mptjax.records import METRICS, read_metrics, read_run, run_summary, same_results, track_summary, write_run_record
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +83,21 @@ def load_sequences(spec: RunSpec, out_dir: Path,
     return seqs, detection_timing
 
 
+def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
+    """One line for a sequence without detections, or whose detections the score threshold
+    removes: still a valid run, but one whose metrics would say nothing."""
+    for s in seqs:
+        d = s.detections
+        scores = d.scores[(d.frames >= s.first_frame) & (d.frames <= s.last_frame)]
+        if not len(scores):
+            warnings.warn(f"{s.name}: no detections in frames {s.first_frame}-{s.last_frame}: "
+                          "nothing to track", stacklevel=2)
+        elif scores.max() < cfg.detections.lowest_kept:
+            warnings.warn(f"{s.name}: none of its {len(scores)} detections scores >= "
+                          f"{cfg.detections.lowest_kept:g} (the highest: {scores.max():g}): nothing to track; "
+                          "see detections.min_confidence", stacklevel=2)
+
+
 def _track(seqs, cfg: Config, spec: RunSpec, progress) -> tuple[dict, Timing]:
     """Track as the spec says: one batch here, or in groups here or on a Ray cluster."""
     if spec.group_size is not None or spec.ray_address:
@@ -92,16 +109,23 @@ def _track(seqs, cfg: Config, spec: RunSpec, progress) -> tuple[dict, Timing]:
 
 
 def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO | None = None,
-              command: list[str] | None = None) -> dict:
+              command: list[str] | None = None, overwrite: bool = False) -> dict:
     """Track ``spec``'s sources with ``cfg`` and write a run directory; returns the run record.
 
     Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json, OUT/summary.json and, with
     ``spec.score`` and ground truth present, OUT/metrics.json (scored from the written files).
     With a detector, OUT/<sequence>.det.txt keeps the detections. A run stopped by Ctrl-C
-    writes its partial results and says so in run.json, unscored.
+    writes its partial results and says so in run.json, unscored. OUT is held for the run
+    (``io.rundir.claim``): a folder with another run's results is refused unless
+    ``overwrite``, which removes exactly that run's files first.
     """
-    out_dir = Path(out_dir)
+    with claim(out_dir, overwrite):
+        return _write_run(spec, cfg, Path(out_dir), progress, command)
+
+
+def _write_run(spec, cfg, out_dir, progress, command):
     seqs, detection_timing = load_sequences(spec, out_dir, progress)
+    warn_if_nothing_to_track(seqs, cfg)
     start = time.perf_counter()
     results, timing = _track(seqs, cfg, spec, progress)
     face_record = restore_sequences(seqs, results) if spec.faces else None
@@ -127,7 +151,7 @@ def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO 
                    s.first_frame, s.last_frame) for s in seqs if s.gt_path is not None]
         if scored:
             record["metrics"] = score_tables(scored)
-            write_json(out_dir / "metrics.json", record["metrics"])
+            write_json(out_dir / METRICS, record["metrics"])
     write_run_record(out_dir, cfg, command or sys.argv, **record)
     return record
 
@@ -142,13 +166,35 @@ def _timing_record(timing: Timing, wall: float, seqs, detection_timing) -> dict:
     return out
 
 
-def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = None) -> tuple[dict, dict]:
+@dataclasses.dataclass(frozen=True)
+class Rerun:
+    """What a rerun found: the metrics of both runs (None where the old run has none) and the
+    sequences whose result files differ."""
+
+    old_metrics: dict | None
+    new_metrics: dict | None
+    differing_results: list[str]
+
+    @property
+    def same(self) -> bool:
+        """Identical metrics where the old run has them, else identical result files."""
+        if self.old_metrics is not None:
+            return self.old_metrics == self.new_metrics
+        return not self.differing_results
+
+
+def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = None,
+          overwrite: bool = False) -> Rerun:
     """Track a run directory's sources again as they ran (its spec) with its resolved config,
-    into ``out_dir``. Returns (old record, new record)."""
+    into ``out_dir``, and compare: the metrics (RUN/metrics.json) when it has them, the result
+    files always."""
     old = read_run(run_dir)
     cfg = config.load(Path(run_dir) / "config.yaml")
-    new = track_run(RunSpec.from_record(old), cfg, out_dir, progress=progress, command=sys.argv)
-    return old, new
+    spec = RunSpec.from_record(old)
+    old_metrics = read_metrics(run_dir, old)
+    new = track_run(dataclasses.replace(spec, score=spec.score or old_metrics is not None), cfg, out_dir,
+                    progress=progress, command=sys.argv, overwrite=overwrite)
+    return Rerun(old_metrics, new.get("metrics"), same_results(run_dir, out_dir, old))
 
 
 def grid(items: list[str]) -> list[list[str]]:
@@ -177,15 +223,15 @@ def sweep_run_name(k: int, overrides: list[str]) -> str:
 
 
 def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_items: list[str],
-          out_dir: Path | str, progress: TextIO | None = None) -> list[dict]:
+          out_dir: Path | str, progress: TextIO | None = None, overwrite: bool = False) -> list[dict]:
     """Track and score ``spec`` once per combination of ``grid_items`` (on top of the config
     file and overrides), into OUT/<k>_<values>/; writes OUT/sweep.json and returns its rows:
     [{"overrides", "metrics" (combined), "tracker_fps"}]."""
     spec = dataclasses.replace(spec, score=True)
     combos, rows = grid(grid_items), []
-    for k, combo in enumerate(combos):
-        cfg = config.load(config_path, overrides + combo)
-        record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo))
+    cfgs = [config.load(config_path, overrides + combo) for combo in combos]   # every one valid first
+    for k, (combo, cfg) in enumerate(zip(combos, cfgs)):
+        record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite)
         if "metrics" not in record:
             raise SequenceError("sweep needs ground truth (SEQ_DIR/gt/gt.txt) to score")
         rows.append({"overrides": combo, "metrics": record["metrics"]["COMBINED"],

@@ -104,6 +104,8 @@ def load(schema, path=None, overrides=(), defaults=None):
             loaded = yaml.safe_load(path.read_text()) or {}
         except OSError as err:
             raise ConfigError(f"cannot read config {path}: {err.strerror}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{path}: not a text file (a YAML config is UTF-8 text)") from None
         except yaml.YAMLError as err:
             raise ConfigError(f"{path}: not valid YAML: {err}") from None
         data = _merge(data, loaded, where)

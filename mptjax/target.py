@@ -56,7 +56,9 @@ def trajectory_csv(rows: np.ndarray) -> str:
 
 def trajectory_json(track_id: int, rows: np.ndarray, **extra) -> str:
     """Rows [N, 7] of one track as JSON: {"id", **extra, "rows": [{frame, id, x, ...}]}."""
-    body = {"id": track_id, **extra, "rows": [dict(zip(FIELDS, map(float, r), strict=True)) for r in rows]}
+    body = {"id": int(track_id), **extra,
+            "rows": [{k: int(v) if k in ("frame", "id") else float(v) for k, v in zip(FIELDS, r, strict=True)}
+                     for r in rows]}
     return json.dumps(body, indent=1) + "\n"
 
 

@@ -7,13 +7,15 @@ crash or Ctrl-C never leaves a truncated video behind.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
+from typing import TextIO
 
 import cv2
 import numpy as np
 
+from mptjax.io.atomic import temporary
 from mptjax.io.frames import FrameSource, FrameSourceError
+from mptjax.io.progress import Progress
 
 
 def colour_of(track_id: int) -> tuple[int, int, int]:
@@ -41,15 +43,16 @@ def draw_frame(image: np.ndarray, rows: np.ndarray, history: np.ndarray, number:
 
 
 def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, first: int, last: int,
-                          trail_seconds: float = 2.0) -> int:
+                          trail_seconds: float = 2.0, progress: TextIO | None = None) -> int:
     """Writes frames first..last with `rows` drawn on them as an MJPG AVI; returns frames written."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fps = source.frame_rate()
     trail = max(1, round(trail_seconds * fps))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".avi", dir=path.parent)
+    fd, tmp = temporary(path)
     os.close(fd)
     writer, written = None, 0
+    shown = Progress(f"writing {path.name}", last - first + 1, progress)
     try:
         for number, image in source.frames(first, last):
             if writer is None:
@@ -61,6 +64,8 @@ def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, fir
             past = rows[(rows[:, 0] <= number) & (rows[:, 0] > number - trail)]
             writer.write(draw_frame(image, now, past, number))
             written += 1
+            shown.update(written)
+        shown.close()
         if writer is not None:
             writer.release()
             writer = None

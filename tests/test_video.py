@@ -85,12 +85,14 @@ def test_video_out_plays_and_target_follows_one_person(tmp_path, mot15, pets_vid
     rows = mot.read_results(out / "PETS09-S2L1.txt")
     x, y, w, h = rows[rows[:, 0] == 20][0, 2:6]
     click = f"{x + w / 2:.0f},{y + h / 2:.0f}@20"
-    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", click]) == 0
+    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--overwrite",
+                 "--target", click]) == 0
     picked = json.loads((out / "PETS09-S2L1.target.json").read_text())
     assert picked["id"] == int(rows[rows[:, 0] == 20][0, 1])
     assert {r["id"] for r in picked["rows"]} == {picked["id"]} and len(picked["rows"]) > 5
     assert (out / "PETS09-S2L1.target.csv").read_text().startswith("frame,id,x,y,w,h,score\n")
-    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", "2,2@20"]) == 2
+    assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--overwrite",
+                 "--target", "2,2@20"]) == 2
     assert "no tracked person there" in capsys.readouterr().err
     assert main(["track", pets, "--frames", "1-30", "--out", str(out), "--quiet", "--target", "oops"]) == 2
     assert "expected X,Y@FRAME" in capsys.readouterr().err

@@ -74,3 +74,25 @@ def test_server_answers_bad_requests_and_stays_on_loopback(served):
         assert err.value.code == status
     meta = json.loads(urllib.request.urlopen(url + "meta.json").read())
     assert (meta["first"], meta["last"], meta["width"], meta["height"]) == (1, 15, 768, 576)
+
+
+def test_server_refuses_other_host_names_and_says_when_a_port_is_taken(served, mot15, pets_video, tmp_path,
+                                                                        capsys):
+    # DNS rebinding: a page on another name pointed at 127.0.0.1 sends its own Host header.
+    url, _ = served
+    for host, status in (("evil.example:80", 403), (url.split("//")[1].rstrip("/"), 200)):
+        request = urllib.request.Request(url + "meta.json", headers={"Host": host})
+        if status == 200:
+            assert urllib.request.urlopen(request).status == 200
+        else:
+            with pytest.raises(urllib.error.HTTPError) as err:
+                urllib.request.urlopen(request)
+            assert err.value.code == 403
+    from mptjax.cli import main
+
+    port = url.rstrip("/").rsplit(":", 1)[1]
+    results = str(tmp_path / "run" / "PETS09-S2L1.txt")
+    for argv, message in ((["--port", port], f"port {port} on 127.0.0.1 is in use: pass --port"),
+                          (["--port", "70000"], "a port is 0-65535")):
+        assert main(["view", results, str(pets_video), "--frames", "1-3", *argv]) == 2
+        assert message in capsys.readouterr().err

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TextIO
 
 import jax.numpy as jnp
 import numpy as np
@@ -19,6 +20,7 @@ from mptjax.appearance.train import _embed_apply, load_reid_weights
 from mptjax.core import cues
 from mptjax.core.state import padded_size
 from mptjax.io.frames import FrameSource
+from mptjax.io.progress import Progress
 
 BUILTIN_WEIGHTS = Path(__file__).parent / "weights" / "reid_pets09.msgpack"
 
@@ -39,7 +41,7 @@ def reid_variables(name: str) -> dict:
 
 def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarray, wanted: np.ndarray,
                         first: int, last: int, variables: dict | None, with_cues: bool,
-                        timing: dict | None = None) -> np.ndarray:
+                        timing: dict | None = None, progress: TextIO | None = None) -> np.ndarray:
     """Rows [N, F + C] for detections (frames [N], tlwh [N, 4], wanted [N] bool).
 
     F = 128 with `variables` (re-ID weights), else 0; C = CUE_DIM with `with_cues`, else 0.
@@ -48,7 +50,9 @@ def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarra
     width = (128 if variables is not None else 0) + (cues.CUE_DIM if with_cues else 0)
     out = np.zeros((len(frames), width), np.float32)
     spent = 0.0
+    shown = Progress(f"appearance of {source.name}", last - first + 1, progress)
     for number, image in source.frames(first, last):
+        shown.update(number - first + 1)
         rows = np.flatnonzero((frames == number) & wanted)
         if len(rows) == 0:
             continue
@@ -67,6 +71,7 @@ def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarra
             parts.append(cues.describe(crops, jnp.asarray(boxes), mask))
         out[rows] = np.asarray(jnp.concatenate(parts, axis=1))[: len(rows)]
         spent += time.perf_counter() - start
+    shown.close()
     if timing is not None:
         timing["embed_s"] = timing.get("embed_s", 0.0) + spent
     return out

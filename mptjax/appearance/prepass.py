@@ -22,7 +22,7 @@ class AppearanceParams:
     reid_weights: str = ""
 
 
-def appearance_inputs(sequences, cfg):
+def appearance_inputs(sequences, cfg, progress=None):
     """Per sequence the feature rows [N, F + C] the config asks for, or None; and (F, C).
 
     Re-ID features come from the det files, or from the frames with ``appearance.reid_weights``;
@@ -61,7 +61,7 @@ def appearance_inputs(sequences, cfg):
             wanted = (d.scores >= cfg.detections.lowest_kept) & (d.frames >= s.first_frame) \
                 & (d.frames <= s.last_frame)
             parts.append(describe.describe_detections(s.images, d.frames, d.tlwh, wanted, s.first_frame,
-                                                      s.last_frame, variables, with_cues))
+                                                      s.last_frame, variables, with_cues, progress=progress))
         rows.append(np.concatenate(parts, axis=1).astype(np.float32))
     cue_dim = CUE_DIM if with_cues else 0
     return rows, rows[0].shape[1] - cue_dim, cue_dim

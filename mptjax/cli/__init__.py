@@ -14,7 +14,9 @@ handler; handlers parse, call the library and print.
 
 import argparse
 import sys
+import warnings
 
+from mptjax import __version__
 from mptjax.appearance.describe import AppearanceError
 from mptjax.cli import demo, detect, reproduce, score, track, train, view
 from mptjax.config import ConfigError
@@ -22,15 +24,19 @@ from mptjax.detect import ImageError, WeightsError
 from mptjax.detect.graphdef import GraphDefError
 from mptjax.distributed import ClusterError
 from mptjax.eval.data import EvalInputError
+from mptjax.io.atomic import OutputError
 from mptjax.io.frames import FrameSourceError
 from mptjax.io.mot import MotFormatError
+from mptjax.io.rundir import RunDirError
 from mptjax.io.sequence import SequenceError
 from mptjax.runtime import use_compilation_cache, use_synchronous_cpu_dispatch
 from mptjax.target import TargetError
+from mptjax.viewer.server import ViewerError
 
 # Errors in what the user gave (files, arguments, environment): one line, exit 2.
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError, WeightsError,
-               GraphDefError, FrameSourceError, ImageError, AppearanceError, TargetError)
+               GraphDefError, FrameSourceError, ImageError, AppearanceError, TargetError, RunDirError,
+               OutputError, ViewerError)
 
 COMMAND_GROUPS = (demo, track, reproduce, view, detect, score, train)
 
@@ -68,11 +74,40 @@ def main(argv=None) -> int:
         return stop.code
     use_synchronous_cpu_dispatch()
     use_compilation_cache()
+    default_format = warnings.formatwarning
+    warnings.formatwarning = _warning_line(args.command)
+    try:
+        return _run(args)
+    finally:
+        warnings.formatwarning = default_format
+
+
+def _run(args) -> int:
     try:
         return args.func(args)
     except USER_ERRORS as err:
         print(f"mptjax {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        if err.filename is None:
+            _report_bug(args.command)
+            raise
+        # A path of the user's that the OS refused (read-only, a file in the way, disk full).
+        print(f"mptjax {args.command}: error: {err.filename}: {err.strerror or err}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"mptjax {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception:
+        _report_bug(args.command)
+        raise
+
+
+def _report_bug(command):
+    print(f"mptjax {__version__}: unexpected error in `mptjax {command}`: a bug; please report it "
+          "with the traceback below", file=sys.stderr)
+
+
+def _warning_line(command):
+    """Warnings as one line each, `mptjax track: warning: ...` (no source line)."""
+    return lambda message, category, filename, lineno, line=None: f"mptjax {command}: warning: {message}\n"

@@ -32,12 +32,19 @@ def add_config(p):
                    help="override a config value, e.g. --set tracker.max_age=40 (repeatable)")
 
 
+def add_overwrite(p):
+    p.add_argument("--overwrite", action="store_true", help="replace the results of a run that was "
+                   "written to --out before (removes exactly that run's files; without it such a "
+                   "folder is refused)")
+
+
 def add_run(p):
     """What every command that tracks sequence folders takes."""
     p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
                    help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt); `track` also "
                    "takes video files and image folders (people found by --detector)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    add_overwrite(p)
     add_config(p)
     p.add_argument("--frames", type=frames, help="track only frames FIRST-LAST (e.g. 1-397)")
 

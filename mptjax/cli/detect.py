@@ -7,12 +7,15 @@ from pathlib import Path
 
 from mptjax.cli import args as common
 from mptjax.detect import DETECTORS, WeightsError, detector_for_weights, load_detector
+from mptjax.io.atomic import check_writable
 from mptjax.io.frames import open_source
+from mptjax.io.progress import Progress
 
 
 def cmd_detect(args):
-    from mptjax.detect.run import detect_frames, write_det_file
+    from mptjax.detect.run import detect_frames, detection_count, write_det_file
 
+    check_writable(args.out)              # before the first frame is decoded
     source = open_source(args.source, video=args.video)
     first, last = args.frames or (1, None)
     detector = load_detector(args.detector or detector_for_weights(args.weights), tiles=args.tiles,
@@ -21,23 +24,23 @@ def cmd_detect(args):
     timing = {}
     rows = detect_frames(detector, source, first, last, batch_size=args.batch, timing=timing)
     if not args.quiet:
-        rows = _with_progress(rows, timing)
+        rows = _with_progress(rows, Progress(f"detecting {source.name}", detection_count(source, first, last)))
     count = write_det_file(args.out, rows, min_score=args.min_score or 0.0)
     frames = timing.get("frames", 0)
     fps = frames / max(timing.get("detect", 0.0), 1e-9)
     print(f"{source.name}: {frames} frames, {count} detections -> {args.out} "
           f"({fps:.1f} frames/s detecting, JIT compilation included)")
+    if last is not None and timing.get("last_frame", last) < last:
+        print(f"frames {first}-{last} asked, but {source.name} ends at frame {timing['last_frame']}: "
+              f"detected {first}-{timing['last_frame']} ({frames} frames)", file=sys.stderr)
     return 0
 
 
-def _with_progress(rows, timing):
-    for row in rows:
-        frames = timing.get("frames", 0)
-        if frames and row[0] % 25 == 0:
-            fps = frames / max(timing.get("detect", 0.0) + timing.get("decode", 0.0), 1e-9)
-            print(f"\rframe {row[0]}  {fps:.1f} frames/s", end="", file=sys.stderr, flush=True)
+def _with_progress(rows, shown):
+    for done, row in enumerate(rows, 1):
+        shown.update(done)
         yield row
-    print(file=sys.stderr)
+    shown.close()
 
 
 def cmd_weights(args):

@@ -11,21 +11,23 @@ from mptjax.io.sequence import SequenceError
 
 
 def cmd_rerun(args):
-    old, new = runs.rerun(args.run_dir, args.out, progress=None if args.quiet else sys.stderr)
-    if "metrics" not in old:
-        print(f"re-ran {args.run_dir} into {args.out} (it has no metrics to compare)")
-        return 0
-    same = old["metrics"] == new["metrics"]
-    print(format_table(new["metrics"]))
-    print(f"metrics {'identical to' if same else 'DIFFER from'} {args.run_dir}")
-    return 0 if same else 1
+    found = runs.rerun(args.run_dir, args.out, progress=None if args.quiet else sys.stderr,
+                       overwrite=args.overwrite)
+    if found.old_metrics is None:
+        differ = ", ".join(found.differing_results)
+        print(f"{args.run_dir} has no metrics: compared the result files, "
+              + (f"which DIFFER for {differ}" if differ else "identical"))
+        return 0 if found.same else 1
+    print(format_table(found.new_metrics))
+    print(f"metrics {'identical to' if found.same else 'DIFFER from'} {args.run_dir}")
+    return 0 if found.same else 1
 
 
 def cmd_report(args):
     rows = []
     for run_dir in args.run_dirs:
         record = records.read_run(run_dir)
-        metrics = record.get("metrics")
+        metrics = records.read_metrics(run_dir, record)
         if not metrics:
             raise SequenceError(f"{run_dir}: no metrics (track with --eval)")
         rows.append((str(run_dir), metrics["COMBINED"], record["timing"]["tracker_fps"]))
@@ -35,7 +37,8 @@ def cmd_report(args):
 
 def cmd_sweep(args):
     spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames)
-    rows = runs.sweep(spec, args.config, args.overrides, args.grid, args.out, progress=sys.stderr)
+    rows = runs.sweep(spec, args.config, args.overrides, args.grid, args.out, progress=sys.stderr,
+                      overwrite=args.overwrite)
     print(format_report([(" ".join(r["overrides"]), r["metrics"], r["tracker_fps"]) for r in rows]))
     return 0
 
@@ -47,6 +50,7 @@ def register(sub):
                        "1 when they differ.")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
     p.add_argument("--out", type=Path, required=True)
+    common.add_overwrite(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_rerun)
 

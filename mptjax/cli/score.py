@@ -10,10 +10,12 @@ from mptjax.eval.data import BENCHMARKS
 from mptjax.eval.detection import score_frame_range
 from mptjax.eval.evaluate import score_results_folder
 from mptjax.io import mot
-from mptjax.io.atomic import write_json, write_text
+from mptjax.io.atomic import check_writable, write_json, write_text
 
 
 def cmd_eval(args):
+    if args.json:
+        check_writable(args.json, "--json")
     metrics = score_results_folder(args.results, args.gt, args.seqs, args.frames, args.benchmark)
     print(format_table(metrics))
     if args.json:
@@ -22,6 +24,8 @@ def cmd_eval(args):
 
 
 def cmd_eval_det(args):
+    if args.json:
+        check_writable(args.json, "--json")
     dets, gt = mot.read_detections(args.detections), mot.read_ground_truth(args.gt)
     scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, *(args.frames or (1, None)),
                                score_threshold=args.score_threshold)

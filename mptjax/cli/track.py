@@ -7,6 +7,7 @@ from mptjax import config, runs
 from mptjax.cli import args as common
 from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
+from mptjax.io.atomic import check_writable
 from mptjax.io.sequence import SequenceError
 from mptjax.runtime import use_one_cpu_core
 from mptjax.target import parse_target
@@ -14,6 +15,10 @@ from mptjax.target import parse_target
 
 def _detector_spec(args):
     """The DetectorSpec the arguments ask for, or None to read det/det.txt."""
+    for d in args.seq_dirs:
+        if (Path(d) / "det").is_dir() and not (Path(d) / "seqinfo.ini").is_file() and not args.detector:
+            raise SequenceError(f"{d}: no seqinfo.ini ({Path(d) / 'seqinfo.ini'}), which a MOTChallenge "
+                                "sequence folder needs (or pass --detector to detect in its frames)")
     raw_frames = any(Path(d).exists() and not (Path(d) / "seqinfo.ini").is_file() for d in args.seq_dirs)
     if not (args.detector or args.detect_every != 1 or args.tiles or raw_frames or args.weights):
         return None
@@ -29,6 +34,8 @@ def cmd_track(args):
         raise SequenceError("--target and --video-out take one SEQ_DIR / video")
     if args.target:
         parse_target(args.target)    # a malformed target fails now, not after tracking
+    if args.video_out:
+        check_writable(args.video_out, "--video-out")
     detector = _detector_spec(args)
     video_defaults = config.VIDEO_DEFAULTS if detector is not None and args.config is None else None
     cfg = config.load(args.config, args.overrides + (["linking.enabled=true"] if args.link else []),
@@ -38,7 +45,8 @@ def cmd_track(args):
                         shard=args.shard, score=args.eval)
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
-    record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr)
+    record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr,
+                            overwrite=args.overwrite)
     t = record["timing"]
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
           f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
@@ -70,7 +78,7 @@ def _target_and_video(args, record):
         rows = found.rows if args.target else target_mode.result_rows(args.out, name)
         first, last = entry["frames"]
         count = viz.write_annotated_video(args.video_out, open_source(args.seq_dirs[0], video=args.video),
-                                          rows, first, last)
+                                          rows, first, last, progress=None if args.quiet else sys.stderr)
         print(f"annotated video: {count} frames -> {args.video_out}", file=sys.stderr)
 
 
@@ -81,7 +89,7 @@ def cmd_batch(args):
           f"{where}", file=sys.stderr)
     spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames, group_size=args.group_size,
                         ray_address=args.ray, score=args.eval)
-    record = runs.track_run(spec, cfg, args.out)
+    record = runs.track_run(spec, cfg, args.out, overwrite=args.overwrite)
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/", file=sys.stderr)
     if "metrics" in record:
         print(format_table(record["metrics"]))

@@ -17,6 +17,7 @@ from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.frames import FrameSource, open_source
 from mptjax.io.interrupt import StopOnInterrupt
+from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence, SequenceError
 
 
@@ -105,6 +106,13 @@ def write_det_file(path: Path, rows: Iterator[tuple[int, np.ndarray, np.ndarray]
     return len(lines)
 
 
+def detection_count(source: FrameSource, first: int, last: int | None, every: int = 1) -> int | None:
+    """How many frames detecting frames first..last, every `every`-th, will take (None: unknown)."""
+    length = source.length()
+    end = last if length is None else min(last or length, length)
+    return None if end is None else max(0, (end - first) // every + 1)
+
+
 def write_detections(path: Path, dets: mot.Detections) -> None:
     """A ``mot.Detections`` as a det.txt, atomically."""
     lines = [line for f in np.unique(dets.frames) for line in
@@ -125,6 +133,7 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
     """
     timing = {} if timing is None else timing
     numbers, boxes, scores = [], [], []
+    shown = Progress(f"detecting {source.name}", detection_count(source, first, last, detect_every), progress)
 
     def so_far():
         if not numbers:
@@ -139,9 +148,7 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
                 boxes.append(tlwh.astype(float).reshape(-1, 4))
                 scores.append(score.astype(float))
                 done = timing.get("frames", 0)
-                if progress is not None and len(numbers) % 25 == 0:
-                    fps = len(numbers) / max(timing.get("decode", 0.0) + timing.get("detect", 0.0), 1e-9)
-                    print(f"  detecting {source.name}: frame {number}  {fps:.1f} frames/s", file=progress)
+                shown.update(len(numbers))
                 if stop.requested and len(numbers) == done:   # a whole batch is in: stop here
                     timing["interrupted"] = True
                     timing["last_frame"] = number
@@ -150,6 +157,7 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
             reached = f"after frame {first + (len(numbers) - 1) * detect_every}" if numbers else "at the start"
             raise DetectionFailed(f"{source.name}: detection failed {reached}: {type(error).__name__}: {error}",
                                   so_far()) from error
+    shown.close()
     if not numbers:
         raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
     length = timing["last_frame"]

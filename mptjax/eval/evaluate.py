@@ -1,5 +1,6 @@
 """Score sequences and combine them the way MOTChallenge (TrackEval) does."""
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,7 +74,19 @@ def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
 
 def score_tables(tables, benchmark="auto"):
     """tables: [(name, gt, results, first, last)] -> metrics on frames first..last of each
-    (both tables cropped and renumbered so that ``first`` is frame 1)."""
+    (both tables cropped and renumbered so that ``first`` is frame 1).
+
+    Frames scored outside the ground truth's frame range, or an empty ground truth, are
+    scored as MOTChallenge would (every box there a false positive) with a warning."""
+    for name, gt, _, first, last in tables:
+        if not len(gt):
+            warnings.warn(f"{name}: the ground truth is empty: every tracked box counts as a false "
+                          "positive", stacklevel=2)
+        elif first < gt[:, 0].min() or last > gt[:, 0].max():
+            low, high = int(gt[:, 0].min()), int(gt[:, 0].max())
+            warnings.warn(f"{name}: scoring frames {first}-{last}, but the ground truth covers frames "
+                          f"{low}-{high}: every box outside counts as a false positive (--frames {low}-{high} "
+                          "scores only those)", stacklevel=2)
     inputs = [SequenceInput(name, crop_frames(gt, first, last), crop_frames(res, first, last),
                             last - first + 1) for name, gt, res, first, last in tables]
     return evaluate_sequences(inputs, benchmark=benchmark)

@@ -1,19 +1,51 @@
 """Atomic file writes: write a temporary file beside the target, then rename over it.
 
-A crash or Ctrl-C mid-write leaves the old file (or none), never a half-written one.
+A crash or Ctrl-C mid-write leaves the old file (or none), never a half-written one; the
+temporaries of a killed process are named so that ``stale_temporaries`` finds them. Files
+get the mode the umask gives (0644 under the usual 022), as ``open`` would.
 """
 
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
+
+# .<target name>.<8 random characters>.tmp<the target's suffix>: the suffix kept last for
+# writers that choose a format by it (OpenCV's video writer).
+_TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp(\.[A-Za-z0-9]+)?$")
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where the OS says it (Linux)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def temporary(path: Path) -> tuple[int, str]:
+    """(fd, name) of a new temporary file beside ``path``, with the mode a new file gets."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    os.chmod(tmp, 0o666 & ~_umask())
+    return fd, tmp
+
+
+def stale_temporaries(folder: Path) -> list[Path]:
+    """Temporaries of this module's writers left in ``folder`` by a process that was killed."""
+    return [p for p in Path(folder).iterdir() if p.is_file() and _TEMPORARY.match(p.name)]
 
 
 def write_bytes(path, data):
     """Atomically replace ``path`` with ``data`` (bytes). Creates parent folders."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temporary(path)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -33,3 +65,23 @@ def write_text(path, text):
 def write_json(path, data):
     """Atomically replace ``path`` with ``data`` as indented JSON (NumPy scalars as floats)."""
     write_text(path, json.dumps(data, indent=2, sort_keys=False, default=float) + "\n")
+
+
+class OutputError(ValueError):
+    """An output path that cannot be written; the message names it and says why."""
+
+
+def check_writable(path, what: str = "--out") -> Path:
+    """Fail now, naming ``path``, if a file cannot be written there (before any long work):
+    a folder in the way, a file above it, or a folder that is not writable."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{what} {path}: is a folder; name a file")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{what} {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{what} {path}: {parent} is not writable")
+    return path

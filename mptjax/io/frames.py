@@ -8,6 +8,7 @@ of its `seqinfo.ini`) when present, else the video passed as `video`.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -61,6 +62,16 @@ class FrameSource:
                 raise FrameSourceError(f"{path}: not a readable image")
             yield number, image
 
+    def length(self) -> int | None:
+        """Frames in the source: the images, or what the video's container says (None if it
+        does not say)."""
+        if self.video is None:
+            return len(self.images)
+        capture = cv2.VideoCapture(str(self.video))
+        count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        capture.release()
+        return count or None
+
     def frame_rate(self, default: float = 25.0) -> float:
         """Frames per second of a video (as its container says), else `default`."""
         if self.video is None:
@@ -76,12 +87,15 @@ def _video_frames(path: Path, first: int, last: int | None):
     if not capture.isOpened():
         raise FrameSourceError(f"{path}: not a readable video")
     try:
-        number = 0
+        number, expected = 0, int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         while last is None or number < last:
             ok, image = capture.read()
             if not ok:
                 if number == 0:
                     raise FrameSourceError(f"{path}: no frame could be decoded")
+                if number < expected:
+                    warnings.warn(f"{path}: decoding stopped after frame {number}, but the container says "
+                                  f"{expected} frames (a truncated or damaged file?)", stacklevel=2)
                 return
             number += 1
             if number >= first:
@@ -97,13 +111,17 @@ def _image_files(folder: Path) -> tuple[Path, ...]:
 def open_source(source: str | Path, video: str | Path | None = None) -> FrameSource:
     """A video file, an image folder, or a sequence folder (img1/ or `video`)."""
     source = Path(source)
+    sequence = source.is_dir() and any((source / p).exists() for p in ("seqinfo.ini", "det", "img1"))
+    if video is not None and not sequence and source.exists():
+        raise FrameSourceError(f"--video {video}: names the frames of a sequence folder without img1/, but "
+                               f"{source} is {'a video file' if source.is_file() else 'not a sequence folder'}")
     if source.is_file():
         if source.suffix.lower() not in VIDEO_SUFFIXES:
             raise FrameSourceError(f"{source}: not a video file (expected one of {', '.join(VIDEO_SUFFIXES)})")
         return FrameSource(source.stem, video=source)
     if not source.is_dir():
         raise FrameSourceError(f"{source}: no such file or folder")
-    if (source / "seqinfo.ini").is_file() or (source / "det").is_dir() or (source / "img1").is_dir():
+    if sequence:
         im_dir = "img1"
         if (source / "seqinfo.ini").is_file():
             im_dir = read_seqinfo(source / "seqinfo.ini").im_dir

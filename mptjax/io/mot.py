@@ -11,6 +11,7 @@ Deep SORT's ``.npy`` detection files (N x (10 + F)) are read too. Every reader r
 """
 
 import configparser
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,7 +64,7 @@ def _parse_rows(path, min_columns, fields):
     """Read a comma-separated numeric table [N, C]; precise errors for bad lines."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")    # a byte-order mark is not a field
     except OSError as err:
         raise MotFormatError(f"cannot read {path}: {err.strerror}") from None
     except UnicodeDecodeError:
@@ -140,6 +141,10 @@ def read_detections(path):
     _check_rows(path, table, DET_FIELDS)
     order = np.argsort(table[:, 0], kind="stable")
     table = table[order]
+    repeats = len(table) - len(np.unique(table, axis=0)) if len(table) else 0
+    if repeats:
+        warnings.warn(f"{path}: {repeats} detection row(s) repeat an earlier row exactly; each copy "
+                      "can start a track of its own (kept as they are)", stacklevel=2)
     features = table[:, 10:] if table.shape[1] > 10 else None
     return Detections(table[:, 0].astype(np.int64), table[:, 2:6], table[:, 6], features)
 

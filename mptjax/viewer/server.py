@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import tempfile
 import threading
@@ -25,6 +26,10 @@ from mptjax.rows import ROW_WIDTH
 from mptjax.target import trajectory, trajectory_csv, trajectory_json
 
 PAGE = Path(__file__).with_name("page.html")
+
+
+class ViewerError(ValueError):
+    """The viewer cannot serve (a bad or busy port); the message says what to do."""
 
 
 class Viewer:
@@ -74,6 +79,11 @@ class Viewer:
                 self.wfile.write(body)
 
             def do_GET(self):  # the name http.server dispatches to
+                # A page elsewhere may point a name it controls at 127.0.0.1 (DNS rebinding):
+                # answer only requests addressed to this server by its loopback names.
+                port = viewer.httpd.server_address[1]
+                if self.headers.get("Host") not in (f"127.0.0.1:{port}", f"localhost:{port}"):
+                    return self._send(b"forbidden: unexpected Host header", "text/plain", 403)
                 url = urlparse(self.path)
                 if url.path == "/":
                     return self._send(PAGE.read_bytes(), "text/html; charset=utf-8")
@@ -99,7 +109,14 @@ class Viewer:
                     return self._send(body, mime, name=f"{viewer.source.name}-track{track_id}.{kind}")
                 return self._send(b"not found", "text/plain", 404)
 
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        if not 0 <= port <= 65535:
+            raise ViewerError(f"--port {port}: a port is 0-65535 (0 picks a free one)")
+        try:
+            self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        except OSError as err:
+            if err.errno == errno.EADDRINUSE:
+                raise ViewerError(f"port {port} on 127.0.0.1 is in use: pass --port N (0 picks a free one)") from None
+            raise
         threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
         return f"http://127.0.0.1:{self.httpd.server_address[1]}/"
 

@@ -1,0 +1,229 @@
+"""Bad input and faults, as a user meets them through the command line: each gives one line
+that says what is wrong (exit 2) or a warning, never a traceback, and leaves no file
+half-written, stale or mixed with another run's."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from mptjax.cli import main
+from mptjax.io import mot
+
+
+@pytest.fixture
+def seq(tmp_path):
+    """A small MOTChallenge sequence folder: two people walking, 30 frames."""
+    folder = tmp_path / "SEQ"
+    (folder / "det").mkdir(parents=True)
+    (folder / "gt").mkdir()
+    (folder / "seqinfo.ini").write_text("[Sequence]\nname=SEQ\nframeRate=10\nseqLength=30\n")
+    lines, gt = [], []
+    for f in range(1, 31):
+        for k, x in enumerate((10 + 3 * f, 300 - 3 * f)):
+            lines.append(f"{f},-1,{x},50,30,80,0.9,-1,-1,-1")
+            gt.append(f"{f},{k + 1},{x},50,30,80,1,1,1")
+    (folder / "det" / "det.txt").write_text("\n".join(lines) + "\n")
+    (folder / "gt" / "gt.txt").write_text("\n".join(gt) + "\n")
+    return folder
+
+
+def _error(capsys):
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize("where, message", [
+    ("file", "a file is in the way"),
+    ("under_file", "cannot create the folder"),
+])
+def test_out_paths_that_cannot_be_a_run_directory(tmp_path, seq, capsys, where, message):
+    blocker = tmp_path / "blocker"
+    blocker.write_text("x")
+    out = blocker if where == "file" else blocker / "run"
+    assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 2
+    assert message in _error(capsys)
+
+
+def test_unwritable_out_and_json_paths(tmp_path, seq, capsys, monkeypatch):
+    # The tests run as root, for whom no folder is read-only: the OS's answer is simulated.
+    real_access = os.access
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    monkeypatch.setattr(os, "access", lambda p, mode: False if str(p).startswith(str(locked)) else
+                        real_access(p, mode))
+    assert main(["track", str(seq), "--out", str(locked), "--quiet"]) == 2
+    assert "not writable" in _error(capsys)
+    assert main(["detect", str(seq), "--out", str(locked / "det.txt")]) == 2
+    assert "is not writable" in _error(capsys)
+    monkeypatch.undo()
+    assert main(["detect", str(seq), "--out", str(tmp_path)]) == 2        # a folder: before detecting
+    assert "is a folder; name a file" in _error(capsys)
+    assert main(["track", str(seq), "--out", str(tmp_path / "run"), "--quiet", "--eval"]) == 0
+    assert main(["eval", str(tmp_path / "run"), "--gt", str(tmp_path), "--json", str(tmp_path)]) == 2
+    assert "--json" in _error(capsys)
+
+
+def test_an_os_error_on_a_user_path_is_one_line(tmp_path, seq, capsys, monkeypatch):
+    import mptjax.io.atomic as atomic
+
+    def refuse(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(atomic, "temporary", refuse)
+    assert main(["track", str(seq), "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    last = _error(capsys).splitlines()[-1]
+    assert last.startswith("mptjax track: error: ") and last.endswith("SEQ.txt: Permission denied")
+
+
+def test_binary_config_and_bad_targets_fail_before_any_work(tmp_path, seq, capsys):
+    (tmp_path / "bad.yaml").write_bytes(b"\xff\xfe\x00binary")
+    assert main(["track", str(seq), "--config", str(tmp_path / "bad.yaml"), "--out", str(tmp_path / "a")]) == 2
+    assert "not a text file" in _error(capsys)
+    assert main(["track", str(seq), "--target", "foo", "--out", str(tmp_path / "b")]) == 2
+    assert "expected X,Y@FRAME" in _error(capsys)
+    assert main(["track", str(seq), str(seq), "--video-out", str(tmp_path / "v.avi"),
+                 "--out", str(tmp_path / "c")]) == 2
+    assert "take one SEQ_DIR" in _error(capsys)
+    assert not any((tmp_path / name).exists() for name in ("a", "b", "c"))   # nothing was started
+
+
+def test_a_reused_out_is_refused_unless_overwrite_which_removes_exactly_that_run(tmp_path, seq, capsys):
+    other = shutil.copytree(seq, tmp_path / "OTHER")
+    (other / "seqinfo.ini").write_text("[Sequence]\nname=OTHER\nframeRate=10\nseqLength=30\n")
+    out = tmp_path / "run"
+    assert main(["track", str(seq), str(other), "--out", str(out), "--quiet"]) == 0
+    (out / "notes.txt.keep").write_text("mine")
+    assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 2
+    assert "holds the results of another run" in _error(capsys)
+    assert main(["track", str(seq), "--out", str(out), "--quiet", "--overwrite"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert "OTHER.txt" not in names and "SEQ.txt" in names and "notes.txt.keep" in names
+    assert main(["eval", str(out), "--gt", str(tmp_path)]) == 0      # scores this run only
+
+
+def test_a_live_lock_refuses_a_second_writer_and_a_stale_one_is_taken_over(tmp_path, seq, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / ".mptjax.lock").write_text(f"{sleeper.pid}\n")
+        assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 2
+        assert f"another mptjax run (PID {sleeper.pid})" in _error(capsys)
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    stale = out / ".SEQ.txt.abcd1234.tmp"            # what a killed writer leaves
+    stale.write_text("half")
+    with pytest.warns(UserWarning, match="taking over the lock of a run that is gone"):
+        assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 0
+    assert not stale.exists() and not (out / ".mptjax.lock").exists()
+
+
+def test_files_get_the_umasks_mode(tmp_path, seq):
+    previous = os.umask(0o022)
+    try:
+        assert main(["track", str(seq), "--out", str(tmp_path / "run"), "--quiet", "--eval"]) == 0
+    finally:
+        os.umask(previous)
+    modes = {p.name: p.stat().st_mode & 0o777 for p in (tmp_path / "run").iterdir()}
+    assert set(modes.values()) == {0o644}, modes
+
+
+def test_metrics_live_in_metrics_json_and_rerun_always_checks_something(tmp_path, seq, capsys):
+    run = tmp_path / "run"
+    assert main(["track", str(seq), "--out", str(run), "--quiet"]) == 0       # no --eval: no metrics
+    assert main(["rerun", str(run), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    assert "has no metrics: compared the result files, identical" in capsys.readouterr().out
+    (run / "SEQ.txt").write_text("1,1,0,0,1,1,1,-1,-1,-1\n")                  # tamper with the result
+    assert main(["rerun", str(run), "--out", str(tmp_path / "again2"), "--quiet"]) == 1
+    assert "DIFFER for SEQ" in capsys.readouterr().out
+    assert main(["eval", str(run), "--gt", str(tmp_path), "--json", str(run / "metrics.json")]) == 0
+    capsys.readouterr()
+    assert main(["report", str(run)]) == 0                                     # eval's metrics count
+    assert "no metrics" not in capsys.readouterr().err
+
+
+def test_honest_partial_input(tmp_path, seq, capsys, pets_video):
+    det = seq / "det" / "det.txt"
+    det.write_bytes(b"\xef\xbb\xbf" + det.read_bytes())                       # a byte-order mark
+    assert len(mot.read_detections(det)) == 60
+    det.write_text(det.read_text(encoding="utf-8-sig") + "5,-1,25,50,30,80,0.9,-1,-1,-1\n" * 2)
+    with pytest.warns(UserWarning, match="2 detection row"):
+        mot.read_detections(det)
+    no_ini = shutil.copytree(seq, tmp_path / "NOINI")
+    (no_ini / "seqinfo.ini").unlink()
+    assert main(["track", str(no_ini), "--out", str(tmp_path / "x")]) == 2
+    assert "no seqinfo.ini" in _error(capsys)
+    images = tmp_path / "images"
+    images.mkdir()
+    assert main(["detect", str(images), "--video", str(pets_video), "--out", str(tmp_path / "d.txt")]) == 2
+    assert "names the frames of a sequence folder" in _error(capsys)
+    with pytest.warns(UserWarning, match="scoring frames 1-30, but the ground truth covers frames 1-20"):
+        (seq / "gt" / "gt.txt").write_text("".join(line + "\n" for line in
+                                                   (seq / "gt" / "gt.txt").read_text().splitlines()[:40]))
+        assert main(["track", str(seq), "--out", str(tmp_path / "r"), "--quiet", "--eval"]) == 0
+    with pytest.warns(UserWarning, match=r"none of its 62 detections scores >= 0.95 \(the highest: 0.9\)"):
+        assert main(["track", str(seq), "--out", str(tmp_path / "r2"), "--quiet",
+                     "--set", "detections.min_confidence=0.95"]) == 0
+
+
+def test_a_truncated_video_says_how_many_frames_it_lost(tmp_path, pets_video):
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(pets_video.read_bytes()[:100_000])
+    from mptjax.io.frames import open_source
+
+    with pytest.warns(UserWarning, match=r"decoding stopped after frame \d+, but the container says 795"):
+        frames = list(open_source(cut).frames())
+    assert 0 < len(frames) < 795
+
+
+def test_exports_write_ids_and_frames_as_integers_and_embed_is_null_without_appearance(tmp_path, seq):
+    out = tmp_path / "run"
+    assert main(["track", str(seq), "--out", str(out), "--quiet", "--target", "20,60@3"]) == 0
+    rows = json.loads((out / "SEQ.target.json").read_text())["rows"]
+    assert all(isinstance(r["frame"], int) and isinstance(r["id"], int) for r in rows)
+    assert json.loads((out / "summary.json").read_text())["frames_per_s"]["embed"] is None
+
+
+SLOW_DETECTOR = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    import mptjax.detect
+    from mptjax.detect.detector import FrameDetections
+
+    class Slow:
+        name, classes = "slow", ("person",)
+        def __call__(self, images, bgr=True):
+            time.sleep(0.2)
+            b = len(images)
+            return FrameDetections(np.tile([[[10.0, 10.0, 90.0, 40.0]]], (b, 1, 1)), np.full((b, 1), 0.9),
+                                   np.zeros((b, 1), int), np.ones((b, 1), bool))
+
+    mptjax.detect.load_detector = lambda *a, **k: Slow()
+    from mptjax.cli import main
+    sys.exit(main(sys.argv[1:]))
+""")
+
+
+def test_a_second_ctrl_c_while_detecting_exits_130_at_once(tmp_path, pets_video):
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_DETECTOR, "track", str(pets_video), "--detector", "yolox",
+                             "--out", str(tmp_path / "run")], stderr=subprocess.PIPE, text=True)
+    line = proc.stderr.readline()
+    while line and "detecting" not in line:             # it is detecting
+        line = proc.stderr.readline()
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted again: stopped at once" in err and "Traceback" not in err
+    leftovers = [p.name for p in (tmp_path / "run").iterdir()] if (tmp_path / "run").exists() else []
+    assert not [n for n in leftovers if n.endswith(".tmp")]
