@@ -5,6 +5,7 @@ effect of --detect-every and of offline tracklet linking. Prints JSON (+ Markdow
     python3 experiments/video_pipeline.py > experiments/results_video_pipeline_2026-12-13.json
     mptjax weights import-yolox ../shared/models/yolox_nano.onnx
     python3 experiments/video_pipeline.py --yolox > experiments/results_video_pipeline_yolox_2026-12-16.json
+    python3 experiments/video_pipeline.py --every 1 2 3 5 10 > experiments/results_detect_every_2026-12-16.json
 
 Each row is one `mptjax track` run (runs.track_run, as the CLI does it): decode, detect
 (SSDLite, whole frame + 2x2 tiles unless said, with configs/ssdlite_video.yaml; with --yolox:
@@ -52,10 +53,28 @@ def yolox_rows():
     return report
 
 
+def every_rows(steps):
+    """YOLOX-Nano with the video defaults, detecting every n-th frame: what a bare
+    `mptjax track VIDEO --detect-every N` does."""
+    video_cfg = config.load(defaults=config.VIDEO_DEFAULTS)
+    report = {"detect_every": {}}
+    for every in steps:
+        report["detect_every"][every] = track(video_cfg, [PETS], (1, 397), runs.DetectorSpec("yolox", every=every),
+                                              VIDEO)
+        print("detect-every", every, report["detect_every"][every], file=sys.stderr)
+    return report
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--yolox", action="store_true", help="only the YOLOX and Faster R-CNN rows")
-    if parser.parse_args().yolox:
+    parser.add_argument("--every", type=int, nargs="+", help="only YOLOX-Nano detecting every N-th frame, these N")
+    args = parser.parse_args()
+    if args.every:
+        report = every_rows(args.every)
+        print(json.dumps(report, indent=2))
+        return
+    if args.yolox:
         report = yolox_rows()
         print(json.dumps(report, indent=2))
         print(markdown(report), file=sys.stderr)

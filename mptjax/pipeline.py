@@ -46,10 +46,10 @@ class Timing:
 
 
 def _collect(acc, outputs, sequences):
-    """Append each stream's output rows, renumbered from tracker steps to the sequence's frames."""
+    """Append each stream's output rows, renumbered from the tracker's frames to the sequence's."""
     for kept, out, seq in zip(acc, outputs, sequences):
         if len(out):
-            kept.append(row_ops.to_frames(out, seq.first_frame, seq.frame_step))
+            kept.append(row_ops.to_frames(out, seq.first_frame))
 
 
 def _frame_inputs(k, sequences, offsets, features, cfg):
@@ -85,6 +85,7 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
                                   devices=devices)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
+    frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
     acc = [[] for _ in sequences]
     shown = Progress("tracking", steps, progress, unit="frame")
     with StopOnInterrupt() as stop:
@@ -94,7 +95,7 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
                 break
             batch, feats, active = _frame_inputs(k, sequences, offsets, features, cfg)
             start = time.perf_counter()
-            out = tracker.step(batch, feats, active)
+            out = tracker.step(batch, feats, active, frame_steps if k and frame_steps.max() > 1 else None)
             timing.tracker_s += time.perf_counter() - start
             timing.steps += 1
             timing.frames += int(active.sum())

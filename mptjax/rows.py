@@ -46,7 +46,7 @@ def fill_between_steps(rows, step):
     return out[np.lexsort((out[:, 1], out[:, 0]))]
 
 
-def to_frames(rows, first_frame, frame_step):
-    """Rows numbered by tracker step (1, 2, ...) -> numbered by the sequence's frames, in place."""
-    rows[:, 0] = first_frame + (rows[:, 0] - 1) * frame_step
+def to_frames(rows, first_frame):
+    """Rows numbered by the tracker's frames (from 1) -> by the sequence's frames, in place."""
+    rows[:, 0] += first_frame - 1
     return rows

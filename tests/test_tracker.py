@@ -270,3 +270,60 @@ def test_byte_batched_streams_equal_single_stream_runs():
     for a, b in zip(alone, batched, strict=True):
         np.testing.assert_array_equal(a, b)
     assert sum(len(a) for a in alone) > 100
+
+
+def run_every(tracker, frames, n):
+    """One stream detected on every n-th frame: frames[k] are frame 1 + k * n's detections."""
+    rows = [tracker.step([np.asarray(f, float).reshape(-1, 5)], frames=None if k == 0 else [n])[0]
+            for k, f in enumerate(frames)]
+    rows = np.concatenate(rows + tracker.finish())
+    return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
+
+
+def test_detecting_every_nth_frame_counts_time_in_frames():
+    # One person walking 4 px a frame, detected every 5th frame.
+    n, speed = 5, 4.0
+    steps = [[box(100 + speed * n * k, 100.0)] for k in range(8)]
+    tracker = Tracker(TrackerParams(fill_gaps=0, output_boxes="detection"))
+    rows = run_every(tracker, steps, n)
+    # rows carry frame numbers; confirmed on its 3rd detected frame, written from its first
+    assert rows[:, 0].tolist() == [1 + n * k for k in range(8)] and set(rows[:, 1]) == {1}
+    velocity = float(np.asarray(tracker.flush().mean)[0, 0, 4])          # the filter's, px / frame
+    assert abs(velocity - speed) < 0.5                                     # not 20 px per step
+    # the same walk one step a frame apart: the filter's velocity is per step
+    plain = Tracker(TrackerParams(fill_gaps=0, output_boxes="detection"))
+    run(plain, steps)
+    assert float(np.asarray(plain.flush().mean)[0, 0, 4]) > 3 * speed
+
+
+def test_max_age_and_fill_gaps_count_frames_not_steps():
+    n = 3
+    seen = [[box(100.0 + 2 * n * k, 100.0)] for k in range(6)]
+    # max_age 10 frames at n = 3: found again after 2 missed detected frames (9 frames since its
+    # last match) it keeps its ID; after 4 (15 frames) it was deleted on the way
+    for missed, same_id in ((2, True), (4, False)):
+        frames = seen + [[]] * missed + [[box(100.0 + 2 * n * (6 + missed), 100.0)]] * 4
+        rows = run_every(Tracker(TrackerParams(max_age=10, fill_gaps=0, output_boxes="detection")), frames, n)
+        assert (len(set(rows[:, 1])) == 1) == same_id, (missed, set(rows[:, 1]))
+    # fill_gaps counts frames: n - 1 = 2 frames between detected frames are filled at fill_gaps 2
+    rows = run_every(Tracker(TrackerParams(fill_gaps=2, output_boxes="detection")), seen, n)
+    confirmed_from = 1 + 2 * n                      # the third detected frame, after which rows are live
+    assert set(range(confirmed_from, 1 + 5 * n + 1)) <= set(rows[:, 0].astype(int).tolist())
+    assert run_every(Tracker(TrackerParams(fill_gaps=1)), seen, n)[:, 0].astype(int).tolist() == \
+        [1 + n * k for k in range(6)]
+
+
+def test_streams_with_different_detection_steps_in_one_batch_equal_separate_runs():
+    walks = [[[box(50 + 6 * n * k, 80.0 + 30 * n)] for k in range(10)] for n in (1, 2, 4)]
+    batched = Tracker(num_streams=3)
+    out = [[] for _ in walks]
+    for k in range(10):
+        step = None if k == 0 else np.array([1, 2, 4])
+        for s, rows in enumerate(batched.step([np.asarray(w[k], float) for w in walks], frames=step)):
+            out[s].append(rows)
+    for s, rows in enumerate(batched.finish()):
+        out[s].append(rows)
+    for s, n in enumerate((1, 2, 4)):
+        alone = run_every(Tracker(), walks[s], n)
+        got = np.concatenate(out[s])
+        np.testing.assert_array_equal(got[np.lexsort((got[:, 1], got[:, 0]))], alone)

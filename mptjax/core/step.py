@@ -73,18 +73,35 @@ class AssociationParams:
     cues: CueParams = field(default_factory=CueParams)
 
 
+def predict_frames(mean: ArrayLike, cov: ArrayLike, valid: ArrayLike, frames: ArrayLike | None,
+                   p: kalman.KalmanParams) -> tuple[Array, Array]:
+    """``frames`` [S] (>= 1; None: 1) Kalman predictions of every valid track [S, T]: the
+    filter's motion over the frames since the stream's last step, exactly as that many
+    single-frame predictions (the process noise follows the predicted height each frame)."""
+    mean, cov = kalman.predict(mean, cov, valid, p)
+    if frames is None:
+        return mean, cov
+
+    def another(i, mc):
+        return kalman.predict(*mc, valid & (i < frames)[:, None], p)
+
+    return jax.lax.fori_loop(1, jnp.max(frames), another, (mean, cov))
+
+
 @partial(jax.jit, static_argnames="params")
 def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
-                     features: ArrayLike | None, params: AssociationParams) -> tuple[TrackState, Array, Array]:
+                     features: ArrayLike | None, params: AssociationParams,
+                     frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
     features [S, D, F + C]: re-ID features (F = the gallery's, may be 0) then cues (C = the
-    state's cue size, may be 0), or None for neither.
+    state's cue size, may be 0), or None for neither; frames [S]: frames since each stream's
+    last step (None: 1).
     Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
     pairs are ``costs.INFEASIBLE``.
     """
-    mean, cov = kalman.predict(state.mean, state.cov, valid, params.kalman)
+    mean, cov = predict_frames(state.mean, state.cov, valid, frames, params.kalman)
     det_xyah = tlwh_to_xyah(det_tlwh)
     d2 = kalman.gating_distance(mean, cov, det_xyah, params.kalman, params.only_position)
     iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
@@ -179,7 +196,7 @@ def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLik
 @partial(jax.jit, static_argnames="params")
 def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, prev_features: ArrayLike | None,
             status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike, features: ArrayLike | None,
-            params: AssociationParams) -> tuple[TrackState, Array, Array]:
+            params: AssociationParams, frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
 
     One device call per frame instead of two, on few arrays (each host array handed to a
@@ -188,7 +205,7 @@ def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, 
     prev_det_tlwh, det_tlwh [S, D, 4] px: the previous and this frame's padded detections;
     prev_features, features [S, D, F + C], or None without features; num_dets [S]: real
     detections (the rest is padding); status [S, T] int: ``state.FREE`` / ``TENTATIVE`` /
-    ``CONFIRMED``.
+    ``CONFIRMED``; frames [S] int: frames since each stream's last step (None: 1 each).
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]:
     the cascade cost over confirmed tracks and the IoU-stage cost over all).
     """
@@ -196,7 +213,7 @@ def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, 
                                    prev_det_tlwh, prev_features, params)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
     state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
-                                                 det_mask, features, params)
+                                                 det_mask, features, params, frames)
     cascade = costs.gate(cascade, (status == track_state.CONFIRMED)[..., None])
     return state, boxes, jnp.stack([cascade, iou_stage])
 

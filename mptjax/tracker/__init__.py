@@ -109,18 +109,24 @@ class Tracker:
             self._deferred = None
         return self.state
 
-    def step(self, detections: list, features: list | None = None, active: np.ndarray | None = None) -> list:
-        """Advance every stream by one frame.
+    def step(self, detections: list, features: list | None = None, active: np.ndarray | None = None,
+             frames: np.ndarray | None = None) -> list:
+        """Advance every stream to its next detected frame.
 
         detections: S arrays [D_s, 5] (x, y, w, h, score; px), possibly empty.
         features: S arrays [D_s, F + C] when ``feature_dim`` or ``cue_dim`` > 0, else None.
         active: optional [S] bool; inactive streams (ended, or not started) are left untouched.
+        frames: optional [S] int >= 1, the frames since each stream's previous step (a stream's
+          first step: 1); None: 1 each. Time is counted in frames: the filter predicts over
+          them, ``max_age`` and ``fill_gaps`` count them, and rows carry frame numbers; hits
+          (``n_init``) count steps, i.e. detected frames.
         Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score) that became
         final in this step. Rows carry their frame number: with ``emit_tentative`` and
         ``fill_gaps`` some are for earlier frames, and with filtered boxes a frame's rows are
         returned by the next step (or by ``finish``), once its correction has run.
         """
         stacked, packed = self._inputs(detections, features)
+        elapsed = self._elapsed(frames)
         life = self.life
         status, live_counts = life.status, stacked.counts
         if active is None:
@@ -133,15 +139,19 @@ class Tracker:
 
         self.state, self._corrected_boxes, costs = self._advance(
             self.state, *(self._deferred or self._no_correction()), status, packed.det_tlwh,
-            live_counts, packed.features)
+            live_counts, packed.features, frames=elapsed)
         outputs = self._write_previous()
-        self.frame[active] += 1
-        life.time_since_update += tentative | confirmed
+        if elapsed is None:
+            self.frame[active] += 1
+            life.time_since_update += tentative | confirmed
+        else:
+            self.frame[active] += elapsed[active]
+            life.time_since_update += (tentative | confirmed) * elapsed[:, None]
         cascade, iou_stage = np.asarray(costs)
         det_mask = np.arange(packed.det_tlwh.shape[1]) < live_counts[:, None]
         matched_det, unmatched = match(cascade, iou_stage, tentative, confirmed, det_mask,
                                        life.time_since_update, self.params.matching == "cascade",
-                                       packed.low, self.association.byte_max_iou_distance)
+                                       packed.low, self.association.byte_max_iou_distance, elapsed)
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
         confirmed_now = life.update(matched_det, tentative, confirmed, self.params)
@@ -183,6 +193,16 @@ class Tracker:
         stacked = inputs.stack_detections(detections)
         return stacked, inputs.pack(stacked, features, self.feature_dim, self.cue_dim,
                                     self.high_confidence)
+
+    def _elapsed(self, frames):
+        """frames [S] (or None) -> int32 [S], or None where every stream advances one frame
+        (which keeps the single-prediction program and the plain host arithmetic)."""
+        if frames is None:
+            return None
+        elapsed = np.asarray(frames, np.int32)
+        if elapsed.shape != (self.num_streams,) or elapsed.min() < 1:
+            raise ValueError(f"frames must be [{self.num_streams}] ints >= 1, got {elapsed.tolist()}")
+        return None if elapsed.max() == 1 else elapsed
 
     def _no_correction(self):
         """A deferred correction that changes nothing (the first frame has none), shaped

@@ -16,22 +16,25 @@ def used(matched: np.ndarray, shape: tuple) -> np.ndarray:
 
 def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, confirmed: np.ndarray,
           det_mask: np.ndarray, time_since_update: np.ndarray, cascade_levels: bool = True,
-          low: np.ndarray | None = None, byte_max_iou_distance: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+          low: np.ndarray | None = None, byte_max_iou_distance: float = 0.5,
+          frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Match tracks to detections: the cascade (or one Hungarian, without
     ``cascade_levels``) over confirmed tracks (the device gated ``cascade`` to them), then
     the IoU stage for tentative tracks and confirmed ones missed this frame only, then --
     with ``low`` [S, D], the low-score detections -- BYTE's stage: those confirmed tracks
     still unmatched against the low-score detections, by IoU.
 
-    cascade, iou_stage [S, T, D] costs; tentative, confirmed, time_since_update [S, T];
-    det_mask [S, D]. Returns (matched_det [S, T] (-1: none), unmatched ordinary detections
-    [S, D] bool: the new tracks).
+    cascade, iou_stage [S, T, D] costs; tentative, confirmed, time_since_update [S, T] (frames);
+    det_mask [S, D]; frames [S]: frames since each stream's previous step (None: 1), so that
+    "missed this frame only" means matched at the previous step.
+    Returns (matched_det [S, T] (-1: none), unmatched ordinary detections [S, D] bool: the
+    new tracks).
     """
     levels = time_since_update if cascade_levels else None
     high = det_mask if low is None else det_mask & ~low
     first = assign.solve_streams(cascade, cols=None if low is None else high, levels=levels)
     free_dets = high & ~used(first, det_mask.shape)
-    seen_last = confirmed & (time_since_update == 1)
+    seen_last = confirmed & (time_since_update == (1 if frames is None else frames[:, None]))
     candidates = tentative | (seen_last & (first < 0))
     matched = first
     if candidates.any() and free_dets.any():
