@@ -53,13 +53,13 @@ def yolox_rows():
     return report
 
 
-def every_rows(steps):
+def every_rows(steps, frames=(1, 397)):
     """YOLOX-Nano with the video defaults, detecting every n-th frame: what a bare
     `mptjax track VIDEO --detect-every N` does."""
     video_cfg = config.load(defaults=config.VIDEO_DEFAULTS)
     report = {"detect_every": {}}
     for every in steps:
-        report["detect_every"][every] = track(video_cfg, [PETS], (1, 397), runs.DetectorSpec("yolox", every=every),
+        report["detect_every"][every] = track(video_cfg, [PETS], frames, runs.DetectorSpec("yolox", every=every),
                                               VIDEO)
         print("detect-every", every, report["detect_every"][every], file=sys.stderr)
     return report
@@ -69,9 +69,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--yolox", action="store_true", help="only the YOLOX and Faster R-CNN rows")
     parser.add_argument("--every", type=int, nargs="+", help="only YOLOX-Nano detecting every N-th frame, these N")
+    parser.add_argument("--frames", default="1-397", help="with --every: PETS09-S2L1 frames FIRST-LAST")
     args = parser.parse_args()
     if args.every:
-        report = every_rows(args.every)
+        report = every_rows(args.every, tuple(int(v) for v in args.frames.split("-")))
         print(json.dumps(report, indent=2))
         return
     if args.yolox:

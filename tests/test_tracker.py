@@ -327,3 +327,12 @@ def test_streams_with_different_detection_steps_in_one_batch_equal_separate_runs
         alone = run_every(Tracker(), walks[s], n)
         got = np.concatenate(out[s])
         np.testing.assert_array_equal(got[np.lexsort((got[:, 1], got[:, 0]))], alone)
+
+
+def test_a_new_track_is_found_again_n_frames_later_by_the_gated_motion_cost():
+    # A narrow person (20 px) walking 3 px a frame, detected every 5th frame: 15 px on, IoU 0.14
+    # with the new track's (velocity-less) box, below the IoU stage's 0.3; the cascade's
+    # Mahalanobis gate, wide after 5 predictions, takes it, so the track gets its 3 hits.
+    steps = [[box(100 + 15.0 * k, 100.0, w=20.0, h=50.0)] for k in range(8)]
+    rows = run_every(Tracker(TrackerParams(fill_gaps=0, output_boxes="detection")), steps, 5)
+    assert len(rows) == 8 and set(rows[:, 1]) == {1}

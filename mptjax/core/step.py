@@ -214,7 +214,11 @@ def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, 
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
     state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
                                                  det_mask, features, params, frames)
-    cascade = costs.gate(cascade, (status == track_state.CONFIRMED)[..., None])
+    # The cascade is for confirmed tracks; detecting every n-th frame (frames given), tentative
+    # ones join it: a new track has no velocity yet, and after n frames its person has often left
+    # the IoU stage's gate, so it would die before its n_init-th hit (measured: docs/results.md).
+    in_cascade = status == track_state.CONFIRMED if frames is None else status != track_state.FREE
+    cascade = costs.gate(cascade, in_cascade[..., None])
     return state, boxes, jnp.stack([cascade, iou_stage])
 
 

@@ -19,8 +19,9 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, con
           low: np.ndarray | None = None, byte_max_iou_distance: float = 0.5,
           frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Match tracks to detections: the cascade (or one Hungarian, without
-    ``cascade_levels``) over confirmed tracks (the device gated ``cascade`` to them), then
-    the IoU stage for tentative tracks and confirmed ones missed this frame only, then --
+    ``cascade_levels``) over the tracks the device gated ``cascade`` to (confirmed ones; all
+    when detecting every n-th frame), then the IoU stage for the tentative tracks and the
+    confirmed ones missed this frame only, both still unmatched, then --
     with ``low`` [S, D], the low-score detections -- BYTE's stage: those confirmed tracks
     still unmatched against the low-score detections, by IoU.
 
@@ -35,7 +36,7 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, con
     first = assign.solve_streams(cascade, cols=None if low is None else high, levels=levels)
     free_dets = high & ~used(first, det_mask.shape)
     seen_last = confirmed & (time_since_update == (1 if frames is None else frames[:, None]))
-    candidates = tentative | (seen_last & (first < 0))
+    candidates = (tentative | seen_last) & (first < 0)     # tentative ones may be matched already
     matched = first
     if candidates.any() and free_dets.any():
         second = assign.solve_streams(iou_stage, candidates, free_dets)
