@@ -82,7 +82,7 @@ def read_metrics(run_dir, record: dict | None = None) -> dict | None:
     return (record if record is not None else read_run(run_dir)).get("metrics")
 
 
-def same_results(run_dir, other_dir, record: dict) -> list[str]:
+def differing_results(run_dir, other_dir, record: dict) -> list[str]:
     """The sequences of ``record`` whose result files differ between the two run directories."""
     return [name for name in record.get("sequences", {})
             if _bytes(Path(run_dir) / f"{name}.txt") != _bytes(Path(other_dir) / f"{name}.txt")]

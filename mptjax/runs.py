@@ -24,7 +24,15 @@ from mptjax.io.atomic import write_json
 from mptjax.io.rundir import claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
 from mptjax.pipeline import Timing, track_sequences
-from mptjax.records import METRICS, read_metrics, read_run, run_summary, same_results, track_summary, write_run_record
+from mptjax.records import (
+    METRICS,
+    differing_results,
+    read_metrics,
+    read_run,
+    run_summary,
+    track_summary,
+    write_run_record,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -194,7 +202,7 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     old_metrics = read_metrics(run_dir, old)
     new = track_run(dataclasses.replace(spec, score=spec.score or old_metrics is not None), cfg, out_dir,
                     progress=progress, command=sys.argv, overwrite=overwrite)
-    return Rerun(old_metrics, new.get("metrics"), same_results(run_dir, out_dir, old))
+    return Rerun(old_metrics, new.get("metrics"), differing_results(run_dir, out_dir, old))
 
 
 def grid(items: list[str]) -> list[list[str]]:

@@ -2,6 +2,7 @@
 PID), a directory holding another run's results refused unless that run is to be replaced,
 and the temporaries of a killed run cleaned up."""
 
+import json
 import os
 import warnings
 from contextlib import contextmanager
@@ -77,8 +78,6 @@ def claim(folder, overwrite: bool = False):
     """Hold ``folder`` for one run: create it, lock it, remove stale temporaries, and refuse
     (or, with ``overwrite``, remove exactly) the files of a run that wrote there before. A
     folder created here and left empty (the run failed first) is removed again."""
-    import json
-
     folder = Path(folder)
     created = not folder.exists()
     _prepare(folder)
