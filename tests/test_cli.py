@@ -39,8 +39,10 @@ def test_track_writes_results_config_and_run_record(tmp_path, mot15, capsys):
     assert record["config"]["tracker"]["max_age"] == 20 and "environment" in record
     rows = mot.read_results(out / "TUD-Campus.txt")
     assert rows[:, 0].min() >= 1 and rows[:, 0].max() <= 71
-    # `mptjax eval` on the written files gives the numbers `track --eval` printed.
+    # `mptjax eval` on the written files gives the numbers `track --eval` printed; the detections
+    # a run with a detector keeps beside its results (<name>.det.txt) are not result files.
     tracked = json.loads((out / "metrics.json").read_text())
+    (out / "TUD-Campus.det.txt").write_text((mot15 / "TUD-Campus" / "det" / "det.txt").read_text())
     assert main(["eval", str(out), "--gt", str(mot15), "--json", str(tmp_path / "m.json")]) == 0
     scored = json.loads((tmp_path / "m.json").read_text())
     assert scored["COMBINED"]["HOTA"] == tracked["COMBINED"]["HOTA"]

@@ -54,7 +54,7 @@ def register(sub):
     p.add_argument("results", type=Path, metavar="RESULTS_DIR")
     p.add_argument("--gt", type=Path, required=True, metavar="GT_ROOT",
                    help="folder of sequence folders with gt/gt.txt and seqinfo.ini")
-    p.add_argument("--seqs", nargs="+", help="only these sequences (default: every *.txt)")
+    p.add_argument("--seqs", nargs="+", help="only these sequences (default: every *.txt but *.det.txt)")
     p.add_argument("--frames", type=common.frames, help="score only frames FIRST-LAST (e.g. 301-397)")
     p.add_argument("--benchmark", choices=("auto",) + BENCHMARKS, default="auto",
                    help="MOT15: no preprocessing; MOT16/17/20: distractor removal "

@@ -93,12 +93,14 @@ def score_tables(tables, benchmark="auto"):
 
 
 def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmark="auto"):
-    """Score RESULTS_DIR/<seq>.txt (every *.txt, or those of ``names``) against
-    GT_ROOT/<seq>/gt/gt.txt, on ``frames`` (first, last or None) or every frame."""
+    """Score RESULTS_DIR/<seq>.txt (every *.txt but the detections a run keeps beside its
+    results, <seq>.det.txt; or those of ``names``) against GT_ROOT/<seq>/gt/gt.txt, on
+    ``frames`` (first, last or None) or every frame."""
     results_dir, gt_root = Path(results_dir), Path(gt_root)
     if not results_dir.is_dir():
         raise EvalInputError(f"{results_dir}: no such results folder")
-    files = [results_dir / f"{name}.txt" for name in names] if names else sorted(results_dir.glob("*.txt"))
+    files = [results_dir / f"{name}.txt" for name in names] if names else \
+        sorted(p for p in results_dir.glob("*.txt") if not p.name.endswith(".det.txt"))
     if not files:
         raise EvalInputError(f"{results_dir}: no result files (*.txt)")
     tables = []
