@@ -16,6 +16,7 @@ tracker:
   output_boxes: filtered   # write the Kalman-updated box (or: detection)
   emit_tentative: true     # on confirmation, also write the 2 tentative frames
   fill_gaps: 8             # interpolate gaps of <= 8 missed frames on re-detection
+  between_detections: interpolate  # --detect-every N: frames in between interpolated (or: predict)
 association:
   kalman:
     std_weight_position: 0.05      # Deep SORT: 1/20 of the box height

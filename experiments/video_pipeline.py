@@ -6,6 +6,8 @@ effect of --detect-every and of offline tracklet linking. Prints JSON (+ Markdow
     mptjax weights import-yolox ../shared/models/yolox_nano.onnx
     python3 experiments/video_pipeline.py --yolox > experiments/results_video_pipeline_yolox_2026-12-16.json
     python3 experiments/video_pipeline.py --every 1 2 3 5 10 > experiments/results_detect_every_2026-12-16.json
+    python3 experiments/video_pipeline.py --every 1 2 3 5 10 --config configs/video_appearance.yaml \
+        > experiments/results_detect_every_appearance_2026-12-16.json
 
 Each row is one `mptjax track` run (runs.track_run, as the CLI does it): decode, detect
 (SSDLite, whole frame + 2x2 tiles unless said, with configs/ssdlite_video.yaml; with --yolox:
@@ -53,10 +55,10 @@ def yolox_rows():
     return report
 
 
-def every_rows(steps, frames=(1, 397)):
-    """YOLOX-Nano with the video defaults, detecting every n-th frame: what a bare
-    `mptjax track VIDEO --detect-every N` does."""
-    video_cfg = config.load(defaults=config.VIDEO_DEFAULTS)
+def every_rows(steps, frames=(1, 397), config_path=None, overrides=()):
+    """YOLOX-Nano detecting every n-th frame, with the video defaults under the config file
+    and the overrides: what `mptjax track VIDEO --detect-every N [--config F] [--set K=V]` does."""
+    video_cfg = config.load(config_path, overrides, defaults=config.VIDEO_DEFAULTS)
     report = {"detect_every": {}}
     for every in steps:
         report["detect_every"][every] = track(video_cfg, [PETS], frames, runs.DetectorSpec("yolox", every=every),
@@ -70,9 +72,12 @@ def main():
     parser.add_argument("--yolox", action="store_true", help="only the YOLOX and Faster R-CNN rows")
     parser.add_argument("--every", type=int, nargs="+", help="only YOLOX-Nano detecting every N-th frame, these N")
     parser.add_argument("--frames", default="1-397", help="with --every: PETS09-S2L1 frames FIRST-LAST")
+    parser.add_argument("--config", help="with --every: a tracking config file (over the video defaults)")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="with --every: config overrides")
     args = parser.parse_args()
     if args.every:
-        report = every_rows(args.every, tuple(int(v) for v in args.frames.split("-")))
+        report = every_rows(args.every, tuple(int(v) for v in args.frames.split("-")), args.config, args.set)
+        report["config"], report["overrides"] = args.config, args.set
         print(json.dumps(report, indent=2))
         return
     if args.yolox:

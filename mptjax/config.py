@@ -18,7 +18,8 @@ from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
 from mptjax.tracker.params import TrackerParams
 
-__all__ = ["Config", "ConfigError", "VIDEO_DEFAULTS", "dump", "load", "to_dict"]
+__all__ = ["Config", "ConfigError", "VIDEO_APPEARANCE_DEFAULTS", "VIDEO_DEFAULTS", "dump", "load", "to_dict",
+           "video_defaults"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,25 @@ def _validate(cfg):
 # keeps them equal): YOLOX's scores are not det.txt's, and BYTE's low-score stage pays with
 # them. Chosen on PETS09-S2L1 frames 1-300 with YOLOX-Nano (docs/results.md, "The video defaults").
 VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2}}
+
+# Detecting every n-th frame (n > 1) without --config: the video defaults plus appearance
+# (`configs/appearance.yaml`'s sections; `configs/video_appearance.yaml` holds the same). Between
+# sparse detections motion alone swaps people who cross; re-ID and the cues keep them apart
+# (PETS09-S2L1 1-397, n = 3: HOTA 43.0 without, 62.0 with; docs/results.md).
+_CUES = {"rgb": 0.2, "hsv": 0.2, "cbtf": 0.2, "colour": 0.2, "area": 1.0, "neighbours": 0.5}
+VIDEO_APPEARANCE_DEFAULTS = {
+    **VIDEO_DEFAULTS,
+    "appearance": {"reid_weights": "builtin"},
+    "association": {"weight_appearance": 1.0, "max_appearance_distance": 0.3, "iou_stage_appearance": True,
+                    "cues": {name: {"weight": w, "gate": 0.5 if name == "area" else 0.0}
+                             for name, w in _CUES.items()}},
+    "linking": {"enabled": True},
+}
+
+
+def video_defaults(detect_every: int = 1) -> dict:
+    """The changes to the defaults that a run with a detector and no config file starts from."""
+    return VIDEO_DEFAULTS if detect_every == 1 else VIDEO_APPEARANCE_DEFAULTS
 
 
 def load(path=None, overrides=(), defaults=None) -> Config:

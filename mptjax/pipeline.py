@@ -102,8 +102,12 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
             _collect(acc, out, sequences)
             shown.update(k + 1)
     shown.close()
+    # Detecting every n-th frame, a sequence's last frames may come after its last detected one.
+    last_steps = np.array([s.first_frame + (-(-s.num_frames // s.frame_step) - 1) * s.frame_step
+                           for s in sequences])
+    frames_after = None if timing.interrupted else np.array([s.last_frame for s in sequences]) - last_steps
     start = time.perf_counter()
-    _collect(acc, tracker.finish(), sequences)
+    _collect(acc, tracker.finish(frames_after), sequences)
     timing.tracker_s += time.perf_counter() - start
     merged = {seq.name: row_ops.fill_between_steps(np.concatenate(r) if r else row_ops.empty(),
                                                    seq.frame_step)

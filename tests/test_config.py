@@ -23,6 +23,14 @@ def test_video_yaml_equals_builtin_video_defaults():
     assert config.load(defaults=config.VIDEO_DEFAULTS) != config.Config()
 
 
+def test_video_appearance_yaml_equals_the_defaults_of_sparse_detection():
+    assert yaml.safe_load((CONFIGS / "video_appearance.yaml").read_text()) == config.VIDEO_APPEARANCE_DEFAULTS
+    sparse = config.load(defaults=config.video_defaults(3))
+    # the video defaults under configs/appearance.yaml, as measured in docs/results.md
+    assert sparse == config.load(CONFIGS / "appearance.yaml", defaults=config.VIDEO_DEFAULTS)
+    assert config.video_defaults(1) is config.VIDEO_DEFAULTS and sparse.linking.enabled
+
+
 @pytest.mark.parametrize("name", ["default", "sort", "deepsort"])
 def test_shipped_configs_load(name):
     cfg = config.load(CONFIGS / f"{name}.yaml")

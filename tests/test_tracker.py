@@ -336,3 +336,59 @@ def test_a_new_track_is_found_again_n_frames_later_by_the_gated_motion_cost():
     steps = [[box(100 + 15.0 * k, 100.0, w=20.0, h=50.0)] for k in range(8)]
     rows = run_every(Tracker(TrackerParams(fill_gaps=0, output_boxes="detection")), steps, 5)
     assert len(rows) == 8 and set(rows[:, 1]) == {1}
+    # Faster: 7 px a frame, 35 px on at the next detected frame, more than the box is wide (IoU 0,
+    # outside the cascade's min_iou gate too): a track without a velocity yet is gated by the
+    # Mahalanobis distance alone, so it still gets its 3 hits.
+    steps = [[box(100 + 35.0 * k, 100.0, w=30.0, h=80.0)] for k in range(8)]
+    rows = run_every(Tracker(TrackerParams(fill_gaps=0, output_boxes="detection")), steps, 5)
+    assert len(rows) == 8 and set(rows[:, 1]) == {1}
+
+
+def test_predicted_rows_fill_the_frames_between_detections_from_the_past_only():
+    # One person walking 4 px a frame, detected every 4th frame; in "predict" mode every frame
+    # gets a row, from the Kalman prediction: near the true position, and the same whatever the
+    # next detection says (it uses no later frame).
+    n, speed = 4, 4.0
+    walk = [[box(100 + speed * n * k, 100.0)] for k in range(8)]
+    params = TrackerParams(between_detections="predict", fill_gaps=0)
+    rows = run_every(Tracker(params), walk, n)
+    detected_last = 1 + 7 * n
+    confirmed_at = 1 + 2 * n                   # rows between the tentative frames come from rows.fill_between_steps
+    assert set(range(confirmed_at, detected_last + 1)) <= set(rows[:, 0].astype(int).tolist())
+    assert len(rows[:, 0]) == len(set(rows[:, 0]))                     # one row a frame
+    between = rows[(rows[:, 0] > confirmed_at) & ((rows[:, 0] - 1) % n != 0)]
+    true_x = 100 + speed * (between[:, 0] - 1)
+    assert np.abs(between[:, 2] - true_x).max() < 3.0 and len(between) == 5 * (n - 1)
+    moved = walk[:6] + [[box(100 + speed * n * 6 + 30, 100.0)]] + walk[7:]
+    other = run_every(Tracker(params), moved, n)
+    before = lambda r: r[(r[:, 0] < 1 + 6 * n)]
+    np.testing.assert_array_equal(before(other), before(rows))
+    # interpolate mode (the default) writes them once the next detection matches (fill_gaps >= n - 1)
+    plain = run_every(Tracker(TrackerParams(fill_gaps=n - 1)), walk, n)
+    assert set(range(confirmed_at, detected_last + 1)) <= set(plain[:, 0].astype(int).tolist())
+
+
+def test_a_predicted_track_missed_once_is_gap_filled_without_duplicate_rows():
+    n = 3
+    walk = [[box(100.0 + 2 * n * k, 100.0)] for k in range(10)]
+    walk[6] = []                                               # missed at frame 19
+    rows = run_every(Tracker(TrackerParams(between_detections="predict", fill_gaps=8)), walk, n)
+    frames = rows[:, 0].astype(int).tolist()
+    assert len(frames) == len(set(frames)) and set(range(1 + 2 * n, 1 + 9 * n + 1)) <= set(frames)
+    assert set(rows[:, 1]) == {1}
+
+
+def test_finish_predicts_the_frames_after_the_last_detected_one():
+    n = 5
+    walk = [[box(100.0 + 3 * n * k, 100.0)] for k in range(5)]
+    tracker = Tracker(num_streams=2)
+    out = [[], []]
+    for k in range(5):
+        for s, r in enumerate(tracker.step([np.asarray(w, float) for w in (walk[k], walk[k])],
+                                           frames=None if k == 0 else [n, n])):
+            out[s].append(r)
+    for s, r in enumerate(tracker.finish(np.array([3, 0]))):
+        out[s].append(r)
+    last = 1 + 4 * n
+    first, second = (np.concatenate(o)[:, 0].astype(int) for o in out)
+    assert sorted(set(first) - set(second)) == [last + 1, last + 2, last + 3] and second.max() == last

@@ -31,11 +31,12 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     dets = mot.read_detections(out / "PETS09-S2L1.det.txt")
     assert set(dets.frames.tolist()) == {1, 4, 7, 10}            # detected frames only
     assert {2, 3, 5, 6} <= set(rows[:, 0].astype(int).tolist())   # boxes in between, interpolated
-    assert rows[:, 0].max() <= 10
+    assert rows[:, 0].max() == 12                  # after the last detected frame: predicted
     record = json.loads((out / "run.json").read_text())
     assert record["spec"]["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
                                   "input_scale": 1.0}
-    assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config
+    assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config,
+    assert record["config"]["appearance"]["reid_weights"] == "builtin"  # with appearance at N > 1
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
     summary = json.loads((out / "summary.json").read_text())

@@ -37,7 +37,7 @@ def cmd_track(args):
     if args.video_out:
         check_writable(args.video_out, "--video-out")
     detector = _detector_spec(args)
-    video_defaults = config.VIDEO_DEFAULTS if detector is not None and args.config is None else None
+    video_defaults = config.video_defaults(detector.every) if detector is not None and args.config is None else None
     cfg = config.load(args.config, args.overrides + (["linking.enabled=true"] if args.link else []),
                       defaults=video_defaults)
     spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames,
@@ -119,7 +119,8 @@ def register(sub):
     p.add_argument("--input-scale", type=float, default=1.0, metavar="S",
                    help="yolox: scale frames by S before detecting (1.5 or 2 help with people under ~40 px)")
     p.add_argument("--detect-every", type=int, default=1, metavar="N",
-                   help="with --detector: detect every N-th frame, interpolate the boxes in between")
+                   help="with --detector: detect every N-th frame and track in between (without --config, "
+                   "N > 1 adds appearance: configs/video_appearance.yaml)")
     p.add_argument("--link", action="store_true", help="link fragments offline after tracking "
                    "(= --set linking.enabled=true; see the linking section of the config)")
     p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "

@@ -96,6 +96,13 @@ def predict(mean: ArrayLike, cov: ArrayLike, mask: ArrayLike, p: KalmanParams = 
             jnp.where(mask[..., None, None], new_cov, cov))
 
 
+def extrapolate(mean: ArrayLike, offsets: ArrayLike) -> Array:
+    """The predicted position of every track ``offsets`` frames from its mean's time, as
+    repeated ``predict`` would give it (exact: the mean moves at constant velocity).
+    mean [S, T, 8], offsets [S, J] (frames, any sign) -> (x, y, a, h) [S, T, J, 4]."""
+    return mean[..., None, :4] + offsets[:, None, :, None] * mean[..., None, 4:]
+
+
 def _measurement_noise(mean, p):
     """R's diagonal plus the jitter [..., 4]: at least ``jitter`` > 0."""
     return _axis_variances(_height(mean, p), p.std_weight_position,

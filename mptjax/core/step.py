@@ -91,13 +91,15 @@ def predict_frames(mean: ArrayLike, cov: ArrayLike, valid: ArrayLike, frames: Ar
 @partial(jax.jit, static_argnames="params")
 def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
                      features: ArrayLike | None, params: AssociationParams,
-                     frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
+                     frames: ArrayLike | None = None,
+                     iou_gated: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
     features [S, D, F + C]: re-ID features (F = the gallery's, may be 0) then cues (C = the
     state's cue size, may be 0), or None for neither; frames [S]: frames since each stream's
-    last step (None: 1).
+    last step (None: 1); iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate
+    applies to (None: all).
     Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
     pairs are ``costs.INFEASIBLE``.
     """
@@ -111,7 +113,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     weights = {"motion": params.weight_motion, "iou": params.weight_iou}
     allowed = pairs & (d2 <= params.gating_threshold)
     if params.min_iou > 0:
-        allowed &= iou_cost < 1.0 - params.min_iou
+        near = iou_cost < 1.0 - params.min_iou
+        allowed &= near if iou_gated is None else near | ~iou_gated[..., None]
     embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_gallery and embedding.shape[-1] > 0:
         app = costs.appearance_cost(state.gallery, state.gallery_mask, embedding)
@@ -212,14 +215,24 @@ def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, 
     state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                    prev_det_tlwh, prev_features, params)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
-    state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
-                                                 det_mask, features, params, frames)
+    confirmed = status == track_state.CONFIRMED
     # The cascade is for confirmed tracks; detecting every n-th frame (frames given), tentative
-    # ones join it: a new track has no velocity yet, and after n frames its person has often left
-    # the IoU stage's gate, so it would die before its n_init-th hit (measured: docs/results.md).
-    in_cascade = status == track_state.CONFIRMED if frames is None else status != track_state.FREE
+    # ones join it, gated by the Mahalanobis distance alone: a new track has no velocity yet,
+    # and n frames on its person has often left any IoU gate (a walker moves about a box width
+    # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
+    state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
+                                                 det_mask, features, params, frames,
+                                                 None if frames is None else confirmed)
+    in_cascade = confirmed if frames is None else status != track_state.FREE
     cascade = costs.gate(cascade, in_cascade[..., None])
     return state, boxes, jnp.stack([cascade, iou_stage])
+
+
+@jax.jit
+def coast_boxes(mean: ArrayLike, offsets: ArrayLike) -> Array:
+    """Boxes tlwh [S, T, J, 4] of every track ``offsets`` [S, J] frames from its mean's time:
+    the rows of frames without detections (``kalman.extrapolate``)."""
+    return xyah_to_tlwh(kalman.extrapolate(mean, offsets))
 
 
 @cache

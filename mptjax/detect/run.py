@@ -162,9 +162,7 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
         raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
     length = timing["last_frame"]
     info = mot.SeqInfo(source.name, source.frame_rate(), length)
-    # the tracker steps over frames first, first + step, ...: the last detected one ends it
-    last_step = first + (length - first) // detect_every * detect_every
-    return MotSequence(source.name, info, so_far(), None, first, last_step, source, detect_every)
+    return MotSequence(source.name, info, so_far(), None, first, length, source, detect_every)
 
 
 def detected_sequences(sources: list, frames: tuple[int, int | None] | None, video: str | None,

@@ -141,6 +141,9 @@ class Tracker:
             self.state, *(self._deferred or self._no_correction()), status, packed.det_tlwh,
             live_counts, packed.features, frames=elapsed)
         outputs = self._write_previous()
+        if elapsed is not None and self.params.between_detections == "predict":
+            skipped = np.where(active, elapsed - 1, 0) if isinstance(active, np.ndarray) else elapsed - 1
+            outputs = _joined(outputs or self._no_rows(), self._coast(skipped, 1 - elapsed))
         if elapsed is None:
             self.frame[active] += 1
             life.time_since_update += tentative | confirmed
@@ -170,15 +173,31 @@ class Tracker:
         if self.params.output_boxes == "filtered":
             self._unwritten = planned     # boxes replaced once the correction has run
             return outputs or self._no_rows()
-        return output.write(planned, life, self.params, self.num_streams)
+        written = output.write(planned, life, self.params, self.num_streams)
+        return written if outputs is None else _joined(outputs, written)
 
-    def finish(self) -> list:
+    def finish(self, frames_after: np.ndarray | None = None) -> list:
         """Rows still held back at the end of a run (filtered boxes of the last frame).
 
         Tentative tracks that never confirmed are dropped, as they would be on a miss.
+        frames_after: optional [S] ints >= 0, frames each stream has after its last step
+        (detecting every n-th frame, the last few have no detection): they get the Kalman
+        prediction of the confirmed tracks matched at that step.
         """
         self.flush()
-        return self._write_previous() or self._no_rows()
+        outputs = self._write_previous() or self._no_rows()
+        if frames_after is not None and np.max(frames_after, initial=0) > 0:
+            outputs = _joined(outputs, self._coast(np.asarray(frames_after, np.int64), 1))
+        return outputs
+
+    def _coast(self, counts, first_offset):
+        """Rows for the next counts [S] frames after each stream's last step, of the tracks
+        matched there; first_offset [S] (or one int): where the first of those frames lies
+        from the time of the state's mean, in frames."""
+        offsets = np.arange(max(int(counts.max()), 1))[None, :] + np.reshape(first_offset, (-1, 1))
+        offsets = np.broadcast_to(offsets, (self.num_streams, offsets.shape[1])).astype(np.float32)
+        boxes = np.asarray(step.coast_boxes(self.state.mean, offsets))
+        return output.coasting(self.life, self.frame, boxes, counts, self.num_streams)
 
     def _inputs(self, detections, features):
         """Check a frame's inputs against this tracker; -> (stacked, packed device inputs)."""
@@ -223,3 +242,8 @@ class Tracker:
 
     def _no_rows(self):
         return [empty() for _ in range(self.num_streams)]
+
+
+def _joined(first: list, second: list) -> list:
+    """Two per-stream lists of rows -> one, each stream's rows in order."""
+    return [a if not len(b) else b if not len(a) else np.concatenate([a, b]) for a, b in zip(first, second)]

@@ -52,8 +52,10 @@ def write(out: OutputPlan, life: Lifecycle, params: TrackerParams, num_streams: 
     if params.fill_gaps and gap.any():
         i = ((gap > 0) & (gap <= params.fill_gaps)).nonzero()[0]   # only confirmed tracks miss
         if i.size:
-            parts.append(interpolate(life.last_row[s[i], t[i]], rows[i]))
-            owners.append(s[i].repeat(gap[i]))
+            # from the track's last row: its last match's, or a predicted one after it
+            before = life.last_row[s[i], t[i]]
+            parts.append(interpolate(before, rows[i]))
+            owners.append(s[i].repeat((rows[i, 0] - before[:, 0]).astype(np.int64) - 1))
     life.last_row[s, t] = rows
     if params.emit_tentative and params.n_init > 1:
         if not all_confirmed:                    # hold: at most n_init - 1 rows each
@@ -72,6 +74,25 @@ def write(out: OutputPlan, life: Lifecycle, params: TrackerParams, num_streams: 
     if len(parts) == 1:
         return per_stream(parts[0], owners[0], num_streams)
     return per_stream(np.concatenate(parts), np.concatenate(owners), num_streams)
+
+
+def coasting(life: Lifecycle, frame: np.ndarray, boxes: np.ndarray, counts: np.ndarray,
+             num_streams: int) -> list:
+    """S arrays [K_s, 7]: rows for the next ``counts`` [S] frames after each stream's
+    ``frame`` [S] of the confirmed tracks matched there, boxes [S, T, J, 4] (J >= counts:
+    the j-th is frame + 1 + j's), each with its last row's score; they become the tracks'
+    last rows (so that a later gap is filled from them)."""
+    s, t = ((life.status == CONFIRMED) & (life.time_since_update == 0) & (counts[:, None] > 0)).nonzero()
+    count = counts[s]
+    k = np.arange(count.sum()) - (count.cumsum() - count).repeat(count)     # 0..count-1 per track
+    rows = np.empty((len(k), ROW_WIDTH))
+    rows[:, 0] = frame[s].repeat(count) + 1 + k
+    rows[:, 1] = life.track_id[s, t].repeat(count)
+    rows[:, 2:6] = boxes[s.repeat(count), t.repeat(count), k]
+    rows[:, 6] = life.last_row[s, t, 6].repeat(count)
+    if len(s):
+        life.last_row[s, t] = rows[count.cumsum() - 1]
+    return per_stream(rows, s.repeat(count), num_streams)
 
 
 def per_stream(out: np.ndarray, owner: np.ndarray, num_streams: int) -> list:

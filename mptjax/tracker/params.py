@@ -16,3 +16,7 @@ class TrackerParams:
     emit_tentative: bool = True   # on confirmation, also write the track's tentative frames
     fill_gaps: int = 8            # on re-detection after <= this many missed frames, also
                                   # write linearly interpolated boxes for the missed frames
+    # Detecting every n-th frame, the frames in between: "interpolate" (linear between a
+    # track's corrected boxes, written once its next detection matches) or "predict" (the
+    # Kalman prediction from its last detection, which uses no later frame).
+    between_detections: Literal["interpolate", "predict"] = "interpolate"

@@ -1,0 +1,23 @@
+# Tracking what our own detector finds, with appearance: configs/video.yaml plus
+# configs/appearance.yaml (re-ID with the shipped weights, the hand-made cues, offline linking).
+# What `mptjax track VIDEO --detect-every N` uses for N > 1 without --config
+# (mptjax.config.VIDEO_APPEARANCE_DEFAULTS; a test keeps them equal): between sparse detections
+# motion alone swaps people in crowds (docs/results.md, "YOLOX detecting every n-th frame").
+detections:
+  min_confidence: 0.7
+  low_confidence: 0.2
+appearance:
+  reid_weights: builtin
+association:
+  weight_appearance: 1.0
+  max_appearance_distance: 0.3
+  iou_stage_appearance: true
+  cues:
+    rgb: {weight: 0.2, gate: 0.0}
+    hsv: {weight: 0.2, gate: 0.0}
+    cbtf: {weight: 0.2, gate: 0.0}
+    colour: {weight: 0.2, gate: 0.0}
+    area: {weight: 1.0, gate: 0.5}
+    neighbours: {weight: 0.5, gate: 0.0}
+linking:
+  enabled: true
