@@ -1,18 +1,21 @@
-"""Benchmark: tracker-only speed on the shared MOT15 sequences, single and batched streams.
+"""Benchmark: tracker-only speed on the shared MOT15 sequences, single and batched streams,
+beside peer trackers run in the same process on the same detections.
 
-Prints JSON. Tracker time only: detections are parsed and split per frame before timing,
-and each configuration runs once untimed first so that compilation is excluded.
-With --sort, mptjax and SORT runs alternate within each repeat, and the speed-up is the
-median of the per-repeat ratios: on a shared machine whose speed drifts, both then see the
+Prints JSON. Tracker time only: detections are parsed and split per frame (and converted to
+each peer's input) before timing, and each configuration runs once untimed first so that
+compilation is excluded. mptjax and the peers alternate within each repeat, and a speed-up is
+the median of the per-repeat ratios: on a shared machine whose speed drifts, all then see the
 same slow and fast phases.
 
   python experiments/bench_tracker.py [--data ../shared/data/mot15] [--repeats 3]
-      [--streams 1 8 64 256] [--sort]
+      [--streams 1 8 64 256] [--peers sort visiontrack-cpp ioutrack-rs]
 
---sort also times SORT (pip package simple-online-realtime-tracking) on the same
-detections in the same process, for a same-machine comparison: single-stream, and for each
-S run stream by stream (S SORT instances, one after another), which is how SORT scales.
-Memory: the process's peak resident set size after each configuration.
+--peers: SORT (Python, simple-online-realtime-tracking; see experiments/README.md), ByteTrack in
+C++ (visiontrack-cpp) and SORT in Rust (ioutrack-rs; these two: `pip install .[bench]`), each
+with its default settings:
+single-stream, and for each S run stream by stream (S instances, one after another), which is
+how they scale. --sort is --peers sort. Memory: the process's peak resident set size after
+each configuration.
 """
 
 import argparse
@@ -62,26 +65,46 @@ def time_batched(cfg, streams, num_frames):
     return time.perf_counter() - start
 
 
-def _sort_rows(frames):
+def _xyxy(d):
+    """Detections [D, 5] (x, y, w, h, score) -> corners [D, 4] float64."""
+    return np.c_[d[:, :2], d[:, :2] + d[:, 2:4]].astype(np.float64)
+
+
+def _sort_peer():
+    from sort import Sort  # optional peers, experiments only (pip install .[bench])
+
     # SORT takes rows x1, y1, x2, y2, score, original index.
-    return [np.c_[d[:, :2], d[:, :2] + d[:, 2:4], d[:, 4], np.arange(len(d))] if len(d)
-            else np.empty((0, 6)) for d in frames]
+    return Sort, lambda d: np.c_[_xyxy(d), d[:, 4], np.arange(len(d))], lambda t, x: t.update(x)
 
 
-def time_sort(frames):
-    return time_sort_streams([frames], len(frames))
+def _visiontrack_peer():
+    import visiontrack_cpp
+
+    return (visiontrack_cpp.ByteTracker, lambda d: (_xyxy(d), d[:, 4].astype(np.float64)),
+            lambda t, x: t.update(*x))
 
 
-def time_sort_streams(streams, num_frames):
-    """S SORT instances run one after another over num_frames frames each."""
-    from sort import Sort  # optional peer, experiments only
+def _ioutrack_peer():
+    import ioutrack
 
-    rows = [_sort_rows([s[k % len(s)] for k in range(num_frames)]) for s in streams]
+    # The settings of SORT's reference code, as ../shared/PEERS.md gives them.
+    return (lambda: ioutrack.Sort(max_age=1, min_hits=3, iou_threshold=0.3),
+            lambda d: np.c_[_xyxy(d), d[:, 4]], lambda t, x: t.update(x, return_all=False))
+
+
+# name -> () -> (new tracker, detections [D, 5] -> its input, (tracker, input) -> None)
+PEERS = {"sort": _sort_peer, "visiontrack-cpp": _visiontrack_peer, "ioutrack-rs": _ioutrack_peer}
+
+
+def time_peer_streams(name, streams, num_frames):
+    """S instances of peer ``name`` run one after another over num_frames frames each."""
+    new_tracker, convert, update = PEERS[name]()
+    inputs = [[convert(s[k % len(s)]) for k in range(num_frames)] for s in streams]
     start = time.perf_counter()
-    for stream_rows in rows:
-        tracker = Sort()
-        for r in stream_rows:
-            tracker.update(r)
+    for stream in inputs:
+        tracker = new_tracker()
+        for x in stream:
+            update(tracker, x)
     return time.perf_counter() - start
 
 
@@ -102,9 +125,17 @@ def median_rates(fns, count, repeats):
     return {name: count / statistics.median(t) for name, t in seconds.items()}, seconds
 
 
-def speedup(seconds):
-    """Median over rounds of SORT's time / mptjax's time."""
-    return statistics.median(s / m for m, s in zip(seconds["mptjax"], seconds["sort"]))
+def speedup(seconds, peer):
+    """Median over rounds of the peer's time / mptjax's time."""
+    return statistics.median(p / m for m, p in zip(seconds["mptjax"], seconds[peer]))
+
+
+def with_peers(row, rates, seconds, peers, unit):
+    """Add each peer's rate (``<peer>_<unit>``) and mptjax's speed-up over it to row."""
+    for peer in peers:
+        row[f"{peer}_{unit}"] = rates[peer]
+        row[f"speedup_vs_{peer}"] = speedup(seconds, peer)
+    return row
 
 
 def main():
@@ -115,12 +146,14 @@ def main():
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--streams", type=int, nargs="+", default=[1, 8, 64, 256])
     parser.add_argument("--batched-frames", type=int, default=200)
-    parser.add_argument("--sort", action="store_true", help="also time SORT")
+    parser.add_argument("--peers", nargs="+", default=[], choices=sorted(PEERS), help="also time these trackers")
+    parser.add_argument("--sort", action="store_true", help="= --peers sort")
     parser.add_argument("--async-dispatch", action="store_true",
                         help="keep JAX's asynchronous CPU dispatch (the mptjax CLI turns it off)")
     parser.add_argument("--one-core", action="store_true",
                         help="pin the process to one core first (mptjax track --one-core)")
     args = parser.parse_args()
+    peers = list(dict.fromkeys(args.peers + (["sort"] if args.sort else [])))
     if args.one_core:
         use_one_cpu_core()
     if not args.async_dispatch:
@@ -134,15 +167,13 @@ def main():
     all_frames = [f for frames in seqs.values() for f in frames]
     for name, frames in list(seqs.items()) + [("all", all_frames)]:
         fns = {"mptjax": lambda: time_single(cfg, frames)}
-        if args.sort:
-            fns["sort"] = lambda: time_sort(frames)
+        fns.update({peer: (lambda p=peer: time_peer_streams(p, [frames], len(frames))) for peer in peers})
         rates, seconds = median_rates(fns, len(frames), args.repeats)
         row = {"frames": len(frames), "mptjax_fps": rates["mptjax"]}
-        if args.sort:
-            row.update(sort_fps=rates["sort"], speedup_vs_sort=speedup(seconds))
-        out["single_stream"][name] = row
+        out["single_stream"][name] = with_peers(row, rates, seconds, peers, "fps")
     out["batched"] = {}
     pool = list(seqs.values())
+    base_rss = peak_rss_mb()          # before any batch: what the process holds anyway
     for s in args.streams:
         # Stream i replays sequence i % 3 from offset 7 * i, so streams differ.
         streams = [pool[i % len(pool)][(7 * i) % len(pool[i % len(pool)]):]
@@ -150,14 +181,12 @@ def main():
                    for i in range(s)]
         n = args.batched_frames
         fns = {"mptjax": lambda: time_batched(cfg, streams, n)}
-        if args.sort:
-            fns["sort"] = lambda: time_sort_streams(streams, n)
+        fns.update({peer: (lambda p=peer: time_peer_streams(p, streams, n)) for peer in peers})
         rates, seconds = median_rates(fns, n * s, args.repeats)
         row = {"stream_frames_per_s": rates["mptjax"], "steps_per_s": rates["mptjax"] / s,
-               "peak_rss_mb": peak_rss_mb()}
-        if args.sort:
-            row.update(sort_stream_frames_per_s=rates["sort"], speedup_vs_sort=speedup(seconds))
-        out["batched"][str(s)] = row
+               "peak_rss_mb": peak_rss_mb(),
+               "rss_kb_per_stream": (peak_rss_mb() - base_rss) * 1024 / s}   # growth over the base, per stream
+        out["batched"][str(s)] = with_peers(row, rates, seconds, peers, "stream_frames_per_s")
     print(json.dumps(out, indent=2))
 
 
