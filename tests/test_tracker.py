@@ -313,6 +313,27 @@ def test_max_age_and_fill_gaps_count_frames_not_steps():
         [1 + n * k for k in range(6)]
 
 
+def test_streams_with_their_own_life_cycle_limits_equal_separate_runs():
+    # One scene with gaps and people coming and going, tracked under four settings in one batch.
+    rng = np.random.default_rng(5)
+    frames = []
+    for k in range(60):
+        people = [box(60 + 5 * k + 140 * p, 80 + 20 * p) for p in range(4)
+                  if rng.random() > 0.25 and not (p == 1 and 20 <= k < 32)]
+        frames.append(np.asarray(people, float).reshape(-1, 5))
+    settings = [TrackerParams(max_age=m, n_init=n, fill_gaps=g)
+                for m, n, g in ((30, 3, 8), (5, 1, 0), (10, 4, 2), (2, 2, 30))]
+    alone = [run(Tracker(p), frames) for p in settings]
+    batched = run_streams(Tracker(settings, num_streams=4), [frames] * 4)
+    for a, b in zip(alone, batched, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert len({len(a) for a in alone}) == 4         # the settings do change the results
+    with pytest.raises(ValueError, match="output_boxes"):
+        Tracker([TrackerParams(), TrackerParams(output_boxes="detection")], num_streams=2)
+    with pytest.raises(ValueError, match="params for 1 streams"):
+        Tracker([TrackerParams()], num_streams=2)
+
+
 def test_streams_with_different_detection_steps_in_one_batch_equal_separate_runs():
     walks = [[[box(50 + 6 * n * k, 80.0 + 30 * n)] for k in range(10)] for n in (1, 2, 4)]
     batched = Tracker(num_streams=3)

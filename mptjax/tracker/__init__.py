@@ -12,6 +12,7 @@ The correction of frame t runs inside frame t+1's call; ``finish()`` (or ``flush
 the last one. The host never does filter arithmetic and keeps no Python object per track.
 """
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import jax
@@ -25,7 +26,7 @@ from mptjax.rows import empty
 from mptjax.tracker import inputs, output
 from mptjax.tracker.lifecycle import Lifecycle
 from mptjax.tracker.matching import match
-from mptjax.tracker.params import TrackerParams
+from mptjax.tracker.params import TrackerParams, shared
 
 __all__ = ["Tracker", "TrackerParams"]
 
@@ -48,7 +49,9 @@ class Tracker:
     """Multi-object tracker over ``num_streams`` independent streams.
 
     Args:
-      params: life cycle and output (``TrackerParams``).
+      params: life cycle and output (``TrackerParams``), or one per stream: streams may differ
+        in ``max_age``, ``n_init`` and ``fill_gaps`` (a batch of settings, e.g. a sweep), and
+        each stream then gets the results it would alone.
       association: jitted-step parameters (``AssociationParams``).
       num_streams: S.
       feature_dim: F, the re-ID feature size, or 0 for none (features are made unit norm).
@@ -63,18 +66,21 @@ class Tracker:
         track. None: every detection is an ordinary one.
     """
 
-    def __init__(self, params: TrackerParams = TrackerParams(),
+    def __init__(self, params: TrackerParams | Sequence[TrackerParams] = TrackerParams(),
                  association: AssociationParams = AssociationParams(), num_streams: int = 1,
                  feature_dim: int = 0, capacity: int = 32, devices: list | None = None, cue_dim: int = 0,
                  high_confidence: float | None = None):
-        self.params, self.association, self.high_confidence = params, association, high_confidence
+        per_stream = tuple(params) if isinstance(params, (list, tuple)) else (params,) * num_streams
+        if len(per_stream) != num_streams:
+            raise ValueError(f"params for {len(per_stream)} streams, but num_streams is {num_streams}")
+        self.params, self.association, self.high_confidence = shared(per_stream), association, high_confidence
         self._advance = step.bind(step.advance, association)
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
-        budget = params.budget if feature_dim else 0
+        budget = self.params.budget if feature_dim else 0
         self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
                                                          feature_dim, cue_dim))
-        self.life = Lifecycle.empty(num_streams, capacity, params.n_init)
+        self.life = Lifecycle.empty(capacity, per_stream)
         self.frame = np.zeros(num_streams, np.int64)
         # The last frame's correction, fused into the next frame's device call, and (with
         # filtered output boxes) the output plan that waits for its corrected boxes.
@@ -157,8 +163,8 @@ class Tracker:
                                        packed.low, self.association.byte_max_iou_distance, elapsed)
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
-        confirmed_now = life.update(matched_det, tentative, confirmed, self.params)
-        new_det = life.start(unmatched, self.params.n_init)
+        confirmed_now = life.update(matched_det, tentative, confirmed)
+        new_det = life.start(unmatched)
         if self.capacity > matched_det.shape[1]:     # start() needed more slots
             pad = ((0, 0), (0, self.capacity - matched_det.shape[1]))
             matched_det = np.pad(matched_det, pad, constant_values=-1)

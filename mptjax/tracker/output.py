@@ -49,15 +49,16 @@ def write(out: OutputPlan, life: Lifecycle, params: TrackerParams, num_streams: 
     # Each part is skipped when empty: at S = 1 a NumPy call's fixed cost is what counts.
     all_confirmed = confirmed.all()
     parts, owners = ([rows], [s]) if all_confirmed else ([rows[confirmed]], [s[confirmed]])
-    if params.fill_gaps and gap.any():
-        i = ((gap > 0) & (gap <= params.fill_gaps)).nonzero()[0]   # only confirmed tracks miss
+    if gap.any() and life.fill_gaps.any():
+        i = ((gap > 0) & (gap <= life.fill_gaps[s])).nonzero()[0]   # only confirmed tracks miss
         if i.size:
             # from the track's last row: its last match's, or a predicted one after it
             before = life.last_row[s[i], t[i]]
             parts.append(interpolate(before, rows[i]))
             owners.append(s[i].repeat((rows[i, 0] - before[:, 0]).astype(np.int64) - 1))
     life.last_row[s, t] = rows
-    if params.emit_tentative and params.n_init > 1:
+    held = life.held.shape[2]                    # the largest n_init - 1 of the streams
+    if params.emit_tentative and held:
         if not all_confirmed:                    # hold: at most n_init - 1 rows each
             i = (~confirmed).nonzero()[0]
             si, ti = s[i], t[i]
@@ -68,7 +69,7 @@ def write(out: OutputPlan, life: Lifecycle, params: TrackerParams, num_streams: 
             i = just_confirmed.nonzero()[0]
             si, ti = s[i], t[i]
             count = life.num_held[si, ti]
-            parts.append(life.held[si, ti][np.arange(params.n_init - 1) < count[:, None]])
+            parts.append(life.held[si, ti][np.arange(held) < count[:, None]])
             owners.append(si.repeat(count))
             life.num_held[si, ti] = 0
     if len(parts) == 1:

@@ -1,5 +1,7 @@
 """The config's ``tracker`` section: the track life cycle and what is written."""
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -20,3 +22,23 @@ class TrackerParams:
     # track's corrected boxes, written once its next detection matches) or "predict" (the
     # Kalman prediction from its last detection, which uses no later frame).
     between_detections: Literal["interpolate", "predict"] = "interpolate"
+
+
+# The life-cycle limits that may differ between the streams of one batch (``Lifecycle`` keeps
+# them as [S] arrays); every other setting changes what the batch computes, so it is shared.
+PER_STREAM = ("max_age", "n_init", "fill_gaps")
+
+
+def shared(params: Sequence[TrackerParams]) -> TrackerParams:
+    """The settings the streams share (``PER_STREAM`` fields zeroed: they live per stream in
+    ``Lifecycle``); ValueError when the streams' params differ in any other field."""
+    settings = {dataclasses.replace(p, **dict.fromkeys(PER_STREAM, 0)) for p in params}
+    if len(settings) != 1:
+        raise ValueError(f"the streams of one batch may differ only in {', '.join(PER_STREAM)}; "
+                         f"these tracker settings differ: {sorted(_differing(params))}")
+    return settings.pop()
+
+
+def _differing(params):
+    fields = [f.name for f in dataclasses.fields(TrackerParams) if f.name not in PER_STREAM]
+    return [name for name in fields if len({getattr(p, name) for p in params}) > 1]
