@@ -20,7 +20,7 @@ from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence
 from mptjax.linking import link
 from mptjax.prefilter import prefilter
-from mptjax.tracker import Tracker
+from mptjax.tracker import Tracker, TrackerParams
 
 
 @dataclass
@@ -68,7 +68,8 @@ def _frame_inputs(k, sequences, offsets, features, cfg):
 
 
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
-                    devices: list | None = None, appearance: tuple | None = None) -> tuple[dict, Timing]:
+                    devices: list | None = None, appearance: tuple | None = None,
+                    stream_params: list[TrackerParams] | None = None) -> tuple[dict, Timing]:
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
     Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers; with
@@ -77,12 +78,14 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     a second Ctrl-C interrupts at once.
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
+    stream_params: one ``TrackerParams`` per sequence instead of cfg.tracker (a batch of
+    settings; see ``Tracker``).
     """
     began = time.perf_counter()
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)
     timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
-    tracker = Tracker.from_config(cfg, len(sequences), feature_dim=feature_dim, cue_dim=cue_dim,
-                                  devices=devices)
+    tracker = Tracker.from_config(cfg, len(sequences), params=stream_params, feature_dim=feature_dim,
+                                  cue_dim=cue_dim, devices=devices)
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames

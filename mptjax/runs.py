@@ -15,6 +15,7 @@ import yaml
 
 from mptjax import config
 from mptjax.appearance.faces import restore_sequences
+from mptjax.appearance.prepass import appearance_inputs
 from mptjax.config import Config, ConfigError
 from mptjax.detect.run import DetectorSpec, detected_sequences
 from mptjax.distributed import track_groups
@@ -33,6 +34,7 @@ from mptjax.records import (
     track_summary,
     write_run_record,
 )
+from mptjax.tracker.params import PER_STREAM
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,9 +79,10 @@ class RunSpec:
                           detector=DetectorSpec.from_record(detector) if detector else None))
 
 
-def load_sequences(spec: RunSpec, out_dir: Path,
+def load_sequences(spec: RunSpec, out_dir: Path | None,
                    progress: TextIO | None = None) -> tuple[list[MotSequence], dict | None]:
-    """The spec's sequences, read or detected; -> (sequences, detection timing or None)."""
+    """The spec's sequences, read or detected (a detector's detections are kept in out_dir);
+    -> (sequences, detection timing or None)."""
     if spec.detector is None:
         seqs, detection_timing = [load_sequence(d, spec.frames, video=spec.video) for d in spec.sources], None
     else:
@@ -117,7 +120,8 @@ def _track(seqs, cfg: Config, spec: RunSpec, progress) -> tuple[dict, Timing]:
 
 
 def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO | None = None,
-              command: list[str] | None = None, overwrite: bool = False) -> dict:
+              command: list[str] | None = None, overwrite: bool = False,
+              tracked: Tracked | None = None) -> dict:
     """Track ``spec``'s sources with ``cfg`` and write a run directory; returns the run record.
 
     Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json, OUT/summary.json and, with
@@ -125,19 +129,37 @@ def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO 
     With a detector, OUT/<sequence>.det.txt keeps the detections. A run stopped by Ctrl-C
     writes its partial results and says so in run.json, unscored. OUT is held for the run
     (``io.rundir.claim``): a folder with another run's results is refused unless
-    ``overwrite``, which removes exactly that run's files first.
+    ``overwrite``, which removes exactly that run's files first. tracked: this run's results when
+    they were tracked already, in a batch with other settings (``sweep``); they are then written.
     """
     with claim(out_dir, overwrite):
-        return _write_run(spec, cfg, Path(out_dir), progress, command)
+        return _write_run(spec, cfg, Path(out_dir), progress, command, tracked)
 
 
-def _write_run(spec, cfg, out_dir, progress, command):
-    seqs, detection_timing = load_sequences(spec, out_dir, progress)
-    warn_if_nothing_to_track(seqs, cfg)
+@dataclasses.dataclass(frozen=True)
+class Tracked:
+    """A run's tracking done ahead: its sequences, their results, and the time it took."""
+
+    sequences: list[MotSequence]
+    results: dict            # {name: rows [N, 7]}
+    timing: Timing
+    wall_s: float
+    batch_streams: int       # the streams of the batch it was tracked in (timing is the batch's)
+
+
+def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
+    if tracked is None:
+        seqs, detection_timing = load_sequences(spec, out_dir, progress)
+        warn_if_nothing_to_track(seqs, cfg)
+        start = time.perf_counter()
+        results, timing = _track(seqs, cfg, spec, progress)
+        wall = time.perf_counter() - start
+    else:
+        seqs, results, timing, wall = tracked.sequences, tracked.results, tracked.timing, tracked.wall_s
+        detection_timing = None
     start = time.perf_counter()
-    results, timing = _track(seqs, cfg, spec, progress)
     face_record = restore_sequences(seqs, results) if spec.faces else None
-    wall = time.perf_counter() - start
+    wall += time.perf_counter() - start
     for seq in seqs:
         mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
     record = {"spec": spec.to_record(),
@@ -146,6 +168,8 @@ def _write_run(spec, cfg, out_dir, progress, command):
                             for s, d in zip(seqs, spec.sources)},
               "output_boxes": cfg.tracker.output_boxes,
               "timing": _timing_record(timing, wall, seqs, detection_timing)}
+    if tracked is not None:
+        record["timing"]["batch_streams"] = tracked.batch_streams
     record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
     write_json(out_dir / "summary.json", run_summary(record))
     if face_record is not None:
@@ -238,8 +262,10 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
     spec = dataclasses.replace(spec, score=True)
     combos, rows = grid(grid_items), []
     cfgs = [config.load(config_path, overrides + combo) for combo in combos]   # every one valid first
+    tracked = _track_settings(spec, cfgs, progress) if _batchable(spec, cfgs) else [None] * len(cfgs)
     for k, (combo, cfg) in enumerate(zip(combos, cfgs)):
-        record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite)
+        record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite,
+                           tracked=tracked[k])
         if "metrics" not in record:
             raise SequenceError("sweep needs ground truth (SEQ_DIR/gt/gt.txt) to score")
         rows.append({"overrides": combo, "metrics": record["metrics"]["COMBINED"],
@@ -248,3 +274,32 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
             print(f"[{k + 1}/{len(combos)}] {' '.join(combo)}", file=progress)
     write_json(Path(out_dir) / "sweep.json", rows)
     return rows
+
+
+def _batchable(spec: RunSpec, cfgs: list[Config]) -> bool:
+    """Whether one batch can track every setting: configs that differ only in the life-cycle
+    limits a stream may have of its own (``tracker.params.PER_STREAM``), sequences read from
+    det files (a detector run keeps its detections in each run directory), one process."""
+    def shared(cfg):
+        return dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, **dict.fromkeys(PER_STREAM, 0)))
+
+    single_process = spec.group_size is None and not spec.ray_address and not spec.shard
+    return len(cfgs) > 1 and spec.detector is None and single_process and len({shared(c) for c in cfgs}) == 1
+
+
+def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:
+    """Every (setting, sequence) pair as one stream of one batch; each setting's ``Tracked``
+    (its results equal a run of that setting alone; the timing is the whole batch's)."""
+    seqs, _ = load_sequences(spec, None, progress)
+    warn_if_nothing_to_track(seqs, cfgs[0])
+    start = time.perf_counter()
+    features, feature_dim, cue_dim = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting
+    appearance_s = time.perf_counter() - start
+    streams = [dataclasses.replace(s, name=f"{k}/{s.name}") for k in range(len(cfgs)) for s in seqs]
+    tiled = (None if features is None else features * len(cfgs), feature_dim, cue_dim)
+    results, timing = track_sequences(streams, cfgs[0], progress, appearance=tiled,
+                                      stream_params=[c.tracker for c in cfgs for _ in seqs])
+    timing = dataclasses.replace(timing, appearance_s=appearance_s)
+    wall = time.perf_counter() - start
+    return [Tracked(seqs, {s.name: results[f"{k}/{s.name}"] for s in seqs}, timing, wall, len(streams))
+            for k in range(len(cfgs))]

@@ -1,5 +1,6 @@
 """Run directories: reproduction, sweeps, reports, and no half-written files on a kill."""
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -41,6 +42,23 @@ def test_sweep_and_report(tmp_path, mot15, capsys):
     assert main(["report", *map(str, dirs)]) == 0
     table = capsys.readouterr().out
     assert all(d.name in table for d in dirs) and "HOTA" in table
+
+
+def test_a_sweep_over_life_cycle_limits_is_one_batch_with_the_results_of_separate_runs(tmp_path, mot15):
+    spec = runs.RunSpec((str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte")))
+    grid_items = ["tracker.max_age=5,30", "tracker.n_init=1,3", "tracker.fill_gaps=0,8"]
+    rows = runs.sweep(spec, None, [], grid_items, tmp_path / "sweep")
+    assert len(rows) == 8 and len({r["metrics"]["HOTA"] for r in rows}) > 1
+    for k, combo in enumerate(runs.grid(grid_items)):
+        batched = tmp_path / "sweep" / runs.sweep_run_name(k, combo)
+        assert json.loads((batched / "run.json").read_text())["timing"]["batch_streams"] == 16
+        alone = tmp_path / f"alone{k}"
+        runs.track_run(dataclasses.replace(spec, score=True), config.load(None, combo), alone)
+        for name in ("TUD-Campus.txt", "TUD-Stadtmitte.txt", "metrics.json", "config.yaml"):
+            assert (batched / name).read_bytes() == (alone / name).read_bytes(), (combo, name)
+    # a grid over what changes the batch's computation runs its settings one by one
+    cfgs = [config.load(None, c) for c in runs.grid(["association.gating_threshold=5,9.4877"])]
+    assert not runs._batchable(spec, cfgs)
 
 
 def test_report_and_rerun_reject_non_run_dirs(tmp_path, capsys):

@@ -89,10 +89,12 @@ class Tracker:
         self._corrected_boxes = None
 
     @classmethod
-    def from_config(cls, cfg: "Config", num_streams: int = 1, **options) -> "Tracker":
+    def from_config(cls, cfg: "Config", num_streams: int = 1, params: Sequence[TrackerParams] | None = None,
+                    **options) -> "Tracker":
         """A tracker for ``config.Config`` cfg: its tracker and association sections, and
-        BYTE's threshold from its detections section. options: as the constructor's."""
-        return cls(cfg.tracker, cfg.association, num_streams=num_streams,
+        BYTE's threshold from its detections section; params: one ``TrackerParams`` per stream
+        instead of cfg.tracker. options: as the constructor's."""
+        return cls(cfg.tracker if params is None else params, cfg.association, num_streams=num_streams,
                    high_confidence=cfg.detections.high_confidence, **options)
 
     @property

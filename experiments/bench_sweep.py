@@ -1,0 +1,62 @@
+"""Benchmark: a parameter sweep as one batch against the same sweep one setting after another.
+
+Both write the same run directories (a test checks the files are identical); this times them
+in one process, batched first, JIT compilation included in both (each compiles once).
+Prints JSON: wall seconds and tracker seconds of each, and their ratios.
+
+    python3 experiments/bench_sweep.py [--grid tracker.max_age=5,10,15,20,30,40,60,90
+        tracker.n_init=1,2,3,4 tracker.fill_gaps=0,8] > experiments/results_bench_sweep_2026-12-16.json
+
+The default grid is 64 settings over TUD-Campus, TUD-Stadtmitte and PETS09-S2L1 1-397 (192 streams).
+"""
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from mptjax import config, records, runs
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"
+SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
+GRID = ["tracker.max_age=5,10,15,20,30,40,60,90", "tracker.n_init=1,2,3,4", "tracker.fill_gaps=0,8"]
+
+
+def tracker_seconds(folder, once):
+    """Tracker time of a sweep folder's runs (a batched sweep's runs share one batch's)."""
+    times = [json.loads(p.read_text())["timing"]["tracker_s"] for p in sorted(Path(folder).glob("*/run.json"))]
+    return times[0] if once else sum(times)
+
+
+def one_by_one(spec, grid_items, out):
+    """The sweep as it ran before batching: one track_run per setting."""
+    for k, combo in enumerate(runs.grid(grid_items)):
+        runs.track_run(spec, config.load(None, combo), Path(out) / runs.sweep_run_name(k, combo))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", nargs="+", default=GRID)
+    args = parser.parse_args()
+    spec = runs.RunSpec(tuple(str(DATA / name) for name in SEQUENCES), (1, 397), score=True)   # PETS: its gt
+    report = {"grid": args.grid, "settings": len(runs.grid(args.grid)), "sequences": SEQUENCES,
+              "environment": records.environment()}
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        runs.sweep(spec, None, [], args.grid, Path(tmp) / "batched")
+        report["batched_wall_s"] = time.perf_counter() - start
+        report["batched_tracker_s"] = tracker_seconds(Path(tmp) / "batched", once=True)
+        print("batched", report, file=sys.stderr)
+        start = time.perf_counter()
+        one_by_one(spec, args.grid, Path(tmp) / "one_by_one")
+        report["one_by_one_wall_s"] = time.perf_counter() - start
+        report["one_by_one_tracker_s"] = tracker_seconds(Path(tmp) / "one_by_one", once=False)
+    report["wall_speedup"] = report["one_by_one_wall_s"] / report["batched_wall_s"]
+    report["tracker_speedup"] = report["one_by_one_tracker_s"] / report["batched_tracker_s"]
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
