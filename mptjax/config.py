@@ -8,6 +8,7 @@ dataclasses are the single source of the defaults; ``configs/default.yaml`` spel
 (a test keeps the two equal).
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from mptjax import schema
@@ -16,10 +17,10 @@ from mptjax.core.step import AssociationParams
 from mptjax.linking import LinkingParams
 from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
-from mptjax.tracker.params import TrackerParams
+from mptjax.tracker.params import PER_STREAM, TrackerParams
 
 __all__ = ["Config", "ConfigError", "VIDEO_APPEARANCE_DEFAULTS", "VIDEO_DEFAULTS", "dump", "load", "to_dict",
-           "video_defaults"]
+           "shared_part", "video_defaults"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,14 @@ VIDEO_APPEARANCE_DEFAULTS = {
                              for name, w in _CUES.items()}},
     "linking": {"enabled": True},
 }
+
+
+def shared_part(cfg: Config) -> Config:
+    """cfg without what may differ between the streams of one batch: the detections section
+    (the host's prefilter and BYTE's threshold) and the tracker's per-stream life-cycle limits.
+    Configs with equal shared parts can track as one batch (``pipeline.track_sequences``)."""
+    tracker = dataclasses.replace(cfg.tracker, **dict.fromkeys(PER_STREAM, 0))
+    return dataclasses.replace(cfg, detections=DetectionsParams(), tracker=tracker)
 
 
 def video_defaults(detect_every: int = 1) -> dict:

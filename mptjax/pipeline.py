@@ -20,7 +20,7 @@ from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence
 from mptjax.linking import link
 from mptjax.prefilter import prefilter
-from mptjax.tracker import Tracker, TrackerParams
+from mptjax.tracker import Tracker
 
 
 @dataclass
@@ -52,16 +52,17 @@ def _collect(acc, outputs, sequences):
             kept.append(row_ops.to_frames(out, seq.first_frame))
 
 
-def _frame_inputs(k, sequences, offsets, features, cfg):
-    """Tracker step k's inputs: per stream the prefiltered detections [D_s, 5] and their
-    feature rows (None without features), and which streams still have frames [S]."""
+def _frame_inputs(k, sequences, offsets, features, prefilters):
+    """Tracker step k's inputs: per stream the detections [D_s, 5] its prefilter (its
+    ``DetectionsParams``) kept and their feature rows (None without features), and which
+    streams still have frames [S]."""
     batch, feats, active = [], [], np.zeros(len(sequences), bool)
     for i, seq in enumerate(sequences):
         frame = seq.first_frame + k * seq.frame_step
         active[i] = frame <= seq.last_frame
         sl = slice(offsets[i][frame - 1], offsets[i][frame]) if active[i] else slice(0, 0)
         d = seq.detections
-        dets, kept = prefilter(np.c_[d.tlwh[sl], d.scores[sl]], cfg.detections)
+        dets, kept = prefilter(np.c_[d.tlwh[sl], d.scores[sl]], prefilters[i])
         batch.append(dets)
         feats.append(features[i][sl][kept] if features is not None else None)
     return batch, feats if features is not None else None, active
@@ -69,7 +70,7 @@ def _frame_inputs(k, sequences, offsets, features, cfg):
 
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
                     devices: list | None = None, appearance: tuple | None = None,
-                    stream_params: list[TrackerParams] | None = None) -> tuple[dict, Timing]:
+                    stream_configs: list[Config] | None = None) -> tuple[dict, Timing]:
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
     Rows are (frame, id, x, y, w, h, score) with the sequence's own frame numbers; with
@@ -78,14 +79,16 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     a second Ctrl-C interrupts at once.
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
-    stream_params: one ``TrackerParams`` per sequence instead of cfg.tracker (a batch of
-    settings; see ``Tracker``).
+    stream_configs: one config per sequence, whose detections section and life-cycle limits
+    are used for it instead of cfg's (a batch of settings: they may differ only there,
+    ``config.shared_part``; the rest comes from cfg).
     """
     began = time.perf_counter()
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)
     timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
-    tracker = Tracker.from_config(cfg, len(sequences), params=stream_params, feature_dim=feature_dim,
+    tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs, feature_dim=feature_dim,
                                   cue_dim=cue_dim, devices=devices)
+    prefilters = [c.detections for c in stream_configs or [cfg] * len(sequences)]
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
     steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
@@ -96,7 +99,7 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
             if stop.requested:
                 timing.interrupted = True
                 break
-            batch, feats, active = _frame_inputs(k, sequences, offsets, features, cfg)
+            batch, feats, active = _frame_inputs(k, sequences, offsets, features, prefilters)
             start = time.perf_counter()
             out = tracker.step(batch, feats, active, frame_steps if k and frame_steps.max() > 1 else None)
             timing.tracker_s += time.perf_counter() - start

@@ -15,7 +15,7 @@ import yaml
 
 from mptjax import config
 from mptjax.appearance.faces import restore_sequences
-from mptjax.appearance.prepass import appearance_inputs
+from mptjax.appearance.prepass import appearance_inputs, from_frames
 from mptjax.config import Config, ConfigError
 from mptjax.detect.run import DetectorSpec, detected_sequences
 from mptjax.distributed import track_groups
@@ -34,7 +34,6 @@ from mptjax.records import (
     track_summary,
     write_run_record,
 )
-from mptjax.tracker.params import PER_STREAM
 
 
 @dataclasses.dataclass(frozen=True)
@@ -277,28 +276,29 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
 
 
 def _batchable(spec: RunSpec, cfgs: list[Config]) -> bool:
-    """Whether one batch can track every setting: configs that differ only in the life-cycle
-    limits a stream may have of its own (``tracker.params.PER_STREAM``), sequences read from
-    det files (a detector run keeps its detections in each run directory), one process."""
-    def shared(cfg):
-        return dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, **dict.fromkeys(PER_STREAM, 0)))
-
+    """Whether one batch can track every setting: configs that differ only where streams may
+    (``config.shared_part``: detections, life-cycle limits), sequences read from det files (a
+    detector run keeps its detections in each run directory), one process."""
     single_process = spec.group_size is None and not spec.ray_address and not spec.shard
-    return len(cfgs) > 1 and spec.detector is None and single_process and len({shared(c) for c in cfgs}) == 1
+    shared = {config.shared_part(c) for c in cfgs}
+    # Appearance from the frames is computed once for all settings, for the detections their
+    # prefilter keeps: so only where that is the same detections for all of them.
+    one_appearance = not from_frames(cfgs[0]) or len({c.detections for c in cfgs}) == 1
+    return len(cfgs) > 1 and spec.detector is None and single_process and len(shared) == 1 and one_appearance
 
 
 def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:
     """Every (setting, sequence) pair as one stream of one batch; each setting's ``Tracked``
     (its results equal a run of that setting alone; the timing is the whole batch's)."""
     seqs, _ = load_sequences(spec, None, progress)
-    warn_if_nothing_to_track(seqs, cfgs[0])
+    warn_if_nothing_to_track(seqs, min(cfgs, key=lambda c: c.detections.lowest_kept))
     start = time.perf_counter()
     features, feature_dim, cue_dim = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting
     appearance_s = time.perf_counter() - start
     streams = [dataclasses.replace(s, name=f"{k}/{s.name}") for k in range(len(cfgs)) for s in seqs]
     tiled = (None if features is None else features * len(cfgs), feature_dim, cue_dim)
     results, timing = track_sequences(streams, cfgs[0], progress, appearance=tiled,
-                                      stream_params=[c.tracker for c in cfgs for _ in seqs])
+                                      stream_configs=[c for c in cfgs for _ in seqs])
     timing = dataclasses.replace(timing, appearance_s=appearance_s)
     wall = time.perf_counter() - start
     return [Tracked(seqs, {s.name: results[f"{k}/{s.name}"] for s in seqs}, timing, wall, len(streams))

@@ -22,6 +22,13 @@ class AppearanceParams:
     reid_weights: str = ""
 
 
+def from_frames(cfg) -> bool:
+    """Whether the config's association needs appearance computed from the frames (cues, or
+    re-ID features by the net rather than from the detection files)."""
+    a = cfg.association
+    return bool(a.cues.used()) or (a.weight_appearance > 0 and cfg.appearance.reid_weights != "")
+
+
 def appearance_inputs(sequences, cfg, progress=None):
     """Per sequence the feature rows [N, F + C] the config asks for, or None; and (F, C).
 
@@ -47,7 +54,7 @@ def appearance_inputs(sequences, cfg, progress=None):
             raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")
     if not (with_cues or compute_reid or file_features):
         return None, 0, 0
-    if with_cues or compute_reid:
+    if from_frames(cfg):
         no_frames = [s.name for s in sequences if s.images is None]
         if no_frames:
             raise SequenceError(f"this config uses appearance from frames, but {', '.join(no_frames)} "

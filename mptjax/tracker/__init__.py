@@ -63,16 +63,21 @@ class Tracker:
       high_confidence: with ByteTrack's low-score stage, detections scoring below this are
         low-score ones: matched last, by IoU (``association.byte_max_iou_distance``), to
         confirmed tracks seen in the previous frame and still unmatched; they never start a
-        track. None: every detection is an ordinary one.
+        track. None: every detection is an ordinary one. One value per stream [S] gives each
+        stream its own (-inf: BYTE off for that stream).
     """
 
     def __init__(self, params: TrackerParams | Sequence[TrackerParams] = TrackerParams(),
                  association: AssociationParams = AssociationParams(), num_streams: int = 1,
                  feature_dim: int = 0, capacity: int = 32, devices: list | None = None, cue_dim: int = 0,
-                 high_confidence: float | None = None):
+                 high_confidence: float | Sequence[float] | None = None):
         per_stream = tuple(params) if isinstance(params, (list, tuple)) else (params,) * num_streams
         if len(per_stream) != num_streams:
             raise ValueError(f"params for {len(per_stream)} streams, but num_streams is {num_streams}")
+        if high_confidence is not None and np.ndim(high_confidence):
+            high_confidence = np.asarray(high_confidence, np.float64)
+            if high_confidence.shape != (num_streams,):
+                raise ValueError(f"high_confidence: one value or {num_streams}, got {high_confidence.shape}")
         self.params, self.association, self.high_confidence = shared(per_stream), association, high_confidence
         self._advance = step.bind(step.advance, association)
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
@@ -89,13 +94,20 @@ class Tracker:
         self._corrected_boxes = None
 
     @classmethod
-    def from_config(cls, cfg: "Config", num_streams: int = 1, params: Sequence[TrackerParams] | None = None,
+    def from_config(cls, cfg: "Config", num_streams: int = 1, stream_configs: Sequence["Config"] | None = None,
                     **options) -> "Tracker":
         """A tracker for ``config.Config`` cfg: its tracker and association sections, and
-        BYTE's threshold from its detections section; params: one ``TrackerParams`` per stream
-        instead of cfg.tracker. options: as the constructor's."""
-        return cls(cfg.tracker if params is None else params, cfg.association, num_streams=num_streams,
-                   high_confidence=cfg.detections.high_confidence, **options)
+        BYTE's threshold from its detections section; or, with stream_configs (one per stream,
+        differing only where streams may: see ``config.shared_part``), each stream's own
+        life-cycle limits and BYTE threshold. options: as the constructor's."""
+        if stream_configs is None:
+            return cls(cfg.tracker, cfg.association, num_streams=num_streams,
+                       high_confidence=cfg.detections.high_confidence, **options)
+        thresholds = [c.detections.high_confidence for c in stream_configs]
+        byte = any(t is not None for t in thresholds)
+        return cls([c.tracker for c in stream_configs], cfg.association, num_streams=num_streams,
+                   high_confidence=[-np.inf if t is None else t for t in thresholds] if byte else None,
+                   **options)
 
     @property
     def capacity(self) -> int:

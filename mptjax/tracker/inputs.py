@@ -64,12 +64,13 @@ def _check_detections(dets, counts):
 
 
 def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cue_dim: int,
-         high_confidence: float | None) -> DeviceInputs:
+         high_confidence: float | np.ndarray | None) -> DeviceInputs:
     """Stacked detections and their features (S arrays [D_s, F + C], or None) -> padded
     ``DeviceInputs`` for S = len(counts) streams.
 
     Re-ID features are made unit norm; features are checked in float32, as the device
-    gets them. high_confidence: detections scoring below it are low-score ones (BYTE)."""
+    gets them. high_confidence: detections scoring below it are low-score ones (BYTE); one
+    value, or one per stream [S] (-inf: none is)."""
     dets, counts, first_row = stacked
     num_streams = len(counts)
     size = track_state.padded_size(counts.max(), minimum=MIN_DETECTION_SLOTS)
@@ -82,7 +83,8 @@ def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cu
     low = None
     if high_confidence is not None:
         low = np.zeros((num_streams, size), bool)
-        low.reshape(-1)[target] = dets[:, 4] < high_confidence
+        threshold = high_confidence if np.ndim(high_confidence) == 0 else np.repeat(high_confidence, counts)
+        low.reshape(-1)[target] = dets[:, 4] < threshold
     width = feature_dim + cue_dim
     if not width:
         return DeviceInputs(det_tlwh, None, low)
