@@ -17,7 +17,7 @@ from mptjax.core.step import AssociationParams
 from mptjax.linking import LinkingParams
 from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
-from mptjax.tracker.params import PER_STREAM, TrackerParams
+from mptjax.tracker.params import TrackerParams, without_limits
 
 __all__ = ["Config", "ConfigError", "VIDEO_APPEARANCE_DEFAULTS", "VIDEO_DEFAULTS", "dump", "load", "to_dict",
            "shared_part", "video_defaults"]
@@ -89,8 +89,7 @@ def shared_part(cfg: Config) -> Config:
     """cfg without what may differ between the streams of one batch: the detections section
     (the host's prefilter and BYTE's threshold) and the tracker's per-stream life-cycle limits.
     Configs with equal shared parts can track as one batch (``pipeline.track_sequences``)."""
-    tracker = dataclasses.replace(cfg.tracker, **dict.fromkeys(PER_STREAM, 0))
-    return dataclasses.replace(cfg, detections=DetectionsParams(), tracker=tracker)
+    return dataclasses.replace(cfg, detections=DetectionsParams(), tracker=without_limits(cfg.tracker))
 
 
 def video_defaults(detect_every: int = 1) -> dict:

@@ -90,7 +90,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
                                   cue_dim=cue_dim, devices=devices)
     prefilters = [c.detections for c in stream_configs or [cfg] * len(sequences)]
     offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
-    steps = max(-(-s.num_frames // s.frame_step) for s in sequences)
+    detected = np.array([-(-s.num_frames // s.frame_step) for s in sequences])   # detected frames of each
+    steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
     acc = [[] for _ in sequences]
     shown = Progress("tracking", steps, progress, unit="frame")
@@ -109,9 +110,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
             shown.update(k + 1)
     shown.close()
     # Detecting every n-th frame, a sequence's last frames may come after its last detected one.
-    last_steps = np.array([s.first_frame + (-(-s.num_frames // s.frame_step) - 1) * s.frame_step
-                           for s in sequences])
-    frames_after = None if timing.interrupted else np.array([s.last_frame for s in sequences]) - last_steps
+    last_detected = np.array([s.first_frame for s in sequences]) + (detected - 1) * frame_steps
+    frames_after = None if timing.interrupted else np.array([s.last_frame for s in sequences]) - last_detected
     start = time.perf_counter()
     _collect(acc, tracker.finish(frames_after), sequences)
     timing.tracker_s += time.perf_counter() - start

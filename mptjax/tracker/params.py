@@ -29,10 +29,15 @@ class TrackerParams:
 PER_STREAM = ("max_age", "n_init", "fill_gaps")
 
 
+def without_limits(params: TrackerParams) -> TrackerParams:
+    """params with the ``PER_STREAM`` fields zeroed: what the streams of one batch must share."""
+    return dataclasses.replace(params, **dict.fromkeys(PER_STREAM, 0))
+
+
 def shared(params: Sequence[TrackerParams]) -> TrackerParams:
-    """The settings the streams share (``PER_STREAM`` fields zeroed: they live per stream in
+    """The settings the streams share (``without_limits``: the limits live per stream in
     ``Lifecycle``); ValueError when the streams' params differ in any other field."""
-    settings = {dataclasses.replace(p, **dict.fromkeys(PER_STREAM, 0)) for p in params}
+    settings = {without_limits(p) for p in params}
     if len(settings) != 1:
         raise ValueError(f"the streams of one batch may differ only in {', '.join(PER_STREAM)}; "
                          f"these tracker settings differ: {sorted(_differing(params))}")
