@@ -413,3 +413,6 @@ def test_finish_predicts_the_frames_after_the_last_detected_one():
     last = 1 + 4 * n
     first, second = (np.concatenate(o)[:, 0].astype(int) for o in out)
     assert sorted(set(first) - set(second)) == [last + 1, last + 2, last + 3] and second.max() == last
+    for bad in ([3], [-1, 0]):
+        with pytest.raises(ValueError, match="frames_after must be"):
+            Tracker(num_streams=2).finish(np.array(bad))

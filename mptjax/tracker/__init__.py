@@ -204,10 +204,14 @@ class Tracker:
         (detecting every n-th frame, the last few have no detection): they get the Kalman
         prediction of the confirmed tracks matched at that step.
         """
+        if frames_after is not None:
+            frames_after = np.asarray(frames_after)
+            if frames_after.shape != (self.num_streams,) or (frames_after < 0).any():
+                raise ValueError(f"frames_after must be [{self.num_streams}] ints >= 0, got {frames_after.tolist()}")
         self.flush()
         outputs = self._write_previous() or self._no_rows()
-        if frames_after is not None and np.max(frames_after, initial=0) > 0:
-            outputs = _joined(outputs, self._coast(np.asarray(frames_after, np.int64), 1))
+        if frames_after is not None and frames_after.max(initial=0) > 0:
+            outputs = _joined(outputs, self._coast(frames_after.astype(np.int64), 1))
         return outputs
 
     def _coast(self, counts, first_offset):
