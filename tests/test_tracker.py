@@ -332,6 +332,8 @@ def test_streams_with_their_own_life_cycle_limits_equal_separate_runs():
         Tracker([TrackerParams(), TrackerParams(output_boxes="detection")], num_streams=2)
     with pytest.raises(ValueError, match="params for 1 streams"):
         Tracker([TrackerParams()], num_streams=2)
+    with pytest.raises(ValueError, match="high_confidence: one value or 2"):
+        Tracker(num_streams=2, high_confidence=[0.5])
 
 
 def test_streams_with_different_detection_steps_in_one_batch_equal_separate_runs():
