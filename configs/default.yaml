@@ -17,6 +17,8 @@ tracker:
   emit_tentative: true     # on confirmation, also write the 2 tentative frames
   fill_gaps: 8             # interpolate gaps of <= 8 missed frames on re-detection
   between_detections: interpolate  # --detect-every N: frames in between interpolated (or: predict)
+  loop: host               # host: a device call a frame, matching on the host (the reference);
+                           # device: whole chunks of frames in one jitted loop (same results)
 association:
   kalman:
     std_weight_position: 0.05      # Deep SORT: 1/20 of the box height

@@ -20,7 +20,7 @@ from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence
 from mptjax.linking import link
 from mptjax.prefilter import prefilter
-from mptjax.tracker import Tracker
+from mptjax.tracker import Tracker, resident
 
 
 @dataclass
@@ -68,6 +68,33 @@ def _frame_inputs(k, sequences, offsets, features, prefilters):
     return batch, feats if features is not None else None, active
 
 
+def _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress):
+    """Step the tracker through the steps' inputs, one host step each; Ctrl-C stops after a step."""
+    shown = Progress("tracking", steps, progress, unit="frame")
+    with StopOnInterrupt() as stop:
+        for k, (batch, feats, active, frames) in enumerate(inputs):
+            if stop.requested:
+                timing.interrupted = True
+                break
+            start = time.perf_counter()
+            out = tracker.step(batch, feats, active, frames)
+            timing.tracker_s += time.perf_counter() - start
+            timing.steps += 1
+            timing.frames += int(active.sum())
+            _collect(acc, out, sequences)
+            shown.update(k + 1)
+    shown.close()
+
+
+def _track_resident(tracker, inputs, acc, sequences, timing):
+    """All the steps' inputs through the device-resident loop (``tracker.resident``)."""
+    start = time.perf_counter()
+    _collect(acc, resident.run(tracker, inputs), sequences)
+    timing.tracker_s += time.perf_counter() - start
+    timing.steps += len(inputs)
+    timing.frames += int(sum(active.sum() for _, _, active, _ in inputs))
+
+
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
                     devices: list | None = None, appearance: tuple | None = None,
                     stream_configs: list[Config] | None = None) -> tuple[dict, Timing]:
@@ -94,21 +121,12 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
     acc = [[] for _ in sequences]
-    shown = Progress("tracking", steps, progress, unit="frame")
-    with StopOnInterrupt() as stop:
-        for k in range(steps):
-            if stop.requested:
-                timing.interrupted = True
-                break
-            batch, feats, active = _frame_inputs(k, sequences, offsets, features, prefilters)
-            start = time.perf_counter()
-            out = tracker.step(batch, feats, active, frame_steps if k and frame_steps.max() > 1 else None)
-            timing.tracker_s += time.perf_counter() - start
-            timing.steps += 1
-            timing.frames += int(active.sum())
-            _collect(acc, out, sequences)
-            shown.update(k + 1)
-    shown.close()
+    inputs = (_frame_inputs(k, sequences, offsets, features, prefilters)
+              + (frame_steps if k and frame_steps.max() > 1 else None,) for k in range(steps))
+    if cfg.tracker.loop == "device":
+        _track_resident(tracker, list(inputs), acc, sequences, timing)
+    else:
+        _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress)
     # Detecting every n-th frame, a sequence's last frames may come after its last detected one.
     last_detected = np.array([s.first_frame for s in sequences]) + (detected - 1) * frame_steps
     frames_after = None if timing.interrupted else np.array([s.last_frame for s in sequences]) - last_detected

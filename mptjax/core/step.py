@@ -2,8 +2,9 @@
 
 ``predict_and_cost``: Kalman-predict every live track and build the gated cost matrices.
 ``correct``: Kalman-update matched tracks, start new tracks, append features to galleries.
-``advance``: the previous frame's ``correct`` and this frame's ``predict_and_cost`` in one
-call, on the few arrays the tracker hands over (its one device call per frame).
+``frame_costs``: ``predict_and_cost`` for the tracks of a frame's slot status.
+``advance``: the previous frame's ``correct`` and this frame's ``frame_costs`` in one call,
+on the few arrays the tracker hands over (its one device call per frame).
 
 Between the two the host turns cost matrices into pairs (``mptjax.assign``). All take padded
 arrays with a leading stream axis S, track slots T and detection slots D.
@@ -200,20 +201,31 @@ def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLik
 def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, prev_features: ArrayLike | None,
             status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike, features: ArrayLike | None,
             params: AssociationParams, frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
-    """``correct`` for the previous frame fused with ``predict_and_cost`` for this one.
+    """``correct`` for the previous frame fused with ``frame_costs`` for this one.
 
     One device call per frame instead of two, on few arrays (each host array handed to a
     jitted call costs a conversion): the same results as calling them in turn.
     assignment [S, T, 2] int: the previous frame's (matched, new) detection per slot (-1: none);
     prev_det_tlwh, det_tlwh [S, D, 4] px: the previous and this frame's padded detections;
-    prev_features, features [S, D, F + C], or None without features; num_dets [S]: real
-    detections (the rest is padding); status [S, T] int: ``state.FREE`` / ``TENTATIVE`` /
-    ``CONFIRMED``; frames [S] int: frames since each stream's last step (None: 1 each).
-    Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]:
-    the cascade cost over confirmed tracks and the IoU-stage cost over all).
+    prev_features, features [S, D, F + C], or None without features.
+    Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]).
     """
     state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                    prev_det_tlwh, prev_features, params)
+    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, params, frames)
+    return state, boxes, costs
+
+
+@partial(jax.jit, static_argnames="params")
+def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
+                features: ArrayLike | None, params: AssociationParams,
+                frames: ArrayLike | None = None) -> tuple[TrackState, Array]:
+    """``predict_and_cost`` for a frame, given the slots' status [S, T] (``state.FREE`` /
+    ``TENTATIVE`` / ``CONFIRMED``) and num_dets [S] real detections (the rest is padding);
+    frames [S] int: frames since each stream's last step (None: 1 each).
+    Returns (predicted state, costs [2, S, T, D]: the cascade cost, over confirmed tracks
+    (all tracks, frames given), and the IoU-stage cost over all).
+    """
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
     confirmed = status == track_state.CONFIRMED
     # The cascade is for confirmed tracks; detecting every n-th frame (frames given), tentative
@@ -225,7 +237,7 @@ def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, 
                                                  None if frames is None else confirmed)
     in_cascade = confirmed if frames is None else status != track_state.FREE
     cascade = costs.gate(cascade, in_cascade[..., None])
-    return state, boxes, jnp.stack([cascade, iou_stage])
+    return state, jnp.stack([cascade, iou_stage])
 
 
 @jax.jit

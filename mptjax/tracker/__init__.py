@@ -145,7 +145,7 @@ class Tracker:
         ``fill_gaps`` some are for earlier frames, and with filtered boxes a frame's rows are
         returned by the next step (or by ``finish``), once its correction has run.
         """
-        stacked, packed = self._inputs(detections, features)
+        stacked, packed = self.pack_inputs(detections, features)
         elapsed = self._elapsed(frames)
         life = self.life
         status, live_counts = life.status, stacked.counts
@@ -188,8 +188,8 @@ class Tracker:
         assignment = np.empty((*matched_det.shape, 2), np.int32)
         assignment[..., 0], assignment[..., 1] = matched_det, new_det
         self._deferred = (assignment, packed.det_tlwh, packed.features)
-        planned = output.plan(life, self.frame, matched_det, new_det, gaps, confirmed_now,
-                              stacked.rows, stacked.first_row)
+        planned = output.plan(life, self.frame, np.maximum(matched_det, new_det), gaps, confirmed_now,
+                              stacked.rows, stacked.first_row)     # a slot has at most one of them
         if self.params.output_boxes == "filtered":
             self._unwritten = planned     # boxes replaced once the correction has run
             return outputs or self._no_rows()
@@ -223,8 +223,9 @@ class Tracker:
         boxes = np.asarray(step.coast_boxes(self.state.mean, offsets))
         return output.coasting(self.life, self.frame, boxes, counts, self.num_streams)
 
-    def _inputs(self, detections, features):
-        """Check a frame's inputs against this tracker; -> (stacked, packed device inputs)."""
+    def pack_inputs(self, detections: list, features: list | None) -> tuple:
+        """Check a frame's inputs (as ``step`` takes them) against this tracker;
+        -> (``inputs.StackedDetections``, ``inputs.DeviceInputs``)."""
         if len(detections) != self.num_streams:
             raise ValueError(f"expected detections for {self.num_streams} streams, "
                              f"got {len(detections)}")

@@ -1,8 +1,13 @@
-"""The track life cycle on the host, all streams at once: hits, misses, confirmation,
-deletion, free slots and IDs, on NumPy arrays [S, T] (no Python object per track)."""
+"""The track life cycle, all streams at once: hits, misses, confirmation, deletion, free slots
+and IDs on arrays [S, T] (no Python object per track).
+
+``after_matches`` and ``with_new_tracks`` are written once for both paths: the host's
+``Lifecycle`` runs them on NumPy arrays, the device-resident step (``tracker.resident``)
+on JAX arrays inside its jitted loop."""
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -50,43 +55,84 @@ class Lifecycle:
                 widths = [(0, 0), (0, pad)] + [(0, 0)] * (value.ndim - 2)
                 setattr(self, name, np.pad(value, widths))
 
+    @property
+    def counts(self) -> "Counts":
+        """The counters (``Counts``), which ``after_matches`` and ``with_new_tracks`` advance."""
+        return Counts(self.status, self.track_id, self.hits, self.time_since_update, self.next_id)
+
+    def set_counts(self, counts: "Counts") -> None:
+        """Take the counters from ``counts`` (NumPy arrays; status int32, the rest int64)."""
+        self.status = np.asarray(counts.status, np.int32)
+        self.track_id, self.hits, self.time_since_update, self.next_id = (
+            np.asarray(a, np.int64) for a in counts[1:])
+
     def update(self, matched_det: np.ndarray, tentative: np.ndarray, confirmed: np.ndarray) -> np.ndarray:
-        """Hits, misses, confirmation and deletion after a frame's matches [S, T] (-1: none);
-        tentative and confirmed [S, T]: the slots' status before them. Returns the tracks
-        confirmed now [S, T]."""
-        matched = matched_det >= 0
-        self.hits += matched
-        self.time_since_update[matched] = 0
-        # A tentative track dies on its first miss: one with n_init hits was matched just now.
-        confirmed_now = tentative & (self.hits >= self.n_init[:, None])
-        self.status[confirmed_now] = CONFIRMED
-        dead = ~matched & (tentative | (confirmed & (self.time_since_update > self.max_age[:, None])))
-        self.status[dead] = FREE
-        self.track_id[dead] = 0
+        """``after_matches`` on these slots; also drops the held rows of the tracks that died.
+        Returns the tracks confirmed now [S, T]."""
+        counts, confirmed_now, dead = after_matches(self.counts, matched_det, tentative, confirmed,
+                                                    self.max_age, self.n_init)
+        self.set_counts(counts)
         self.num_held[dead] = 0
         return confirmed_now
 
     def start(self, unmatched: np.ndarray) -> np.ndarray:
-        """Put each unmatched detection ([S, D] bool) in a free slot, growing the slots when
-        needed; returns new_det [S, T]: the detection each slot starts with, or -1."""
+        """``with_new_tracks`` on these slots, growing them first when they are too few."""
         if not unmatched.any():
             return np.full(self.status.shape, -1, np.int64)
-        need = unmatched.sum(axis=1)
-        spare = (self.status == FREE).sum(axis=1) - need
+        spare = (self.status == FREE).sum(axis=1) - unmatched.sum(axis=1)
         if spare.min() < 0:
             capacity = self.capacity
             while capacity - self.capacity + spare.min() < 0:
                 capacity *= 2
             self.grow(capacity)
-        new_det = np.full(self.status.shape, -1, np.int64)
-        s, d = unmatched.nonzero()
-        rank = (unmatched.cumsum(axis=1) - 1)[s, d]              # k-th new track of its stream
-        free_first = (self.status != FREE).argsort(axis=1, kind="stable")
-        t = free_first[s, rank]
-        new_det[s, t] = d
-        self.status[s, t] = np.where(self.n_init[s] > 1, TENTATIVE, CONFIRMED)
-        self.track_id[s, t] = self.next_id[s] + rank
-        self.hits[s, t] = 1
-        self.time_since_update[s, t] = 0
-        self.next_id += need
+        counts, new_det = with_new_tracks(self.counts, unmatched, self.n_init)
+        self.set_counts(counts)
         return new_det
+
+
+class Counts(NamedTuple):
+    """The life cycle's counters, [S, T] over track slots (and [S]): NumPy arrays on the
+    host, JAX arrays in the device-resident step; the functions below take either."""
+
+    status: Any             # FREE / TENTATIVE / CONFIRMED
+    track_id: Any           # ID within its stream, from 1; 0 for free slots
+    hits: Any               # consecutive-while-tentative, then total matches
+    time_since_update: Any  # frames since the last match
+    next_id: Any            # [S] the ID the next new track of each stream gets
+
+
+def after_matches(counts: Counts, matched_det, tentative, confirmed, max_age, n_init):
+    """Hits, misses, confirmation and deletion after a frame's matches [S, T] (-1: none).
+
+    tentative, confirmed [S, T]: the slots' status before them (inactive streams: neither);
+    max_age, n_init [S]: each stream's limits. Returns (counts, confirmed now [S, T], died [S, T]).
+    """
+    xp = matched_det.__array_namespace__()
+    matched = matched_det >= 0
+    hits = counts.hits + matched
+    since = xp.where(matched, 0, counts.time_since_update)
+    # A tentative track dies on its first miss: one with n_init hits was matched just now.
+    confirmed_now = tentative & (hits >= n_init[:, None])
+    dead = ~matched & (tentative | (confirmed & (since > max_age[:, None])))
+    status = xp.where(dead, FREE, xp.where(confirmed_now, CONFIRMED, counts.status))
+    return (counts._replace(status=status.astype(counts.status.dtype), hits=hits, time_since_update=since,
+                            track_id=xp.where(dead, 0, counts.track_id)), confirmed_now, dead)
+
+
+def with_new_tracks(counts: Counts, unmatched, n_init):
+    """Start a track for each unmatched detection ([S, D] bool) of every stream, the k-th of
+    them in the k-th free slot (which must exist), tentative (confirmed when n_init [S] is 1).
+    Returns (counts, new_det [S, T]: the detection each slot starts with, or -1)."""
+    xp = unmatched.__array_namespace__()
+    free = counts.status == FREE
+    need = unmatched.sum(axis=1)
+    rank = xp.cumsum(free, axis=1) - 1                     # each free slot's rank among them
+    starts = free & (rank < need[:, None])
+    by_rank = xp.argsort(~unmatched, axis=1, stable=True)  # the unmatched detections first, in order
+    picked = xp.take_along_axis(by_rank, xp.clip(rank, 0, unmatched.shape[1] - 1), axis=1)
+    fresh = xp.where(n_init > 1, TENTATIVE, CONFIRMED)[:, None]
+    status = xp.where(starts, fresh, counts.status).astype(counts.status.dtype)
+    return (Counts(status, xp.where(starts, counts.next_id[:, None] + rank, counts.track_id),
+                   xp.where(starts, 1, counts.hits), xp.where(starts, 0, counts.time_since_update),
+                   counts.next_id + need),
+            xp.where(starts, picked, -1))

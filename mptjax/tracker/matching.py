@@ -1,5 +1,12 @@
 """One frame's matching stages, all streams at once: Deep SORT's cascade and IoU stage, then
-ByteTrack's low-score stage (BYTE)."""
+ByteTrack's low-score stage (BYTE).
+
+Written once for both paths: on NumPy arrays with the host's solver (``assign.solve_streams``,
+the reference), and on JAX arrays inside the device-resident step with the JAX one
+(``assign.augmenting.solve_streams``).
+"""
+
+from collections.abc import Callable
 
 import numpy as np
 
@@ -7,17 +14,28 @@ from mptjax import assign
 from mptjax.core.costs import INFEASIBLE
 
 
-def used(matched: np.ndarray, shape: tuple) -> np.ndarray:
+def used(matched, shape: tuple):
     """[S, T] matched detection indices (-1: none) -> [S, D] bool: detections taken."""
-    taken = np.zeros((shape[0], shape[1] + 1), bool)   # -1 marks the spare last column
-    taken[np.arange(shape[0])[:, None], matched] = True
+    xp = matched.__array_namespace__()
+    streams = xp.arange(shape[0])[:, None]
+    taken = xp.zeros((shape[0], shape[1] + 1), bool)   # -1 marks the spare last column
+    if xp is np:
+        taken[streams, matched] = True
+    else:
+        taken = taken.at[streams, matched].set(True)
     return taken[:, :-1]
+
+
+def _worth_solving(*masks) -> bool:
+    """Whether a stage has candidates: tested on the host, where skipping saves time; a
+    traced stage always runs (its solver finds nothing to match)."""
+    return not isinstance(masks[0], np.ndarray) or all(m.any() for m in masks)
 
 
 def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, confirmed: np.ndarray,
           det_mask: np.ndarray, time_since_update: np.ndarray, cascade_levels: bool = True,
           low: np.ndarray | None = None, byte_max_iou_distance: float = 0.5,
-          frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+          frames: np.ndarray | None = None, solve: Callable = assign.solve_streams) -> tuple:
     """Match tracks to detections: the cascade (or one Hungarian, without
     ``cascade_levels``) over the tracks the device gated ``cascade`` to (confirmed ones; all
     when detecting every n-th frame), then the IoU stage for the tentative tracks and the
@@ -28,22 +46,25 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, con
     cascade, iou_stage [S, T, D] costs; tentative, confirmed, time_since_update [S, T] (frames);
     det_mask [S, D]; frames [S]: frames since each stream's previous step (None: 1), so that
     "missed this frame only" means matched at the previous step.
+    solve: the assignment solver (``assign.solve_streams``' contract); the arrays are NumPy
+    ones for the host's, JAX ones for ``assign.augmenting.solve_streams``.
     Returns (matched_det [S, T] (-1: none), unmatched ordinary detections [S, D] bool: the
     new tracks).
     """
+    xp = det_mask.__array_namespace__()
     levels = time_since_update if cascade_levels else None
     high = det_mask if low is None else det_mask & ~low
-    first = assign.solve_streams(cascade, cols=None if low is None else high, levels=levels)
+    first = solve(cascade, None, None if low is None else high, levels)
     free_dets = high & ~used(first, det_mask.shape)
     seen_last = confirmed & (time_since_update == (1 if frames is None else frames[:, None]))
     candidates = (tentative | seen_last) & (first < 0)     # tentative ones may be matched already
     matched = first
-    if candidates.any() and free_dets.any():
-        second = assign.solve_streams(iou_stage, candidates, free_dets)
-        matched, free_dets = np.maximum(first, second), free_dets & ~used(second, det_mask.shape)
-    if low is not None and low.any():
+    if _worth_solving(candidates, free_dets):
+        second = solve(iou_stage, candidates, free_dets)
+        matched, free_dets = xp.maximum(first, second), free_dets & ~used(second, det_mask.shape)
+    if low is not None and _worth_solving(low):
         candidates = seen_last & (matched < 0)
-        if candidates.any():
-            gated = np.where(iou_stage <= byte_max_iou_distance, iou_stage, INFEASIBLE)
-            matched = np.maximum(matched, assign.solve_streams(gated, candidates, det_mask & low))
+        if _worth_solving(candidates):
+            gated = xp.where(iou_stage <= byte_max_iou_distance, iou_stage, INFEASIBLE)
+            matched = xp.maximum(matched, solve(gated, candidates, det_mask & low))
     return matched, free_dets

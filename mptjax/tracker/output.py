@@ -22,13 +22,11 @@ class OutputPlan(NamedTuple):
     gap: np.ndarray             # [K] frames missed before this match
 
 
-def plan(life: Lifecycle, frame: np.ndarray, matched_det: np.ndarray, new_det: np.ndarray,
-         gaps: np.ndarray, confirmed_now: np.ndarray, dets: np.ndarray,
-         first_row: np.ndarray) -> OutputPlan:
-    """The ``OutputPlan`` of a frame. frame [S]: each stream's frame number; matched_det,
-    new_det, gaps, confirmed_now [S, T]; dets [N, 5]: the frame's stacked detections, each
-    stream's from first_row [S]."""
-    det_index = np.maximum(matched_det, new_det)   # a slot has at most one of them
+def plan(life: Lifecycle, frame: np.ndarray, det_index: np.ndarray, gaps: np.ndarray,
+         confirmed_now: np.ndarray, dets: np.ndarray, first_row: np.ndarray) -> OutputPlan:
+    """The ``OutputPlan`` of a frame. frame [S]: each stream's frame number; det_index [S, T]:
+    the detection each slot was matched to or started with (-1: none); gaps, confirmed_now
+    [S, T]; dets [N, 5]: the frame's stacked detections, each stream's from first_row [S]."""
     s, t = (det_index >= 0).nonzero()
     rows = np.empty((len(s), ROW_WIDTH))
     rows[:, 0] = frame[s]

@@ -22,6 +22,11 @@ class TrackerParams:
     # track's corrected boxes, written once its next detection matches) or "predict" (the
     # Kalman prediction from its last detection, which uses no later frame).
     between_detections: Literal["interpolate", "predict"] = "interpolate"
+    # Where a run's frames are stepped: "host" (one device call a frame around the host's
+    # matching with scipy: the reference) or "device" (whole chunks of frames in one jitted
+    # loop, ``tracker.resident``; detections known in advance, same results where the
+    # assignments' optima are unique).
+    loop: Literal["host", "device"] = "host"
 
 
 # The life-cycle limits that may differ between the streams of one batch (``Lifecycle`` keeps

@@ -1,0 +1,60 @@
+"""The JAX solver (``assign.augmenting``) against the reference: scipy's Hungarian and cascade."""
+
+import jax
+import numpy as np
+import pytest
+
+from mptjax.assign import augmenting, solve_streams
+from mptjax.core.costs import INFEASIBLE
+
+solve = jax.jit(augmenting.solve_streams)
+
+
+def _problems(seed, shape, density, integer=False, low=0.0):
+    rng = np.random.default_rng(seed)
+    cost = rng.uniform(low, 2.0, shape)
+    if integer:           # many ties between optimal matchings
+        cost = np.round(cost * 2)
+    cost = cost.astype(np.float32)
+    cost[rng.uniform(size=shape) > density] = INFEASIBLE
+    rows = rng.uniform(size=shape[:2]) < 0.8
+    cols = rng.uniform(size=(shape[0], shape[2])) < 0.8
+    return cost, rows, cols, rng.integers(1, 5, shape[:2])
+
+
+def _total(cost, matched):
+    """Per stream: (pairs, total cost in float64) of matched [S, T]."""
+    s, t = np.nonzero(matched >= 0)
+    num = cost.shape[0]
+    return np.bincount(s, minlength=num), np.bincount(s, cost[s, t, matched[s, t]].astype(np.float64), minlength=num)
+
+
+@pytest.mark.parametrize("shape, density, low", [((300, 12, 9), 0.4, 0.0), ((200, 40, 30), 0.3, 0.0),
+                                                 ((40, 64, 64), 0.9, -1.0), ((200, 5, 20), 0.6, -1.0)])
+@pytest.mark.parametrize("cascade", [False, True])
+def test_same_matches_as_the_reference_where_the_optimum_is_unique(shape, density, low, cascade):
+    cost, rows, cols, levels = _problems(0, shape, density, low=low)
+    levels = levels if cascade else None
+    got = np.asarray(solve(cost, rows, cols, levels))
+    np.testing.assert_array_equal(got, solve_streams(cost, rows, cols, levels))
+
+
+def test_with_ties_the_same_number_of_pairs_and_the_same_total_cost():
+    cost, rows, cols, _ = _problems(1, (300, 10, 14), 0.5, integer=True)
+    got = np.asarray(solve(cost, rows, cols))
+    expected = solve_streams(cost, rows, cols)
+    assert (got != expected).any()            # ties do occur here, and may be broken apart
+    for a, b in zip(_total(cost, got), _total(cost, expected)):
+        np.testing.assert_allclose(a, b, atol=1e-4)
+    feasible = (cost < INFEASIBLE) & rows[..., None] & cols[:, None, :]
+    s, t = np.nonzero(got >= 0)
+    assert feasible[s, t, got[s, t]].all()    # only candidate, feasible pairs
+    assert all(len(set(m[m >= 0])) == (m >= 0).sum() for m in got)   # one to one
+
+
+def test_nothing_feasible_matches_nothing():
+    cost = np.full((3, 4, 5), INFEASIBLE, np.float32)
+    cost[1, 2, 3] = 0.5
+    got = np.asarray(solve(cost, None, np.zeros((3, 5), bool)))
+    assert (got == -1).all()
+    assert np.asarray(solve(cost))[1].tolist() == [-1, -1, 3, -1]

@@ -1,0 +1,117 @@
+"""The device-resident loop (``tracker.resident``) against the host loop, the reference:
+identical rows on the dev sequences and on hand-made scenes."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mptjax.config import Config
+from mptjax.core.step import AssociationParams
+from mptjax.io.sequence import load_sequence
+from mptjax.pipeline import track_sequences
+from mptjax.tracker import Tracker, TrackerParams, resident
+
+
+def _device(cfg: Config) -> Config:
+    return dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, loop="device"))
+
+
+def _host_rows(tracker, steps):
+    rows = [[] for _ in range(tracker.num_streams)]
+    for dets, feats, active, frames in steps:
+        for s, out in enumerate(tracker.step(dets, feats, active, frames)):
+            rows[s].append(out)
+    for s, out in enumerate(tracker.finish()):
+        rows[s].append(out)
+    return [np.concatenate(r) for r in rows]
+
+
+def _assert_same(make_tracker, steps, chunk=resident.CHUNK):
+    """The host loop and the resident one on the same steps: the same rows, in the same order."""
+    host = _host_rows(make_tracker(), steps)
+    device = resident.run(make_tracker(), steps, chunk=chunk)
+    for want, got in zip(host, device, strict=True):
+        assert len(want), "a scene with rows"
+        np.testing.assert_array_equal(got, want)
+
+
+def _scene(seed, frames=40, people=6, features=0):
+    """One stream's steps: people walking past each other, missed now and then."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform([0, 0], [500, 300], (people, 2))
+    velocity = rng.uniform(-6, 6, (people, 2))
+    codes = rng.normal(size=(people, features))
+    steps = []
+    for k in range(frames):
+        seen = rng.random(people) > 0.15
+        xy = start + velocity * k + rng.normal(0, 1.5, (people, 2))
+        dets = np.c_[xy, np.full((people, 2), [40.0, 100.0]), rng.uniform(0.3, 1.0, people)][seen]
+        steps.append((dets, codes[seen] + rng.normal(0, 0.3, (seen.sum(), features))))
+    return steps
+
+
+def _batched(scenes, with_features=False):
+    """Streams' scenes of different lengths -> steps (detections, features, active, None)."""
+    steps = []
+    for k in range(max(map(len, scenes))):
+        active = np.array([k < len(s) for s in scenes])
+        dets = [s[k][0] if a else np.zeros((0, 5)) for s, a in zip(scenes, active)]
+        feats = [s[k][1] if a else np.zeros((0, s[0][1].shape[1])) for s, a in zip(scenes, active)]
+        steps.append((dets, feats if with_features else None, active, None))
+    return steps
+
+
+def test_the_dev_sequences_give_identical_rows(mot15):
+    seqs = [load_sequence(mot15 / "TUD-Campus", (1, 71)), load_sequence(mot15 / "TUD-Stadtmitte", (1, 179)),
+            load_sequence(mot15 / "PETS09-S2L1", (1, 397))]
+    cfg = Config()
+    host, _ = track_sequences(seqs, cfg, progress=None)
+    device, timing = track_sequences(seqs, _device(cfg), progress=None)
+    assert timing.frames == 71 + 179 + 397
+    for name, rows in host.items():
+        assert len(rows) > 250
+        np.testing.assert_array_equal(device[name], rows)
+
+
+@pytest.mark.parametrize("settings", [
+    dict(),
+    dict(matching="global", output_boxes="detection", emit_tentative=False),
+    dict(n_init=1, fill_gaps=0, max_age=5),
+])
+def test_hand_made_scenes_give_identical_rows(settings):
+    scenes = [_scene(seed, frames=30 + 7 * seed) for seed in range(3)]
+    params = TrackerParams(**settings)
+    _assert_same(lambda: Tracker(params, num_streams=3), _batched(scenes), chunk=16)
+
+
+def test_byte_appearance_and_per_stream_limits_give_identical_rows():
+    scenes = [_scene(seed, features=8) for seed in range(4)]
+    params = [TrackerParams(max_age=a, n_init=n) for a, n in ((30, 3), (3, 2), (10, 1), (30, 3))]
+    association = AssociationParams(weight_appearance=0.5, max_appearance_distance=0.6)
+    _assert_same(lambda: Tracker(params, association, num_streams=4, feature_dim=8,
+                                 high_confidence=[0.6, 0.5, -np.inf, 0.7]),
+                 _batched(scenes, with_features=True))
+
+
+def test_detecting_every_third_frame_gives_identical_rows():
+    scenes = [_scene(seed, frames=20) for seed in range(2)]
+    steps = [(d, None, a, None if k == 0 else np.array([3, 2])) for k, (d, _, a, _) in enumerate(_batched(scenes))]
+    _assert_same(lambda: Tracker(num_streams=2), steps)
+
+
+def test_too_few_slots_are_doubled_and_change_nothing():
+    scenes = [_scene(7, frames=12, people=20)]
+    tracker = Tracker(capacity=4)
+    _assert_same(lambda: Tracker(capacity=4), _batched(scenes), chunk=5)
+    resident.run(tracker, _batched(scenes), chunk=5)
+    assert tracker.capacity >= 20
+
+
+def test_a_tracker_that_has_stepped_or_predicts_in_between_is_refused():
+    stepped = Tracker()
+    stepped.step([np.zeros((0, 5))])
+    with pytest.raises(ValueError, match="new Tracker"):
+        resident.run(stepped, [])
+    with pytest.raises(ValueError, match="between_detections"):
+        resident.run(Tracker(TrackerParams(between_detections="predict")), [])
