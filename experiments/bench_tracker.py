@@ -8,7 +8,11 @@ the median of the per-repeat ratios: on a shared machine whose speed drifts, all
 same slow and fast phases.
 
   python experiments/bench_tracker.py [--data ../shared/data/mot15] [--repeats 3]
-      [--streams 1 8 64 256] [--peers sort visiontrack-cpp ioutrack-rs]
+      [--streams 1 8 64 256] [--loops host device] [--peers sort visiontrack-cpp ioutrack-rs]
+
+--loops: mptjax's host loop (``mptjax``, the default) and/or its device-resident one
+(``mptjax-device``, ``tracker.loop: device``: a whole run handed over at once, its packing
+and row writing included in its time).
 
 --peers: SORT (Python, simple-online-realtime-tracking; see experiments/README.md), ByteTrack in
 C++ (visiontrack-cpp) and SORT in Rust (ioutrack-rs; these two: `pip install .[bench]`), each
@@ -32,7 +36,7 @@ import numpy as np
 from mptjax import config, records
 from mptjax.io import mot
 from mptjax.runtime import use_one_cpu_core, use_synchronous_cpu_dispatch
-from mptjax.tracker import Tracker
+from mptjax.tracker import Tracker, resident
 
 SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
 
@@ -46,23 +50,27 @@ def load_frames(data, name):
             for f in range(info.length)]
 
 
-def time_single(cfg, frames):
-    tracker = Tracker(cfg.tracker, cfg.association)
-    start = time.perf_counter()
-    for dets in frames:
-        tracker.step([dets])
-    tracker.finish()
-    return time.perf_counter() - start
-
-
-def time_batched(cfg, streams, num_frames):
-    """streams: list of per-frame detection lists (already offset); num_frames steps."""
+def time_batched(cfg, streams, num_frames, loop="host"):
+    """Seconds for num_frames steps of len(streams) streams (per-frame detection lists,
+    replayed from the start when shorter), on mptjax's host or device-resident loop."""
     tracker = Tracker(cfg.tracker, cfg.association, num_streams=len(streams))
     batches = [[s[k % len(s)] for s in streams] for k in range(num_frames)]
     start = time.perf_counter()
-    for batch in batches:
-        tracker.step(batch)
+    if loop == "device":
+        resident.run(tracker, [(batch, None, None, None) for batch in batches])
+    else:
+        for batch in batches:
+            tracker.step(batch)
+        tracker.finish()
     return time.perf_counter() - start
+
+
+def _ours(loops, run):
+    """{"mptjax": ..., "mptjax-device": ...}: run(loop) for each of loops."""
+    return {OURS[loop]: (lambda loop=loop: run(loop)) for loop in loops}
+
+
+OURS = {"host": "mptjax", "device": "mptjax-device"}
 
 
 def _xyxy(d):
@@ -125,16 +133,24 @@ def median_rates(fns, count, repeats):
     return {name: count / statistics.median(t) for name, t in seconds.items()}, seconds
 
 
-def speedup(seconds, peer):
-    """Median over rounds of the peer's time / mptjax's time."""
-    return statistics.median(p / m for m, p in zip(seconds["mptjax"], seconds[peer]))
+def speedup(seconds, peer, ours="mptjax"):
+    """Median over rounds of the peer's time / ours' time."""
+    return statistics.median(p / m for m, p in zip(seconds[ours], seconds[peer]))
 
 
-def with_peers(row, rates, seconds, peers, unit):
-    """Add each peer's rate (``<peer>_<unit>``) and mptjax's speed-up over it to row."""
+def with_peers(row, rates, seconds, peers, unit, loops):
+    """Add each loop's and peer's rate (``<name>_<unit>``) and each loop's speed-up over
+    each peer (``speedup_vs_<peer>``; the device loop's: ``device_speedup_vs_<peer>``, and
+    over the host loop ``device_speedup_vs_host``) to row."""
+    for loop in loops:
+        row[f"{OURS[loop]}_{unit}"] = rates[OURS[loop]]
+    prefix = {"host": "", "device": "device_"}
     for peer in peers:
         row[f"{peer}_{unit}"] = rates[peer]
-        row[f"speedup_vs_{peer}"] = speedup(seconds, peer)
+        for loop in loops:
+            row[f"{prefix[loop]}speedup_vs_{peer}"] = speedup(seconds, peer, OURS[loop])
+    if len(loops) == 2:
+        row["device_speedup_vs_host"] = speedup(seconds, "mptjax", "mptjax-device")
     return row
 
 
@@ -146,6 +162,8 @@ def main():
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--streams", type=int, nargs="+", default=[1, 8, 64, 256])
     parser.add_argument("--batched-frames", type=int, default=200)
+    parser.add_argument("--loops", nargs="+", default=["host"], choices=sorted(OURS),
+                        help="mptjax's loops to time (tracker.loop)")
     parser.add_argument("--peers", nargs="+", default=[], choices=sorted(PEERS), help="also time these trackers")
     parser.add_argument("--sort", action="store_true", help="= --peers sort")
     parser.add_argument("--async-dispatch", action="store_true",
@@ -166,11 +184,10 @@ def main():
            "async_dispatch": args.async_dispatch, "one_core": args.one_core, "single_stream": {}}
     all_frames = [f for frames in seqs.values() for f in frames]
     for name, frames in list(seqs.items()) + [("all", all_frames)]:
-        fns = {"mptjax": lambda: time_single(cfg, frames)}
+        fns = _ours(args.loops, lambda loop: time_batched(cfg, [frames], len(frames), loop))
         fns.update({peer: (lambda p=peer: time_peer_streams(p, [frames], len(frames))) for peer in peers})
         rates, seconds = median_rates(fns, len(frames), args.repeats)
-        row = {"frames": len(frames), "mptjax_fps": rates["mptjax"]}
-        out["single_stream"][name] = with_peers(row, rates, seconds, peers, "fps")
+        out["single_stream"][name] = with_peers({"frames": len(frames)}, rates, seconds, peers, "fps", args.loops)
     out["batched"] = {}
     pool = list(seqs.values())
     base_rss = peak_rss_mb()          # before any batch: what the process holds anyway
@@ -180,13 +197,12 @@ def main():
                    + pool[i % len(pool)][:(7 * i) % len(pool[i % len(pool)])]
                    for i in range(s)]
         n = args.batched_frames
-        fns = {"mptjax": lambda: time_batched(cfg, streams, n)}
+        fns = _ours(args.loops, lambda loop: time_batched(cfg, streams, n, loop))
         fns.update({peer: (lambda p=peer: time_peer_streams(p, streams, n)) for peer in peers})
         rates, seconds = median_rates(fns, n * s, args.repeats)
-        row = {"stream_frames_per_s": rates["mptjax"], "steps_per_s": rates["mptjax"] / s,
-               "peak_rss_mb": peak_rss_mb(),
+        row = {"peak_rss_mb": peak_rss_mb(),
                "rss_kb_per_stream": (peak_rss_mb() - base_rss) * 1024 / s}   # growth over the base, per stream
-        out["batched"][str(s)] = with_peers(row, rates, seconds, peers, "stream_frames_per_s")
+        out["batched"][str(s)] = with_peers(row, rates, seconds, peers, "stream_frames_per_s", args.loops)
     print(json.dumps(out, indent=2))
 
 

@@ -29,11 +29,14 @@ def _total(cost, matched):
     return np.bincount(s, minlength=num), np.bincount(s, cost[s, t, matched[s, t]].astype(np.float64), minlength=num)
 
 
-@pytest.mark.parametrize("shape, density, low", [((300, 12, 9), 0.4, 0.0), ((200, 40, 30), 0.3, 0.0),
-                                                 ((40, 64, 64), 0.9, -1.0), ((200, 5, 20), 0.6, -1.0)])
+# Problems whose contested parts fit 4 x 4, fit 8 x 8, and fit neither (solved at full size).
+@pytest.mark.parametrize("shape, density, low, size", [((300, 32, 16), 0.005, 0.0, (1, 4)),
+                                                       ((200, 16, 12), 0.04, -1.0, (5, 8)),
+                                                       ((40, 64, 64), 0.9, -1.0, (9, 64))])
 @pytest.mark.parametrize("cascade", [False, True])
-def test_same_matches_as_the_reference_where_the_optimum_is_unique(shape, density, low, cascade):
+def test_same_matches_as_the_reference_where_the_optimum_is_unique(shape, density, low, size, cascade):
     cost, rows, cols, levels = _problems(0, shape, density, low=low)
+    assert size[0] <= int(augmenting.contested_size(cost, rows, cols)) <= size[1]
     levels = levels if cascade else None
     got = np.asarray(solve(cost, rows, cols, levels))
     np.testing.assert_array_equal(got, solve_streams(cost, rows, cols, levels))

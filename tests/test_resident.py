@@ -28,12 +28,15 @@ def _host_rows(tracker, steps):
 
 
 def _assert_same(make_tracker, steps, chunk=resident.CHUNK):
-    """The host loop and the resident one on the same steps: the same rows, in the same order."""
+    """The host loop and the resident one on the same steps: the same rows, in the same
+    order. Returns the resident loop's tracker."""
     host = _host_rows(make_tracker(), steps)
-    device = resident.run(make_tracker(), steps, chunk=chunk)
+    tracker = make_tracker()
+    device = resident.run(tracker, steps, chunk=chunk)
     for want, got in zip(host, device, strict=True):
         assert len(want), "a scene with rows"
         np.testing.assert_array_equal(got, want)
+    return tracker
 
 
 def _scene(seed, frames=40, people=6, features=0):
@@ -101,11 +104,8 @@ def test_detecting_every_third_frame_gives_identical_rows():
 
 
 def test_too_few_slots_are_doubled_and_change_nothing():
-    scenes = [_scene(7, frames=12, people=20)]
-    tracker = Tracker(capacity=4)
-    _assert_same(lambda: Tracker(capacity=4), _batched(scenes), chunk=5)
-    resident.run(tracker, _batched(scenes), chunk=5)
-    assert tracker.capacity >= 20
+    tracker = _assert_same(lambda: Tracker(capacity=8), _batched([_scene(7, frames=12, people=12)]), chunk=5)
+    assert tracker.capacity == 16
 
 
 def test_a_tracker_that_has_stepped_or_predicts_in_between_is_refused():

@@ -15,6 +15,7 @@ float32 digits, and where two matchings tie the two solvers may pick different o
 Costs must be finite where feasible; negative costs are allowed.
 """
 
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -24,113 +25,161 @@ from jax.typing import ArrayLike
 
 from mptjax.core.costs import INFEASIBLE
 
-# The solver's modes: what the next iteration of its loop does.
-NEXT_GROUP, START, SEARCH, AUGMENT, DONE = range(5)
 _NO_LEVEL = jnp.iinfo(jnp.int32).max
 
 
-class _Search(NamedTuple):
-    """One problem's solver state: T rows (tracks), D columns (detections)."""
+class _Matching(NamedTuple):
+    """One problem's matching and potentials: T rows (tracks), D columns (detections)."""
 
-    mode: Array        # [] int32, one of the modes above
-    level: Array       # [] int32: the current group's level
-    group: Array       # [T] bool: rows of the current group
-    avail: Array       # [D] bool: columns the current group may take
     col4row: Array     # [T] int32: matched column, -1
     row4col: Array     # [D] int32: matched row, -1
     pi_row: Array      # [T] potentials (0 for unmatched rows)
     pi_col: Array      # [D]
-    dist_row: Array    # [T] shortest distance found (inf: not reached)
+    grew: Array        # [] bool: the last search found an augmenting path
+
+
+class _Search(NamedTuple):
+    """A shortest-path search from every unmatched row of the group at once."""
+
+    dist_row: Array    # [T] distance (inf: not reached)
     dist_col: Array    # [D] tentative distance
     pred: Array        # [D] int32: the row the column's shortest path comes from
     done: Array        # [D] bool: the column's distance is final (or it is not in the graph)
-    cursor: Array      # [] int32: the column the augmentation is at
+    sink: Array        # [] int32: the free column reached, -1 while searching
+    delta: Array       # [] its distance (inf: no augmenting path)
 
 
-def _reduced(cost, s, i):
-    """Reduced costs [D] of row i's edges: cost + pi(row) - pi(col) (inf: no edge)."""
-    return cost[i] + s.pi_row[i] - s.pi_col
+def _forced(edge):
+    """[S, T, D] edges -> the pairs every solution takes: the row's only edge and the
+    column's only one (in the cascade too: no other row wants the column). [S, T, D] bool."""
+    return edge & (edge.sum(axis=2, keepdims=True) == 1) & (edge.sum(axis=1, keepdims=True) == 1)
 
 
-def _next_group(cost, edge, rows, levels, s):
-    """Start the group of the lowest level above the current one, or finish."""
-    level = jnp.min(jnp.where(rows & (levels > s.level), levels, _NO_LEVEL))
-    group = rows & (levels == level)
-    avail = jnp.any(edge, axis=0) & (s.row4col < 0)       # columns no earlier group took
-    # Potentials for a fresh problem: rows 0, columns all at most the cheapest edge. One value
-    # for all columns: a search stops at the nearest free column, which is the nearest in
-    # true cost only while the free columns' potentials are equal (each search adds the
-    # same amount to all of them).
-    lowest = jnp.min(jnp.where(group[:, None] & avail[None, :], cost, jnp.inf))
-    return s._replace(mode=jnp.where(level == _NO_LEVEL, DONE, START), level=level, group=group,
-                      avail=avail, pi_row=jnp.zeros_like(s.pi_row),
-                      pi_col=jnp.full_like(s.pi_col, jnp.minimum(0.0, jnp.where(jnp.isfinite(lowest), lowest, 0.0))))
-
-
-def _start(cost, s):
-    """A new search from every unmatched row of the group at once (a super source)."""
-    sources = s.group & (s.col4row < 0)
-    reduced = jnp.where(sources[:, None] & s.avail[None, :], cost + s.pi_row[:, None] - s.pi_col, jnp.inf)
-    dist = jnp.min(reduced, axis=0)
-    found = jnp.any(jnp.isfinite(dist))
-    return s._replace(mode=jnp.where(found, SEARCH, NEXT_GROUP),
-                      dist_row=jnp.where(sources, 0.0, jnp.inf), dist_col=dist,
-                      pred=jnp.argmin(reduced, axis=0).astype(jnp.int32), done=~s.avail)
-
-
-def _search(cost, s):
-    """Settle the nearest column: a free one ends the search (potentials updated), a matched
-    one reaches its row, whose edges are relaxed."""
+def _settle(cost, m, group, avail, s):
+    """Settle the nearest unsettled column: a free one ends the search, a matched one
+    reaches its row, whose edges to the unsettled columns are relaxed."""
     tentative = jnp.where(s.done, jnp.inf, s.dist_col)
     j = jnp.argmin(tentative).astype(jnp.int32)
     delta = tentative[j]
-    done = s.done.at[j].set(True)
-    i = s.row4col[j]
-    sink = i < 0
-    # Found: potentials += min(distance, delta) keeps every reduced cost >= 0.
-    pi_row = jnp.where(sink & s.group, s.pi_row + jnp.minimum(s.dist_row, delta), s.pi_row)
-    pi_col = jnp.where(sink & s.avail, s.pi_col + jnp.minimum(s.dist_col, delta), s.pi_col)
-    # Reached a matched row: relax its edges to the columns not settled.
+    i = m.row4col[j]
     row = jnp.maximum(i, 0)
-    through = delta + jnp.where(s.avail, _reduced(cost, s, row), jnp.inf)
-    better = ~sink & ~done & (through < s.dist_col)
-    return s._replace(
-        mode=jnp.where(jnp.isfinite(delta), jnp.where(sink, AUGMENT, SEARCH), NEXT_GROUP),
-        pi_row=pi_row, pi_col=pi_col, done=done, cursor=j,
-        dist_row=jnp.where(sink, s.dist_row, s.dist_row.at[row].set(delta)),
-        dist_col=jnp.where(better, through, s.dist_col), pred=jnp.where(better, row, s.pred))
+    reached = (i >= 0) & jnp.isfinite(delta)
+    done = s.done.at[j].set(True)
+    through = delta + jnp.where(avail, cost[row] + m.pi_row[row] - m.pi_col, jnp.inf)
+    better = reached & ~done & (through < s.dist_col)
+    return _Search(jnp.where(reached, s.dist_row.at[row].set(delta), s.dist_row),
+                   jnp.where(better, through, s.dist_col), jnp.where(better, row, s.pred), done,
+                   jnp.where((i < 0) & jnp.isfinite(delta), j, -1), delta)
 
 
-def _augment(s):
-    """Flip one edge of the path back from the free column found; at its source row, start
-    the next search."""
-    j = s.cursor
-    i = s.pred[j]
-    before = s.col4row[i]
-    return s._replace(mode=jnp.where(before < 0, START, AUGMENT), cursor=before,
-                      row4col=s.row4col.at[j].set(i), col4row=s.col4row.at[i].set(j))
+def _augment(cost, group, avail, m):
+    """One shortest augmenting path from the group's unmatched rows, if any: search, then
+    update the potentials (+= min(distance, delta): reduced costs stay >= 0) and flip the
+    path's edges."""
+    sources = group & (m.col4row < 0)
+    reduced = jnp.where(sources[:, None] & avail[None, :], cost + m.pi_row[:, None] - m.pi_col, jnp.inf)
+    first = _Search(jnp.where(sources, 0.0, jnp.inf), jnp.min(reduced, axis=0),
+                    jnp.argmin(reduced, axis=0).astype(jnp.int32), ~avail, jnp.int32(-1), jnp.float32(0))
+    s = jax.lax.while_loop(lambda s: (s.sink < 0) & jnp.isfinite(s.delta),
+                           lambda s: _settle(cost, m, group, avail, s), first)
+    grew = s.sink >= 0
+    pi_row = jnp.where(grew & group, m.pi_row + jnp.minimum(s.dist_row, s.delta), m.pi_row)
+    pi_col = jnp.where(grew & avail, m.pi_col + jnp.minimum(s.dist_col, s.delta), m.pi_col)
+
+    def flip(state):
+        col4row, row4col, j = state
+        i = s.pred[j]
+        return col4row.at[i].set(j), row4col.at[j].set(i), col4row[i]
+
+    col4row, row4col, _ = jax.lax.while_loop(lambda state: state[2] >= 0, flip,
+                                             (m.col4row, m.row4col, jnp.where(grew, s.sink, -1)))
+    return _Matching(col4row, row4col, pi_row, pi_col, grew)
 
 
-def _solve_one(cost, rows, cols, levels):
-    """One stream: cost [T, D], rows [T], cols [D], levels [T] -> matched column [T] (-1)."""
-    edge = (cost < INFEASIBLE) & rows[:, None] & cols[None, :]
-    cost = jnp.where(edge, cost.astype(jnp.float32), jnp.inf)
+def _match_group(cost, avail, floor, rows, levels, level, m):
+    """Match the rows of one level on the columns still free, from fresh potentials: rows 0,
+    columns ``floor`` (<= every cost) -- one value for all, since a search stops at the
+    nearest free column, which is the nearest in true cost while the free columns'
+    potentials are equal."""
+    group = rows & (levels == level) & (m.col4row < 0)
+    avail = avail & (m.row4col < 0)
+    m = m._replace(pi_row=jnp.zeros_like(m.pi_row), pi_col=jnp.full_like(m.pi_col, floor),
+                   grew=jnp.any(group))
+    return jax.lax.while_loop(lambda m: m.grew, lambda m: _augment(cost, group, avail, m), m)
+
+
+def _solve_one(cost, levels):
+    """One problem: cost [T, D] (inf: no edge), levels [T] -> matched column [T] (-1)."""
+    rows, avail = jnp.any(jnp.isfinite(cost), axis=1), jnp.any(jnp.isfinite(cost), axis=0)
+    lowest = jnp.min(cost)
+    floor = jnp.minimum(0.0, jnp.where(jnp.isfinite(lowest), lowest, 0.0))
     num_rows, num_cols = cost.shape
-    rows = rows & jnp.any(edge, axis=1)
-    start = _Search(mode=jnp.int32(NEXT_GROUP), level=jnp.int32(jnp.iinfo(jnp.int32).min),
-                    group=jnp.zeros(num_rows, bool), avail=jnp.zeros(num_cols, bool),
-                    col4row=jnp.full(num_rows, -1, jnp.int32), row4col=jnp.full(num_cols, -1, jnp.int32),
-                    pi_row=jnp.zeros(num_rows), pi_col=jnp.zeros(num_cols),
-                    dist_row=jnp.zeros(num_rows), dist_col=jnp.zeros(num_cols),
-                    pred=jnp.zeros(num_cols, jnp.int32), done=jnp.ones(num_cols, bool),
-                    cursor=jnp.int32(0))
+    m = _Matching(jnp.full(num_rows, -1, jnp.int32), jnp.full(num_cols, -1, jnp.int32),
+                  jnp.zeros(num_rows), jnp.zeros(num_cols), jnp.asarray(False))
 
-    def body(s):
-        branches = (lambda s: _next_group(cost, edge, rows, levels, s), lambda s: _start(cost, s),
-                    lambda s: _search(cost, s), _augment, lambda s: s)
-        return jax.lax.switch(s.mode, branches, s)
+    def next_level(level):
+        return jnp.min(jnp.where(rows & (levels > level), levels, _NO_LEVEL))
 
-    return jax.lax.while_loop(lambda s: s.mode != DONE, body, start).col4row
+    def group(state):
+        level, m = state
+        return next_level(level), _match_group(cost, avail, floor, rows, levels, level, m)
+
+    start = next_level(jnp.iinfo(jnp.int32).min)
+    return jax.lax.while_loop(lambda state: state[0] < _NO_LEVEL, group, (start, m))[1].col4row
+
+
+# A batch whose streams' contested parts (what the forced pairs leave) all fit in one of these
+# sizes (rows and columns) is solved as [size, size] problems, the smallest that fits:
+# nearly always one does, and the solver's steps then cost a fraction of the padded [T, D] ones.
+COMPACT_SIZES = (4, 8, 16)
+
+
+def _members(mask, size):
+    """[S, N] bool -> ([S, size] the indices of the True entries in order, padded with 0;
+    [S, size] bool: real)."""
+    rank = jnp.cumsum(mask, axis=1) - 1
+    streams = jnp.arange(mask.shape[0])[:, None]
+    index = jnp.zeros((mask.shape[0], size), jnp.int32).at[streams, jnp.where(mask, rank, size)].set(
+        jnp.arange(mask.shape[1], dtype=jnp.int32)[None, :], mode="drop")
+    return index, jnp.arange(size) < mask.sum(axis=1, keepdims=True)
+
+
+def _solve_compact(cost, levels, size):
+    """The contested parts (cost [S, T, D], inf: no edge), each moved to the front of a
+    [size, size] problem, solved, and moved back: [S, T] matched column (-1)."""
+    row, real_row = _members(jnp.any(jnp.isfinite(cost), axis=2), size)
+    col, real_col = _members(jnp.any(jnp.isfinite(cost), axis=1), size)
+    sub = jnp.take_along_axis(jnp.take_along_axis(cost, row[:, :, None], axis=1), col[:, None, :], axis=2)
+    sub = jnp.where(real_row[:, :, None] & real_col[:, None, :], sub, jnp.inf)
+    picked = jax.vmap(_solve_one)(sub, jnp.take_along_axis(levels, row, axis=1))
+    matched_col = jnp.where(picked >= 0, jnp.take_along_axis(col, jnp.maximum(picked, 0), axis=1), -1)
+    streams = jnp.arange(cost.shape[0])[:, None]
+    return jnp.full(cost.shape[:2], -1, jnp.int32).at[streams, jnp.where(real_row, row, cost.shape[1])].set(
+        matched_col, mode="drop")
+
+
+def _contested(cost, rows, cols):
+    """-> (forced pairs [S, T, D], the contested edges left [S, T, D]), both bool."""
+    edge = cost < INFEASIBLE
+    if rows is not None:
+        edge &= jnp.asarray(rows, bool)[:, :, None]
+    if cols is not None:
+        edge &= jnp.asarray(cols, bool)[:, None, :]
+    forced = _forced(edge)
+    # Forced pairs are components of their own: matched at once, out of the search.
+    return forced, edge & ~jnp.any(forced, axis=2)[:, :, None] & ~jnp.any(forced, axis=1)[:, None, :]
+
+
+def contested_size(cost: ArrayLike, rows: ArrayLike | None = None, cols: ArrayLike | None = None) -> Array:
+    """The most rows or columns any stream's contested part has: [] int (what decides the
+    problem size ``solve_streams`` solves at)."""
+    return _largest(_contested(jnp.asarray(cost), rows, cols)[1])
+
+
+def _largest(edge):
+    """[S, T, D] edges -> the most rows or columns with an edge in any stream, []."""
+    return jnp.maximum(jnp.max(jnp.sum(jnp.any(edge, axis=2), axis=1)),
+                       jnp.max(jnp.sum(jnp.any(edge, axis=1), axis=1)))
 
 
 def solve_streams(cost: ArrayLike, rows: ArrayLike | None = None, cols: ArrayLike | None = None,
@@ -141,10 +190,20 @@ def solve_streams(cost: ArrayLike, rows: ArrayLike | None = None, cols: ArrayLik
     all); levels [S, T] ints: the cascade's levels (frames since update; None: one
     Hungarian). Returns matched [S, T] int32: each track's detection, or -1 -- the same
     contract as ``assign.batched.solve_streams``.
+
+    Forced pairs (``_forced``) are matched at once; the rest, the contested part, is solved
+    compacted to the smallest of ``COMPACT_SIZES`` that every stream's fits, else at full size.
     """
     cost = jnp.asarray(cost)
     num_streams, num_rows, num_cols = cost.shape
-    rows = jnp.ones((num_streams, num_rows), bool) if rows is None else jnp.asarray(rows, bool)
-    cols = jnp.ones((num_streams, num_cols), bool) if cols is None else jnp.asarray(cols, bool)
     levels = jnp.zeros((num_streams, num_rows), jnp.int32) if levels is None else jnp.asarray(levels, jnp.int32)
-    return jax.vmap(_solve_one)(cost, rows, cols, levels)
+    forced, edge = _contested(cost, rows, cols)
+    contested = jnp.where(edge, cost.astype(jnp.float32), jnp.inf)
+    matched = jnp.where(jnp.any(forced, axis=2), jnp.argmax(forced, axis=2), -1).astype(jnp.int32)
+    needed = _largest(edge)
+    sizes = [n for n in COMPACT_SIZES if n < max(num_rows, num_cols)]
+    # The smallest size that fits (the last choice: the full [T, D] problem).
+    choice = sum((needed > n).astype(jnp.int32) for n in sizes)
+    branches = [partial(_solve_compact, size=n) for n in sizes] + [jax.vmap(_solve_one)]
+    rest = jax.lax.switch(choice, branches, contested, levels)
+    return jnp.maximum(matched, rest)

@@ -11,6 +11,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from mptjax.core.arrays import row_scatter
 from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
 from mptjax.rows import ROW_WIDTH
 from mptjax.tracker.params import PER_STREAM, TrackerParams
@@ -128,8 +129,10 @@ def with_new_tracks(counts: Counts, unmatched, n_init):
     need = unmatched.sum(axis=1)
     rank = xp.cumsum(free, axis=1) - 1                     # each free slot's rank among them
     starts = free & (rank < need[:, None])
-    by_rank = xp.argsort(~unmatched, axis=1, stable=True)  # the unmatched detections first, in order
-    picked = xp.take_along_axis(by_rank, xp.clip(rank, 0, unmatched.shape[1] - 1), axis=1)
+    num_dets = unmatched.shape[1]
+    det_rank = xp.where(unmatched, xp.cumsum(unmatched, axis=1) - 1, num_dets)
+    by_rank = row_scatter(num_dets, det_rank, xp.arange(num_dets)[None, :])   # k-th unmatched detection
+    picked = xp.take_along_axis(by_rank, xp.clip(rank, 0, num_dets - 1), axis=1)
     fresh = xp.where(n_init > 1, TENTATIVE, CONFIRMED)[:, None]
     status = xp.where(starts, fresh, counts.status).astype(counts.status.dtype)
     return (Counts(status, xp.where(starts, counts.next_id[:, None] + rank, counts.track_id),

@@ -11,19 +11,13 @@ from collections.abc import Callable
 import numpy as np
 
 from mptjax import assign
+from mptjax.core.arrays import row_scatter
 from mptjax.core.costs import INFEASIBLE
 
 
 def used(matched, shape: tuple):
     """[S, T] matched detection indices (-1: none) -> [S, D] bool: detections taken."""
-    xp = matched.__array_namespace__()
-    streams = xp.arange(shape[0])[:, None]
-    taken = xp.zeros((shape[0], shape[1] + 1), bool)   # -1 marks the spare last column
-    if xp is np:
-        taken[streams, matched] = True
-    else:
-        taken = taken.at[streams, matched].set(True)
-    return taken[:, :-1]
+    return row_scatter(shape[1], matched % (shape[1] + 1), True, fill=False)   # -1: the spare column
 
 
 def _worth_solving(*masks) -> bool:

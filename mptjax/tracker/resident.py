@@ -80,9 +80,9 @@ def _frame(carry, x, limits, params, cascade_levels, byte_gate, sparse):
     status = jnp.where(active[:, None], counts.status, FREE)
     tentative, confirmed = status == TENTATIVE, status == CONFIRMED
     frames = elapsed if sparse else None
-    state, boxes, (cascade, iou_stage) = core_step.advance(
-        carry.state, carry.assignment, carry.det_tlwh, carry.features, status, det_tlwh, num_dets,
-        features, params, frames)
+    state, boxes, (cascade, iou_stage) = _computed_once(partial(
+        core_step.advance, carry.state, carry.assignment, carry.det_tlwh, carry.features, status,
+        det_tlwh, num_dets, features, params, frames), num_dets)
     since = counts.time_since_update + (tentative | confirmed) * elapsed[:, None]
     counts = counts._replace(time_since_update=since)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
@@ -98,6 +98,16 @@ def _frame(carry, x, limits, params, cascade_levels, byte_gate, sparse):
                         counts.status.astype(jnp.int8), confirmed_now, dead, boxes)
     assignment = jnp.stack([matched_det, new_det], axis=-1).astype(jnp.int32)
     return _Carry(state, counts, assignment, det_tlwh, features, carry.overflow | short), record
+
+
+def _computed_once(fn, counts):
+    """fn()'s result, computed once. XLA:CPU fuses an elementwise chain such as the costs into
+    each of its consumers -- the solver has many -- and so computes it again for each
+    (measured: the frame twice as slow); it drops optimization barriers, but not a
+    conditional's boundary. counts: any input >= 0, so that the branch always runs."""
+    shapes = jax.eval_shape(fn)
+    return jax.lax.cond(jnp.min(counts) >= 0, fn,
+                        lambda: jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes))
 
 
 @partial(jax.jit, static_argnames=("params", "cascade_levels", "byte_gate", "sparse"))
