@@ -5,7 +5,13 @@ in one process, batched first, JIT compilation included in both (each compiles o
 Prints JSON: wall seconds and tracker seconds of each, and their ratios.
 
     python3 experiments/bench_sweep.py [--grid tracker.max_age=5,10,15,20,30,40,60,90
-        tracker.n_init=1,2,3,4 tracker.fill_gaps=0,8] > experiments/results_bench_sweep_2026-12-16.json
+        tracker.n_init=1,2,3,4 tracker.fill_gaps=0,8] [--loop host|device] [--visiontrack]
+        > experiments/results_bench_sweep_2026-12-16.json
+
+--loop: the batched sweep's tracker.loop (the one-by-one runs keep the host loop, as before).
+--visiontrack: also ByteTrack in C++ (visiontrack-cpp, `pip install .[bench]`) doing the same
+runs, one tracker per (setting, sequence), with the setting's max_age and n_init (it has no
+fill_gaps) on the same det files, tracker calls only (detections converted before timing).
 
 The default grid is 64 settings over TUD-Campus, TUD-Stadtmitte and PETS09-S2L1 1-397 (192 streams).
 """
@@ -36,16 +42,36 @@ def one_by_one(spec, grid_items, out):
         runs.track_run(spec, config.load(None, combo), Path(out) / runs.sweep_run_name(k, combo))
 
 
+def visiontrack_seconds(grid_items):
+    """Tracker seconds of visiontrack-cpp over every (setting, sequence) of the grid."""
+    import visiontrack_cpp
+    from bench_tracker import _xyxy, load_frames  # beside this script
+
+    inputs = [[(_xyxy(d), d[:, 4].astype("float64")) for d in load_frames(DATA, name)[:397]]
+              for name in SEQUENCES]
+    settings = [config.load(None, combo).tracker for combo in runs.grid(grid_items)]
+    start = time.perf_counter()
+    for params in settings:
+        for frames in inputs:
+            tracker = visiontrack_cpp.ByteTracker(
+                visiontrack_cpp.TrackerConfig(max_age=params.max_age, n_init=params.n_init))
+            for boxes, scores in frames:
+                tracker.update(boxes, scores)
+    return time.perf_counter() - start
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grid", nargs="+", default=GRID)
+    parser.add_argument("--loop", choices=("host", "device"), default="host")
+    parser.add_argument("--visiontrack", action="store_true")
     args = parser.parse_args()
     spec = runs.RunSpec(tuple(str(DATA / name) for name in SEQUENCES), (1, 397), score=True)   # PETS: its gt
     report = {"grid": args.grid, "settings": len(runs.grid(args.grid)), "sequences": SEQUENCES,
-              "environment": records.environment()}
+              "environment": records.environment(), "loop": args.loop}
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        runs.sweep(spec, None, [], args.grid, Path(tmp) / "batched")
+        runs.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched")
         report["batched_wall_s"] = time.perf_counter() - start
         report["batched_tracker_s"] = tracker_seconds(Path(tmp) / "batched", once=True)
         print("batched", report, file=sys.stderr)
@@ -53,8 +79,12 @@ def main():
         one_by_one(spec, args.grid, Path(tmp) / "one_by_one")
         report["one_by_one_wall_s"] = time.perf_counter() - start
         report["one_by_one_tracker_s"] = tracker_seconds(Path(tmp) / "one_by_one", once=False)
+        print("one by one", report, file=sys.stderr)
     report["wall_speedup"] = report["one_by_one_wall_s"] / report["batched_wall_s"]
     report["tracker_speedup"] = report["one_by_one_tracker_s"] / report["batched_tracker_s"]
+    if args.visiontrack:
+        report["visiontrack_tracker_s"] = visiontrack_seconds(args.grid)
+        report["tracker_speedup_vs_visiontrack"] = report["visiontrack_tracker_s"] / report["batched_tracker_s"]
     print(json.dumps(report, indent=2))
 
 

@@ -86,13 +86,19 @@ def _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress):
     shown.close()
 
 
-def _track_resident(tracker, inputs, acc, sequences, timing):
-    """All the steps' inputs through the device-resident loop (``tracker.resident``)."""
+def _track_resident(tracker, inputs, acc, sequences, timing, progress):
+    """All the steps' inputs through the device-resident loop (``tracker.resident``), a chunk
+    of frames at a time; Ctrl-C stops after a chunk."""
+    shown = Progress("tracking", len(inputs), progress, unit="frame")
     start = time.perf_counter()
-    _collect(acc, resident.run(tracker, inputs), sequences)
+    with StopOnInterrupt() as stop:
+        rows, done = resident.run(tracker, inputs, should_stop=lambda: stop.requested, progress=shown.update)
     timing.tracker_s += time.perf_counter() - start
-    timing.steps += len(inputs)
-    timing.frames += int(sum(active.sum() for _, _, active, _ in inputs))
+    shown.close()
+    _collect(acc, rows, sequences)
+    timing.interrupted = done < len(inputs)
+    timing.steps += done
+    timing.frames += int(sum(active.sum() for _, _, active, _ in inputs[:done]))
 
 
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
@@ -124,7 +130,7 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     inputs = (_frame_inputs(k, sequences, offsets, features, prefilters)
               + (frame_steps if k and frame_steps.max() > 1 else None,) for k in range(steps))
     if cfg.tracker.loop == "device":
-        _track_resident(tracker, list(inputs), acc, sequences, timing)
+        _track_resident(tracker, list(inputs), acc, sequences, timing, progress)
     else:
         _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress)
     # Detecting every n-th frame, a sequence's last frames may come after its last detected one.

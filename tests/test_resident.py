@@ -32,7 +32,8 @@ def _assert_same(make_tracker, steps, chunk=resident.CHUNK):
     order. Returns the resident loop's tracker."""
     host = _host_rows(make_tracker(), steps)
     tracker = make_tracker()
-    device = resident.run(tracker, steps, chunk=chunk)
+    device, done = resident.run(tracker, steps, chunk=chunk)
+    assert done == len(steps)
     for want, got in zip(host, device, strict=True):
         assert len(want), "a scene with rows"
         np.testing.assert_array_equal(got, want)
@@ -106,6 +107,17 @@ def test_detecting_every_third_frame_gives_identical_rows():
 def test_too_few_slots_are_doubled_and_change_nothing():
     tracker = _assert_same(lambda: Tracker(capacity=8), _batched([_scene(7, frames=12, people=12)]), chunk=5)
     assert tracker.capacity == 16
+
+
+def test_a_stop_request_ends_the_run_at_a_chunk_with_the_rows_so_far():
+    steps = _batched([_scene(3, frames=30)])
+    asked = []
+    rows, done = resident.run(Tracker(), steps, chunk=8, should_stop=lambda: len(asked) >= 2,
+                              progress=asked.append)
+    assert done == 16 and asked == [8, 16]
+    full, _ = resident.run(Tracker(), steps[:16], chunk=8)
+    np.testing.assert_array_equal(rows[0], full[0])      # what 16 steps alone give
+    assert rows[0][:, 0].max() <= 16
 
 
 def test_a_tracker_that_has_stepped_or_predicts_in_between_is_refused():

@@ -15,7 +15,7 @@ identical results, tested).
 The slots are fixed within a chunk: a chunk that needs more reruns with twice as many.
 """
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from functools import partial
 from typing import NamedTuple
 
@@ -120,12 +120,17 @@ def run_chunk(carry: _Carry, frames: Frames, limits: tuple, params, cascade_leve
     return jax.lax.scan(body, carry, frames)
 
 
-def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK) -> list:
-    """Run every step on the device; returns each stream's rows [K_s, 7], all of them.
+def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
+        should_stop: Callable[[], bool] | None = None,
+        progress: Callable[[int], None] | None = None) -> tuple[list, int]:
+    """Run the steps on the device. Returns (each stream's rows [K_s, 7], all of them; the
+    number of steps run).
 
     tracker: a new ``Tracker`` (no step taken): its settings, streams and slots.
     steps: per step (detections, features, active, frames), as ``Tracker.step`` takes them.
-    The tracker is left as after those steps and ``finish``.
+    should_stop: asked before each chunk; True ends the run there, with the rows so far.
+    progress: called with the steps run after each chunk.
+    The tracker is left as after the steps run and ``finish``.
     """
     if tracker.frame.any():
         raise ValueError("the device-resident loop starts from a new Tracker (this one has taken steps)")
@@ -140,8 +145,10 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK) -> list:
                     sparse=any(int(p[3].max(initial=1)) > 1 for p in packed))
     limits = (jnp.asarray(tracker.life.max_age, jnp.int32), jnp.asarray(tracker.life.n_init, jnp.int32))
     carry = _first_carry(tracker, slots)
-    rows = _Rows(tracker)
+    rows, done = _Rows(tracker), 0
     for begin in range(0, len(packed), chunk):
+        if should_stop is not None and should_stop():
+            break
         part = packed[begin:begin + chunk]
         frames = _chunk_frames(part, chunk, slots, tracker)
         after, records = run_chunk(carry, frames, limits, **settings)
@@ -150,11 +157,14 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK) -> list:
             after, records = run_chunk(carry, frames, limits, **settings)
         carry = after
         rows.add(part, jax.device_get(records))
+        done += len(part)
+        if progress is not None:
+            progress(done)
     tracker.state, boxes = core_step.correct_and_box(carry.state, carry.assignment[..., 0],
                                                      carry.assignment[..., 1], carry.det_tlwh,
                                                      carry.features, tracker.association)
     tracker.life.set_counts(jax.device_get(carry.counts))
-    return rows.finish(np.asarray(boxes))
+    return rows.finish(np.asarray(boxes)), done
 
 
 def _first_carry(tracker: Tracker, slots: int) -> _Carry:
