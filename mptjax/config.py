@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from mptjax import schema
 from mptjax.appearance.prepass import AppearanceParams
-from mptjax.core.step import AssociationParams
+from mptjax.core.step import AssociationParams, Switches
 from mptjax.linking import LinkingParams
 from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
@@ -85,11 +85,14 @@ VIDEO_APPEARANCE_DEFAULTS = {
 }
 
 
-def shared_part(cfg: Config) -> Config:
-    """cfg without what may differ between the streams of one batch: the detections section
-    (the host's prefilter and BYTE's threshold) and the tracker's per-stream life-cycle limits.
-    Configs with equal shared parts can track as one batch (``pipeline.track_sequences``)."""
-    return dataclasses.replace(cfg, detections=DetectionsParams(), tracker=without_limits(cfg.tracker))
+def shared_part(cfg: Config) -> tuple[Config, Switches]:
+    """What the streams of one batch share: cfg without what may differ between them -- the
+    detections section (the host's prefilter and BYTE's threshold), the tracker's life-cycle
+    limits and the association's numbers -- and what those numbers switch on
+    (``core.step.Switches``: gates, cues, re-ID). Configs with equal shared parts can track
+    as one batch (``pipeline.track_sequences``)."""
+    return (dataclasses.replace(cfg, detections=DetectionsParams(), tracker=without_limits(cfg.tracker),
+                                association=AssociationParams()), Switches.of(cfg.association))
 
 
 def video_defaults(detect_every: int = 1) -> dict:

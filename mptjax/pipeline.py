@@ -112,9 +112,9 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     a second Ctrl-C interrupts at once.
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
-    stream_configs: one config per sequence, whose detections section and life-cycle limits
-    are used for it instead of cfg's (a batch of settings: they may differ only there,
-    ``config.shared_part``; the rest comes from cfg).
+    stream_configs: one config per sequence, whose detections section, life-cycle limits and
+    association numbers are used for it instead of cfg's (a batch of settings: they may
+    differ only there, ``config.shared_part``; the rest comes from cfg).
     """
     began = time.perf_counter()
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)

@@ -22,7 +22,7 @@ from mptjax.appearance.train import (
 from mptjax.core import cues, step
 from mptjax.core import state as track_state
 from mptjax.core.costs import INFEASIBLE
-from mptjax.core.step import AssociationParams, CueParams, CueTerm
+from mptjax.core.step import AssociationParams, CueParams, CueTerm, Switches
 
 
 def test_reid_net_follows_table_1():
@@ -130,8 +130,8 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     weights = {"rgb": 0.3, "cbtf": 0.2, "area": 0.7, "neighbours": 0.1}
     base = AssociationParams(min_iou=0.0)
     with_cues = AssociationParams(min_iou=0.0, cues=CueParams(**{k: CueTerm(weight=w) for k, w in weights.items()}))
-    _, plain, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, base)
-    _, fused, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, with_cues)
+    _, plain, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, base, Switches.of(base))
+    _, fused, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, with_cues, Switches.of(with_cues))
     terms = cues.cue_costs(state.cues, jnp.asarray(det_cues))
     expected = np.asarray(plain) + sum(w * np.asarray(terms[k]) for k, w in weights.items())
     feasible = np.asarray(plain) < INFEASIBLE
@@ -139,7 +139,7 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     np.testing.assert_allclose(np.asarray(fused)[feasible], expected[feasible], rtol=1e-5)
     # a gate turns pairs whose term exceeds it infeasible
     gated = AssociationParams(min_iou=0.0, cues=CueParams(area=CueTerm(gate=1e-9)))
-    _, cost, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, gated)
+    _, cost, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, gated, Switches.of(gated))
     assert (np.asarray(cost)[np.asarray(terms["area"]) > 1e-9] >= INFEASIBLE).all()
 
 

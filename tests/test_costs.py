@@ -6,7 +6,7 @@ import numpy as np
 from mptjax.core import costs, step
 from mptjax.core.boxes import iou_matrix, tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.state import empty_state
-from mptjax.core.step import AssociationParams
+from mptjax.core.step import AssociationParams, Switches
 
 
 def test_iou_matrix_hand_values():
@@ -57,7 +57,8 @@ def test_predict_and_cost_gates_far_pairs_and_padding():
     dets[0, 1] = [400, 100, 40, 100]      # far away: outside the Mahalanobis gate
     det_mask = np.array([[True, True, False, False]])
     _, cascade, iou_stage = step.predict_and_cost(state, valid, dets, det_mask,
-                                                  np.zeros((1, 4, 0), np.float32), AssociationParams())
+                                                  np.zeros((1, 4, 0), np.float32), AssociationParams(),
+                                                  Switches.of(AssociationParams()))
     cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
     assert cascade[0, 0, 0] < 1.0
     assert cascade[0, 0, 1] == costs.INFEASIBLE
@@ -72,7 +73,8 @@ def test_cascade_cost_equals_weighted_terms():
     dets = np.array([[[104, 102, 40, 100]]], np.float32)
     params = AssociationParams(weight_motion=0.3, weight_iou=2.0)
     pred, cascade, iou_stage = step.predict_and_cost(state, valid, dets, np.ones((1, 1), bool),
-                                                     np.zeros((1, 1, 0), np.float32), params)
+                                                     np.zeros((1, 1, 0), np.float32), params,
+                                                     Switches.of(params))
     from mptjax.core import kalman
 
     d2 = kalman.gating_distance(pred.mean, pred.cov, tlwh_to_xyah(jnp.asarray(dets)))

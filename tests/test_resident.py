@@ -89,10 +89,13 @@ def test_hand_made_scenes_give_identical_rows(settings):
     _assert_same(lambda: Tracker(params, num_streams=3), _batched(scenes), chunk=16)
 
 
-def test_byte_appearance_and_per_stream_limits_give_identical_rows():
+def test_byte_appearance_and_per_stream_settings_give_identical_rows():
     scenes = [_scene(seed, features=8) for seed in range(4)]
     params = [TrackerParams(max_age=a, n_init=n) for a, n in ((30, 3), (3, 2), (10, 1), (30, 3))]
-    association = AssociationParams(weight_appearance=0.5, max_appearance_distance=0.6)
+    base = AssociationParams(weight_appearance=0.5, max_appearance_distance=0.6)
+    association = [base, dataclasses.replace(base, gating_threshold=5.0, weight_iou=2.0),
+                   dataclasses.replace(base, byte_max_iou_distance=0.3, max_appearance_distance=0.4),
+                   dataclasses.replace(base, kalman=dataclasses.replace(base.kalman, std_weight_position=0.1))]
     _assert_same(lambda: Tracker(params, association, num_streams=4, feature_dim=8,
                                  high_confidence=[0.6, 0.5, -np.inf, 0.7]),
                  _batched(scenes, with_features=True))

@@ -44,22 +44,24 @@ def test_sweep_and_report(tmp_path, mot15, capsys):
     assert all(d.name in table for d in dirs) and "HOTA" in table
 
 
-def test_a_sweep_over_life_cycle_and_detection_settings_is_one_batch_equal_to_separate_runs(tmp_path, mot15):
+def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_equal_to_separate_runs(tmp_path, mot15):
     spec = runs.RunSpec((str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte")))
     # BYTE on (low_confidence 0.5) and off in one batch too
-    grid_items = ["tracker.max_age=5,30", "tracker.n_init=1,3", "detections.low_confidence=0,0.5"]
+    grid_items = ["tracker.max_age=5,30", "tracker.n_init=1,3", "detections.low_confidence=0,0.5",
+                  "association.gating_threshold=4,9.4877"]
     rows = runs.sweep(spec, None, [], grid_items, tmp_path / "sweep")
-    assert len(rows) == 8 and len({r["metrics"]["HOTA"] for r in rows}) > 1
+    assert len(rows) == 16 and len({r["metrics"]["HOTA"] for r in rows}) > 1
     for k, combo in enumerate(runs.grid(grid_items)):
         batched = tmp_path / "sweep" / runs.sweep_run_name(k, combo)
-        assert json.loads((batched / "run.json").read_text())["timing"]["batch_streams"] == 16
+        assert json.loads((batched / "run.json").read_text())["timing"]["batch_streams"] == 32
         alone = tmp_path / f"alone{k}"
         runs.track_run(dataclasses.replace(spec, score=True), config.load(None, combo), alone)
         for name in ("TUD-Campus.txt", "TUD-Stadtmitte.txt", "metrics.json", "config.yaml"):
             assert (batched / name).read_bytes() == (alone / name).read_bytes(), (combo, name)
-    # a grid over what changes the batch's computation runs its settings one by one; so does one
-    # over detection thresholds when appearance comes from the frames (computed once per batch)
-    cfgs = [config.load(None, c) for c in runs.grid(["association.gating_threshold=5,9.4877"])]
+    # a grid over what changes the batch's computation (here: the IoU gate on or off) runs its
+    # settings one by one; so does one over detection thresholds when appearance comes from the
+    # frames (computed once per batch)
+    cfgs = [config.load(None, c) for c in runs.grid(["association.min_iou=0,0.05"])]
     assert not runs._batchable(spec, cfgs)
     cues = ["association.cues.area.gate=0.5"]
     assert runs._batchable(spec, [config.load(None, cues + c) for c in runs.grid(["tracker.max_age=5,30"])])

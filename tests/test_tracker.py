@@ -1,6 +1,8 @@
 """The tracker on hand-made scenes: crossing, occlusion gaps, empty frames, life cycle,
 batched streams, appearance, bad input."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -334,6 +336,32 @@ def test_streams_with_their_own_life_cycle_limits_equal_separate_runs():
         Tracker([TrackerParams()], num_streams=2)
     with pytest.raises(ValueError, match="high_confidence: one value or 2"):
         Tracker(num_streams=2, high_confidence=[0.5])
+
+
+def test_streams_with_their_own_association_numbers_equal_separate_runs():
+    # People crossing and missed now and then, under association settings that differ in
+    # gates, weights, noise and BYTE's gate: one batch gives each stream its results alone.
+    rng = np.random.default_rng(11)
+    frames = []
+    for k in range(50):
+        people = [box(40 + 7 * k, 100 + 3 * k), box(390 - 7 * k, 100 + 3 * k, score=0.5),
+                  box(200, 40 + 6 * k), box(60 + 4 * k, 300 - 2 * k, score=0.4)]
+        frames.append(np.asarray([p for p in people if rng.random() > 0.2], float).reshape(-1, 5))
+    base = AssociationParams()
+    settings = [base, dataclasses.replace(base, gating_threshold=3.0, weight_iou=3.0, min_iou=0.3),
+                dataclasses.replace(base, max_iou_distance=0.3, byte_max_iou_distance=0.1, weight_motion=0.2),
+                dataclasses.replace(base, kalman=dataclasses.replace(base.kalman, std_weight_position=0.2,
+                                                                     std_weight_velocity=0.05))]
+    alone = [run(Tracker(association=a, high_confidence=0.6), frames) for a in settings]
+    batched = run_streams(Tracker(association=settings, num_streams=4, high_confidence=0.6), [frames] * 4)
+    for a, b in zip(alone, batched, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert len({a.tobytes() for a in alone}) == 4        # the settings do change the results
+    # what switches a computation on or off must agree: here the cascade's IoU gate
+    with pytest.raises(ValueError, match="differ in: iou_gate"):
+        Tracker(association=[base, dataclasses.replace(base, min_iou=0.0)], num_streams=2)
+    with pytest.raises(ValueError, match="association for 3 streams"):
+        Tracker(association=settings[:3], num_streams=2)
 
 
 def test_streams_with_different_detection_steps_in_one_batch_equal_separate_runs():

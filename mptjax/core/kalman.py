@@ -24,8 +24,9 @@ Noise follows Deep SORT: standard deviations proportional to the box height, wei
 ``min_height`` inside the noise model, so zero-height boxes still get positive noise.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 from jax.typing import ArrayLike
@@ -40,7 +41,8 @@ VAR_POS, COV_POS_VEL, VAR_VEL = 0, 1, 2
 
 @dataclass(frozen=True)
 class KalmanParams:
-    """Noise model. Hashable, so it is a static argument of the jitted functions."""
+    """Noise model; a pytree of numbers. Its leaves may be arrays that broadcast against the
+    leading axes of the states (one value per stream: [S, 1] for [S, T] tracks)."""
 
     std_weight_position: float = 1.0 / 20
     std_weight_velocity: float = 1.0 / 160
@@ -51,6 +53,10 @@ class KalmanParams:
     jitter: float = 1e-6              # added to the innovation variance
 
 
+jax.tree_util.register_dataclass(KalmanParams, data_fields=[f.name for f in fields(KalmanParams)],
+                                 meta_fields=[])
+
+
 def _height(x, p):
     """The box height of states or measurements [..., >= 4], floored at ``p.min_height``."""
     return jnp.maximum(x[..., 3], p.min_height)
@@ -59,7 +65,7 @@ def _height(x, p):
 def _axis_variances(height, height_weight, aspect_std):
     """Per-axis noise variances [..., 4]: (weight * h)^2 for cx, cy, h; aspect_std^2 for a."""
     std = height_weight * height
-    return jnp.stack([std, std, jnp.full_like(std, aspect_std), std], -1) ** 2
+    return jnp.stack([std, std, jnp.broadcast_to(aspect_std, std.shape), std], -1) ** 2
 
 
 def full_covariance(cov: ArrayLike) -> Array:
@@ -106,7 +112,7 @@ def extrapolate(mean: ArrayLike, offsets: ArrayLike) -> Array:
 def _measurement_noise(mean, p):
     """R's diagonal plus the jitter [..., 4]: at least ``jitter`` > 0."""
     return _axis_variances(_height(mean, p), p.std_weight_position,
-                           p.std_aspect_measurement) + p.jitter
+                           p.std_aspect_measurement) + jnp.expand_dims(p.jitter, -1)
 
 
 def project(mean: ArrayLike, cov: ArrayLike, p: KalmanParams = KalmanParams()) -> tuple[Array, Array]:

@@ -7,15 +7,19 @@
 on the few arrays the tracker hands over (its one device call per frame).
 
 Between the two the host turns cost matrices into pairs (``mptjax.assign``). All take padded
-arrays with a leading stream axis S, track slots T and detection slots D.
+arrays with a leading stream axis S, track slots T and detection slots D, and the association
+in two parts: its ``Switches`` (static: which gates, cues and terms are computed) and its
+numbers (traced: one value per stream, so the streams of a batch may each have their own
+thresholds, weights and noise and get what they would alone).
 """
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
 from functools import cache, partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 from jax.typing import ArrayLike
 
@@ -58,7 +62,9 @@ class CueParams:
 
 @dataclass(frozen=True)
 class AssociationParams:
-    """The config's ``association`` section: static parameters of the jitted step (hashable)."""
+    """The config's ``association`` section. A pytree: its numbers are the leaves, which the
+    jitted step takes as arrays (one value per stream, ``stream_values``); what it computes
+    at all is their ``Switches``, its static part."""
 
     kalman: KalmanParams = field(default_factory=KalmanParams)
     gating_threshold: float = CHI2INV95[4]   # squared Mahalanobis gate
@@ -72,6 +78,70 @@ class AssociationParams:
     iou_stage_appearance: bool = False              # also apply the appearance gate there
     byte_max_iou_distance: float = 0.5              # low-score stage (BYTE): 1 - IoU at most this
     cues: CueParams = field(default_factory=CueParams)
+
+
+def _register(cls, meta=()):
+    jax.tree_util.register_dataclass(cls, data_fields=[f.name for f in fields(cls) if f.name not in meta],
+                                     meta_fields=list(meta))
+
+
+_register(CueTerm)
+_register(CueParams)
+_register(AssociationParams, meta=("only_position", "iou_stage_appearance"))
+
+
+@dataclass(frozen=True)
+class Switches:
+    """What the association computes, as opposed to the numbers it computes with: the static
+    part of the jitted step (a compile-cache key). The streams of one batch share it; every
+    number of ``AssociationParams`` may differ between them."""
+
+    only_position: bool = False
+    iou_gate: bool = True                 # the cascade's IoU gate (min_iou > 0)
+    iou_stage_appearance: bool = False
+    cues: tuple[str, ...] = ()            # the cues weighed or gated: their terms are computed
+    cue_gates: tuple[str, ...] = ()       # the cues gated
+    appearance: bool = False              # re-ID features asked for (weight_appearance > 0):
+                                          # what the tracker is fed, not read by the step
+
+    @classmethod
+    def of(cls, params: AssociationParams) -> "Switches":
+        return cls(params.only_position, params.min_iou > 0, params.iou_stage_appearance, params.cues.used(),
+                   tuple(name for name in params.cues.used() if getattr(params.cues, name).gate > 0),
+                   params.weight_appearance > 0)
+
+
+def shared_switches(params: Sequence[AssociationParams]) -> Switches:
+    """The ``Switches`` of every stream's params; ValueError naming them where they differ
+    (a number that turns a gate, cue or re-ID on or off: such streams cannot share a batch)."""
+    switches = [Switches.of(p) for p in params]
+    differing = [f.name for f in fields(Switches) if len({getattr(s, f.name) for s in switches}) > 1]
+    if differing:
+        raise ValueError("the streams of one batch must agree on what the association computes; "
+                         f"they differ in: {', '.join(differing)} (min_iou > 0 turns the IoU gate on, "
+                         "a cue's weight or gate > 0 the cue, weight_appearance > 0 re-ID)")
+    return switches[0]
+
+
+def stream_values(params: Sequence[AssociationParams]) -> np.ndarray:
+    """Every stream's numbers as one array [S, P] float32 (P: the leaves of
+    ``AssociationParams``): what the tracker hands its bound step functions (``bind``)."""
+    shared_switches(params)
+    return np.array([jax.tree.leaves(p) for p in params], np.float32)
+
+
+def unpacked(values: ArrayLike, switches: Switches) -> AssociationParams:
+    """``stream_values``' array [S, P] -> ``AssociationParams`` whose leaves are [S]."""
+    like = AssociationParams(only_position=switches.only_position,
+                             iou_stage_appearance=switches.iou_stage_appearance)
+    return jax.tree.unflatten(jax.tree.structure(like), [values[:, i] for i in range(values.shape[1])])
+
+
+def _lifted(values, ndim: int):
+    """values' leaves (scalars, or [S] per stream) shaped to broadcast against [S, ...]
+    arrays of ``ndim`` axes: [S] -> [S, 1, ..., 1]."""
+    return jax.tree.map(lambda v: jnp.reshape(v, jnp.shape(v) + (1,) * (ndim - 1)) if jnp.ndim(v) else v,
+                        values)
 
 
 def predict_frames(mean: ArrayLike, cov: ArrayLike, valid: ArrayLike, frames: ArrayLike | None,
@@ -89,48 +159,50 @@ def predict_frames(mean: ArrayLike, cov: ArrayLike, valid: ArrayLike, frames: Ar
     return jax.lax.fori_loop(1, jnp.max(frames), another, (mean, cov))
 
 
-@partial(jax.jit, static_argnames="params")
+@partial(jax.jit, static_argnames="switches")
 def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
-                     features: ArrayLike | None, params: AssociationParams,
+                     features: ArrayLike | None, values: AssociationParams, switches: Switches,
                      frames: ArrayLike | None = None,
                      iou_gated: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
     features [S, D, F + C]: re-ID features (F = the gallery's, may be 0) then cues (C = the
-    state's cue size, may be 0), or None for neither; frames [S]: frames since each stream's
-    last step (None: 1); iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate
-    applies to (None: all).
+    state's cue size, may be 0), or None for neither; values: the association's numbers,
+    each one value or [S] (``stream_values``); switches: what is computed
+    (``Switches.of(params)``); frames [S]: frames since each stream's last step (None: 1);
+    iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate applies to (None: all).
     Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
     pairs are ``costs.INFEASIBLE``.
     """
-    mean, cov = predict_frames(state.mean, state.cov, valid, frames, params.kalman)
+    noise, p = _lifted(values.kalman, 2), _lifted(values, 3)     # against [S, T] and [S, T, D]
+    mean, cov = predict_frames(state.mean, state.cov, valid, frames, noise)
     det_xyah = tlwh_to_xyah(det_tlwh)
-    d2 = kalman.gating_distance(mean, cov, det_xyah, params.kalman, params.only_position)
+    d2 = kalman.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
     iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
     pairs = costs.pair_mask(valid, det_mask)
 
-    terms = {"motion": costs.motion_cost(d2, params.gating_threshold), "iou": iou_cost}
-    weights = {"motion": params.weight_motion, "iou": params.weight_iou}
-    allowed = pairs & (d2 <= params.gating_threshold)
-    if params.min_iou > 0:
-        near = iou_cost < 1.0 - params.min_iou
+    terms = {"motion": costs.motion_cost(d2, p.gating_threshold), "iou": iou_cost}
+    weights = {"motion": p.weight_motion, "iou": p.weight_iou}
+    allowed = pairs & (d2 <= p.gating_threshold)
+    if switches.iou_gate:
+        near = iou_cost < 1.0 - p.min_iou
         allowed &= near if iou_gated is None else near | ~iou_gated[..., None]
     embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_gallery and embedding.shape[-1] > 0:
         app = costs.appearance_cost(state.gallery, state.gallery_mask, embedding)
-        terms["appearance"], weights["appearance"] = app, params.weight_appearance
-        allowed &= app <= params.max_appearance_distance
+        terms["appearance"], weights["appearance"] = app, p.weight_appearance
+        allowed &= app <= p.max_appearance_distance
     if state.has_cues:
-        for name, term in cues.cue_costs(state.cues, det_cues, params.cues.used()).items():
-            setting = getattr(params.cues, name)
+        for name, term in cues.cue_costs(state.cues, det_cues, switches.cues).items():
+            setting = getattr(p.cues, name)
             terms[name], weights[name] = term, setting.weight
-            if setting.gate > 0:
+            if name in switches.cue_gates:
                 allowed &= term <= setting.gate
     cascade = costs.gate(costs.fuse(terms, weights), allowed)
-    iou_allowed = pairs & (iou_cost <= params.max_iou_distance)
-    if params.iou_stage_appearance and "appearance" in terms:
-        iou_allowed &= terms["appearance"] <= params.max_appearance_distance
+    iou_allowed = pairs & (iou_cost <= p.max_iou_distance)
+    if switches.iou_stage_appearance and "appearance" in terms:
+        iou_allowed &= terms["appearance"] <= p.max_appearance_distance
     iou_stage = costs.gate(iou_cost, iou_allowed)
     return state.replace(mean=mean, cov=cov), cascade, iou_stage
 
@@ -145,28 +217,29 @@ def split_features(state: TrackState, features: ArrayLike | None, det_tlwh: Arra
     return features[..., :split], features[..., split:]
 
 
-@partial(jax.jit, static_argnames="params")
+@partial(jax.jit, static_argnames="switches")
 def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_tlwh: ArrayLike,
-            features: ArrayLike | None, params: AssociationParams) -> TrackState:
+            features: ArrayLike | None, values: AssociationParams, switches: Switches) -> TrackState:
     """Update matched tracks and start new ones.
 
     matched_det [S, T] int: detection index that updates slot t, or -1.
     new_det [S, T] int: detection index that starts a new track in slot t, or -1.
-    det_tlwh [S, D, 4]; features [S, D, F + C], or None. Returns the new TrackState.
+    det_tlwh [S, D, 4]; features [S, D, F + C], or None; values, switches: as
+    ``predict_and_cost``'s. Returns the new TrackState.
     """
+    noise = _lifted(values.kalman, 2)
     gather = jax.vmap(lambda rows, idx: rows[jnp.maximum(idx, 0)])   # per stream: [D, k] -> [T, k]
     det_xyah = tlwh_to_xyah(det_tlwh)
     matched, started = matched_det >= 0, new_det >= 0
 
-    mean, cov = kalman.update(state.mean, state.cov, gather(det_xyah, matched_det), matched,
-                              params.kalman)
-    init_mean, init_cov = kalman.initiate(gather(det_xyah, new_det), params.kalman)
+    mean, cov = kalman.update(state.mean, state.cov, gather(det_xyah, matched_det), matched, noise)
+    init_mean, init_cov = kalman.initiate(gather(det_xyah, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
     embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_cues:
-        m = params.cues.momentum
+        m = _lifted(values.cues.momentum, 3)
         seen = gather(det_cues, matched_det)
         running = jnp.where(matched[..., None], m * state.cues + (1 - m) * seen, state.cues)
         state = state.replace(cues=jnp.where(started[..., None], gather(det_cues, new_det), running))
@@ -189,36 +262,39 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     )
 
 
-@partial(jax.jit, static_argnames="params")
+@partial(jax.jit, static_argnames="switches")
 def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_tlwh: ArrayLike,
-                    features: ArrayLike | None, params: AssociationParams) -> tuple[TrackState, Array]:
+                    features: ArrayLike | None, values: AssociationParams,
+                    switches: Switches) -> tuple[TrackState, Array]:
     """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
-    state = correct(state, matched_det, new_det, det_tlwh, features, params)
+    state = correct(state, matched_det, new_det, det_tlwh, features, values, switches)
     return state, xyah_to_tlwh(state.mean[..., :4])
 
 
-@partial(jax.jit, static_argnames="params")
+@partial(jax.jit, static_argnames="switches")
 def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, prev_features: ArrayLike | None,
             status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike, features: ArrayLike | None,
-            params: AssociationParams, frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
+            values: AssociationParams, switches: Switches,
+            frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """``correct`` for the previous frame fused with ``frame_costs`` for this one.
 
     One device call per frame instead of two, on few arrays (each host array handed to a
     jitted call costs a conversion): the same results as calling them in turn.
     assignment [S, T, 2] int: the previous frame's (matched, new) detection per slot (-1: none);
     prev_det_tlwh, det_tlwh [S, D, 4] px: the previous and this frame's padded detections;
-    prev_features, features [S, D, F + C], or None without features.
+    prev_features, features [S, D, F + C], or None without features; values, switches: as
+    ``predict_and_cost``'s.
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]).
     """
     state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
-                                   prev_det_tlwh, prev_features, params)
-    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, params, frames)
+                                   prev_det_tlwh, prev_features, values, switches)
+    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, values, switches, frames)
     return state, boxes, costs
 
 
-@partial(jax.jit, static_argnames="params")
+@partial(jax.jit, static_argnames="switches")
 def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
-                features: ArrayLike | None, params: AssociationParams,
+                features: ArrayLike | None, values: AssociationParams, switches: Switches,
                 frames: ArrayLike | None = None) -> tuple[TrackState, Array]:
     """``predict_and_cost`` for a frame, given the slots' status [S, T] (``state.FREE`` /
     ``TENTATIVE`` / ``CONFIRMED``) and num_dets [S] real detections (the rest is padding);
@@ -233,7 +309,7 @@ def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_d
     # and n frames on its person has often left any IoU gate (a walker moves about a box width
     # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
     state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
-                                                 det_mask, features, params, frames,
+                                                 det_mask, features, values, switches, frames,
                                                  None if frames is None else confirmed)
     in_cascade = confirmed if frames is None else status != track_state.FREE
     cascade = costs.gate(cascade, in_cascade[..., None])
@@ -248,7 +324,12 @@ def coast_boxes(mean: ArrayLike, offsets: ArrayLike) -> Array:
 
 
 @cache
-def bind(fn: Callable, params: AssociationParams) -> Callable:
-    """The jitted ``fn`` with its static ``params`` bound, jitted again: JAX then need not
-    hash the (nested) parameters on every call, ~2 us of a single stream's frame."""
-    return jax.jit(partial(fn, params=params))
+def bind(fn: Callable, switches: Switches) -> Callable:
+    """fn jitted with its static ``switches`` bound, taking the association's numbers as
+    ``values=`` one array [S, P] (``stream_values``): JAX then neither hashes the switches
+    nor flattens the ~30 leaves of ``AssociationParams`` on every call (measured: ~30 us of
+    a single stream's ~1 ms frame)."""
+    def bound(*args, values, **kwargs):
+        return fn(*args, values=unpacked(values, switches), switches=switches, **kwargs)
+
+    return jax.jit(bound)

@@ -52,7 +52,9 @@ class Tracker:
       params: life cycle and output (``TrackerParams``), or one per stream: streams may differ
         in ``max_age``, ``n_init`` and ``fill_gaps`` (a batch of settings, e.g. a sweep), and
         each stream then gets the results it would alone.
-      association: jitted-step parameters (``AssociationParams``).
+      association: the jitted step's ``AssociationParams``, or one per stream: streams may
+        differ in every number that does not switch a computation on or off
+        (``core.step.Switches``), again each with the results it would get alone.
       num_streams: S.
       feature_dim: F, the re-ID feature size, or 0 for none (features are made unit norm).
       cue_dim: C, the hand-made cue vector size (``core.cues.CUE_DIM``), or 0 for none;
@@ -68,20 +70,25 @@ class Tracker:
     """
 
     def __init__(self, params: TrackerParams | Sequence[TrackerParams] = TrackerParams(),
-                 association: AssociationParams = AssociationParams(), num_streams: int = 1,
+                 association: AssociationParams | Sequence[AssociationParams] = AssociationParams(),
+                 num_streams: int = 1,
                  feature_dim: int = 0, capacity: int = 32, devices: list | None = None, cue_dim: int = 0,
                  high_confidence: float | Sequence[float] | None = None):
-        per_stream = tuple(params) if isinstance(params, (list, tuple)) else (params,) * num_streams
-        if len(per_stream) != num_streams:
-            raise ValueError(f"params for {len(per_stream)} streams, but num_streams is {num_streams}")
+        per_stream, associations = _per_stream(params, num_streams, "params"), \
+            _per_stream(association, num_streams, "association")
         if high_confidence is not None and np.ndim(high_confidence):
             high_confidence = np.asarray(high_confidence, np.float64)
             if high_confidence.shape != (num_streams,):
                 raise ValueError(f"high_confidence: one value or {num_streams}, got {high_confidence.shape}")
-        self.params, self.association, self.high_confidence = shared(per_stream), association, high_confidence
-        self._advance = step.bind(step.advance, association)
+        self.params, self.high_confidence = shared(per_stream), high_confidence
+        # The association's numbers live on the device, one array [S, P]; its switches are static.
+        self.switches = step.shared_switches(associations)
+        self._advance = step.bind(step.advance, self.switches)
+        self._correct_and_box = step.bind(step.correct_and_box, self.switches)
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
+        self.values = self._place(jax.device_put(step.stream_values(associations)))
+        self.byte_gate = np.array([a.byte_max_iou_distance for a in associations], np.float32)   # [S]
         budget = self.params.budget if feature_dim else 0
         self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
                                                          feature_dim, cue_dim))
@@ -99,13 +106,14 @@ class Tracker:
         """A tracker for ``config.Config`` cfg: its tracker and association sections, and
         BYTE's threshold from its detections section; or, with stream_configs (one per stream,
         differing only where streams may: see ``config.shared_part``), each stream's own
-        life-cycle limits and BYTE threshold. options: as the constructor's."""
+        life-cycle limits, association numbers and BYTE threshold. options: as the constructor's."""
         if stream_configs is None:
             return cls(cfg.tracker, cfg.association, num_streams=num_streams,
                        high_confidence=cfg.detections.high_confidence, **options)
         thresholds = [c.detections.high_confidence for c in stream_configs]
         byte = any(t is not None for t in thresholds)
-        return cls([c.tracker for c in stream_configs], cfg.association, num_streams=num_streams,
+        return cls([c.tracker for c in stream_configs], [c.association for c in stream_configs],
+                   num_streams=num_streams,
                    high_confidence=[-np.inf if t is None else t for t in thresholds] if byte else None,
                    **options)
 
@@ -123,9 +131,8 @@ class Tracker:
         """Run the last frame's deferred correction now; returns the device ``TrackState``."""
         if self._deferred is not None:
             assignment, det_tlwh, features = self._deferred
-            self.state, self._corrected_boxes = step.correct_and_box(
-                self.state, assignment[..., 0], assignment[..., 1], det_tlwh, features,
-                self.association)
+            self.state, self._corrected_boxes = self._correct_and_box(
+                self.state, assignment[..., 0], assignment[..., 1], det_tlwh, features, values=self.values)
             self._deferred = None
         return self.state
 
@@ -159,7 +166,7 @@ class Tracker:
 
         self.state, self._corrected_boxes, costs = self._advance(
             self.state, *(self._deferred or self._no_correction()), status, packed.det_tlwh,
-            live_counts, packed.features, frames=elapsed)
+            live_counts, packed.features, values=self.values, frames=elapsed)
         outputs = self._write_previous()
         if elapsed is not None and self.params.between_detections == "predict":
             skipped = np.where(active, elapsed - 1, 0) if isinstance(active, np.ndarray) else elapsed - 1
@@ -174,7 +181,7 @@ class Tracker:
         det_mask = np.arange(packed.det_tlwh.shape[1]) < live_counts[:, None]
         matched_det, unmatched = match(cascade, iou_stage, tentative, confirmed, det_mask,
                                        life.time_since_update, self.params.matching == "cascade",
-                                       packed.low, self.association.byte_max_iou_distance, elapsed)
+                                       packed.low, self.byte_gate, elapsed)
         # Frames missed before this match (for gap filling), read before the counter resets.
         gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
         confirmed_now = life.update(matched_det, tentative, confirmed)
@@ -267,6 +274,14 @@ class Tracker:
 
     def _no_rows(self):
         return [empty() for _ in range(self.num_streams)]
+
+
+def _per_stream(params, num_streams: int, name: str) -> tuple:
+    """One settings object, or one per stream -> one per stream (a tuple of num_streams)."""
+    per_stream = tuple(params) if isinstance(params, (list, tuple)) else (params,) * num_streams
+    if len(per_stream) != num_streams:
+        raise ValueError(f"{name} for {len(per_stream)} streams, but num_streams is {num_streams}")
+    return per_stream
 
 
 def _joined(first: list, second: list) -> list:

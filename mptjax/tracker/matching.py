@@ -28,14 +28,15 @@ def _worth_solving(*masks) -> bool:
 
 def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, confirmed: np.ndarray,
           det_mask: np.ndarray, time_since_update: np.ndarray, cascade_levels: bool = True,
-          low: np.ndarray | None = None, byte_max_iou_distance: float = 0.5,
+          low: np.ndarray | None = None, byte_max_iou_distance: float | np.ndarray = 0.5,
           frames: np.ndarray | None = None, solve: Callable = assign.solve_streams) -> tuple:
     """Match tracks to detections: the cascade (or one Hungarian, without
     ``cascade_levels``) over the tracks the device gated ``cascade`` to (confirmed ones; all
     when detecting every n-th frame), then the IoU stage for the tentative tracks and the
     confirmed ones missed this frame only, both still unmatched, then --
     with ``low`` [S, D], the low-score detections -- BYTE's stage: those confirmed tracks
-    still unmatched against the low-score detections, by IoU.
+    still unmatched against the low-score detections, by IoU (1 - IoU at most
+    ``byte_max_iou_distance``: one value, or one per stream [S]).
 
     cascade, iou_stage [S, T, D] costs; tentative, confirmed, time_since_update [S, T] (frames);
     det_mask [S, D]; frames [S]: frames since each stream's previous step (None: 1), so that
@@ -59,6 +60,7 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, con
     if low is not None and _worth_solving(low):
         candidates = seen_last & (matched < 0)
         if _worth_solving(candidates):
-            gated = xp.where(iou_stage <= byte_max_iou_distance, iou_stage, INFEASIBLE)
+            gate = xp.reshape(xp.asarray(byte_max_iou_distance), (-1, 1, 1))
+            gated = xp.where(iou_stage <= gate, iou_stage, INFEASIBLE)
             matched = xp.maximum(matched, solve(gated, candidates, det_mask & low))
     return matched, free_dets

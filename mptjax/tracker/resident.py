@@ -72,7 +72,7 @@ class _Carry(NamedTuple):
     overflow: jax.Array       # [] bool: a frame had more new tracks than free slots
 
 
-def _frame(carry, x, limits, params, cascade_levels, byte_gate, sparse):
+def _frame(carry, x, limits, values, byte_gate, switches, cascade_levels, sparse):
     """One frame of every stream: the previous frame's correction, then predict, cost,
     match and the life cycle."""
     det_tlwh, num_dets, low, features, active, elapsed = x
@@ -82,7 +82,7 @@ def _frame(carry, x, limits, params, cascade_levels, byte_gate, sparse):
     frames = elapsed if sparse else None
     state, boxes, (cascade, iou_stage) = _computed_once(partial(
         core_step.advance, carry.state, carry.assignment, carry.det_tlwh, carry.features, status,
-        det_tlwh, num_dets, features, params, frames), num_dets)
+        det_tlwh, num_dets, features, values, switches, frames), num_dets)
     since = counts.time_since_update + (tentative | confirmed) * elapsed[:, None]
     counts = counts._replace(time_since_update=since)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
@@ -110,13 +110,15 @@ def _computed_once(fn, counts):
                         lambda: jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes))
 
 
-@partial(jax.jit, static_argnames=("params", "cascade_levels", "byte_gate", "sparse"))
-def run_chunk(carry: _Carry, frames: Frames, limits: tuple, params, cascade_levels: bool,
-              byte_gate: float, sparse: bool) -> tuple[_Carry, SlotRecord]:
-    """K frames (``Frames``) from carry; limits: (max_age, n_init), each [S]. Returns the
-    carry after them and the frames' ``SlotRecord`` [K, S, T]."""
-    body = partial(_frame, limits=limits, params=params, cascade_levels=cascade_levels,
-                   byte_gate=byte_gate, sparse=sparse)
+@partial(jax.jit, static_argnames=("switches", "cascade_levels", "sparse"))
+def run_chunk(carry: _Carry, frames: Frames, limits: tuple, values, byte_gate: jax.Array,
+              switches: core_step.Switches, cascade_levels: bool, sparse: bool) -> tuple[_Carry, SlotRecord]:
+    """K frames (``Frames``) from carry; limits: (max_age, n_init), each [S]; values [S, P],
+    byte_gate [S], switches: the tracker's association (``core.step.stream_values``). Returns
+    the carry after them and the frames' ``SlotRecord`` [K, S, T]."""
+    body = partial(_frame, limits=limits, values=core_step.unpacked(values, switches), byte_gate=byte_gate,
+                   switches=switches,
+                   cascade_levels=cascade_levels, sparse=sparse)
     return jax.lax.scan(body, carry, frames)
 
 
@@ -140,8 +142,8 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
     packed = [(*tracker.pack_inputs(d, f), _active(a, tracker.num_streams), _elapsed(n, tracker.num_streams))
               for d, f, a, n in steps]
     slots = max((p[1].det_tlwh.shape[1] for p in packed), default=1)
-    settings = dict(params=tracker.association, cascade_levels=tracker.params.matching == "cascade",
-                    byte_gate=tracker.association.byte_max_iou_distance,
+    settings = dict(values=tracker.values, byte_gate=jnp.asarray(tracker.byte_gate), switches=tracker.switches,
+                    cascade_levels=tracker.params.matching == "cascade",
                     sparse=any(int(p[3].max(initial=1)) > 1 for p in packed))
     limits = (jnp.asarray(tracker.life.max_age, jnp.int32), jnp.asarray(tracker.life.n_init, jnp.int32))
     carry = _first_carry(tracker, slots)
@@ -160,9 +162,9 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
         done += len(part)
         if progress is not None:
             progress(done)
-    tracker.state, boxes = core_step.correct_and_box(carry.state, carry.assignment[..., 0],
-                                                     carry.assignment[..., 1], carry.det_tlwh,
-                                                     carry.features, tracker.association)
+    correct_and_box = core_step.bind(core_step.correct_and_box, tracker.switches)
+    tracker.state, boxes = correct_and_box(carry.state, carry.assignment[..., 0], carry.assignment[..., 1],
+                                           carry.det_tlwh, carry.features, values=tracker.values)
     tracker.life.set_counts(jax.device_get(carry.counts))
     return rows.finish(np.asarray(boxes)), done
 
