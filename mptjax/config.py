@@ -88,11 +88,12 @@ VIDEO_APPEARANCE_DEFAULTS = {
 def shared_part(cfg: Config) -> tuple[Config, Switches]:
     """What the streams of one batch share: cfg without what may differ between them -- the
     detections section (the host's prefilter and BYTE's threshold), the tracker's life-cycle
-    limits and the association's numbers -- and what those numbers switch on
-    (``core.step.Switches``: gates, cues, re-ID). Configs with equal shared parts can track
-    as one batch (``pipeline.track_sequences``)."""
+    limits, the association's numbers and the linking section (run per stream afterwards) --
+    and what those numbers switch on (``core.step.Switches``: gates, cues, re-ID). Configs
+    with equal shared parts can track as one batch (``pipeline.track_sequences``)."""
     return (dataclasses.replace(cfg, detections=DetectionsParams(), tracker=without_limits(cfg.tracker),
-                                association=AssociationParams()), Switches.of(cfg.association))
+                                association=AssociationParams(), linking=LinkingParams()),
+            Switches.of(cfg.association))
 
 
 def video_defaults(detect_every: int = 1) -> dict:

@@ -112,9 +112,9 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     a second Ctrl-C interrupts at once.
     devices: optional JAX devices to shard the streams over (see ``Tracker``).
     appearance: ``appearance_inputs``' result, when computed ahead (experiments reuse it).
-    stream_configs: one config per sequence, whose detections section, life-cycle limits and
-    association numbers are used for it instead of cfg's (a batch of settings: they may
-    differ only there, ``config.shared_part``; the rest comes from cfg).
+    stream_configs: one config per sequence, whose detections section, life-cycle limits,
+    association numbers and linking section are used for it instead of cfg's (a batch of
+    settings: they may differ only there, ``config.shared_part``; the rest comes from cfg).
     """
     began = time.perf_counter()
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)
@@ -142,8 +142,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     merged = {seq.name: row_ops.fill_between_steps(np.concatenate(r) if r else row_ops.empty(),
                                                    seq.frame_step)
               for seq, r in zip(sequences, acc)}
-    if cfg.linking.enabled:
-        merged = {seq.name: link(merged[seq.name], cfg.linking,
-                                 fragment_appearance(seq, merged[seq.name], cfg.appearance.reid_weights))
-                  for seq in sequences}
+    for seq, c in zip(sequences, stream_configs or [cfg] * len(sequences)):   # each with its own linking
+        if c.linking.enabled:
+            merged[seq.name] = link(merged[seq.name], c.linking,
+                                    fragment_appearance(seq, merged[seq.name], cfg.appearance.reid_weights))
     return merged, timing

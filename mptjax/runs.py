@@ -277,8 +277,9 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
 
 def _batchable(spec: RunSpec, cfgs: list[Config]) -> bool:
     """Whether one batch can track every setting: configs that differ only where streams may
-    (``config.shared_part``: detections, life-cycle limits, association numbers), sequences read from det files (a
-    detector run keeps its detections in each run directory), one process."""
+    (``config.shared_part``: detections, life-cycle limits, association numbers, linking),
+    sequences read from det files (a detector run keeps its detections in each run
+    directory), one process."""
     single_process = spec.group_size is None and not spec.ray_address and not spec.shard
     shared = {config.shared_part(c) for c in cfgs}
     # Appearance from the frames is computed once for all settings, for the detections their
