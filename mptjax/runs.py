@@ -261,7 +261,10 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
     spec = dataclasses.replace(spec, score=True)
     combos, rows = grid(grid_items), []
     cfgs = [config.load(config_path, overrides + combo) for combo in combos]   # every one valid first
-    tracked = _track_settings(spec, cfgs, progress) if _batchable(spec, cfgs) else [None] * len(cfgs)
+    tracked = [None] * len(cfgs)                                 # None: tracked as a run of its own
+    for batch in _batches(spec, cfgs):
+        for k, done in zip(batch, _track_settings(spec, [cfgs[k] for k in batch], progress), strict=True):
+            tracked[k] = done
     for k, (combo, cfg) in enumerate(zip(combos, cfgs)):
         record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite,
                            tracked=tracked[k])
@@ -275,17 +278,27 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
     return rows
 
 
-def _batchable(spec: RunSpec, cfgs: list[Config]) -> bool:
-    """Whether one batch can track every setting: configs that differ only where streams may
-    (``config.shared_part``: detections, life-cycle limits, association numbers, linking),
-    sequences read from det files (a detector run keeps its detections in each run
-    directory), one process."""
-    single_process = spec.group_size is None and not spec.ray_address and not spec.shard
-    shared = {config.shared_part(c) for c in cfgs}
-    # Appearance from the frames is computed once for all settings, for the detections their
-    # prefilter keeps: so only where that is the same detections for all of them.
-    one_appearance = not from_frames(cfgs[0]) or len({c.detections for c in cfgs}) == 1
-    return len(cfgs) > 1 and spec.detector is None and single_process and len(shared) == 1 and one_appearance
+# A sweep's batch holds at most this many streams (settings x sequences); a larger grid runs as
+# several batches. Near S = 1024 the 2-core CPU reaches its best throughput, and the process
+# needs ~1.3 GB there (docs/performance.md, "Batched streams").
+SWEEP_BATCH_STREAMS = 1024
+
+
+def _batches(spec: RunSpec, cfgs: list[Config]) -> list[list[int]]:
+    """The sweep's batches, as lists of indices into cfgs: settings that can share one batch
+    (``config.shared_part``: they differ only in detections, life-cycle limits, association
+    numbers, linking; with appearance from the frames their detections sections agree too, as
+    appearance is computed once per batch), at most ``SWEEP_BATCH_STREAMS`` streams each. A
+    setting in no batch runs on its own: one alone, or every one where sequences come from a
+    detector (each run directory keeps its detections) or the spec runs in several processes."""
+    if spec.detector is not None or spec.group_size is not None or spec.ray_address or spec.shard:
+        return []
+    groups = {}
+    for k, c in enumerate(cfgs):
+        groups.setdefault((config.shared_part(c), c.detections if from_frames(c) else None), []).append(k)
+    size = max(SWEEP_BATCH_STREAMS // max(len(spec.sources), 1), 1)
+    batches = [group[i:i + size] for group in groups.values() for i in range(0, len(group), size)]
+    return [batch for batch in batches if len(batch) > 1]
 
 
 def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:

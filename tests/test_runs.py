@@ -44,7 +44,8 @@ def test_sweep_and_report(tmp_path, mot15, capsys):
     assert all(d.name in table for d in dirs) and "HOTA" in table
 
 
-def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_equal_to_separate_runs(tmp_path, mot15):
+def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_equal_to_separate_runs(
+        tmp_path, mot15, monkeypatch):
     spec = runs.RunSpec((str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte")))
     # BYTE on (low_confidence 0.5) and off in one batch too
     grid_items = ["tracker.max_age=5,30", "tracker.n_init=1,3", "detections.low_confidence=0,0.5",
@@ -58,15 +59,17 @@ def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_
         runs.track_run(dataclasses.replace(spec, score=True), config.load(None, combo), alone)
         for name in ("TUD-Campus.txt", "TUD-Stadtmitte.txt", "metrics.json", "config.yaml"):
             assert (batched / name).read_bytes() == (alone / name).read_bytes(), (combo, name)
-    # a grid over what changes the batch's computation (here: the IoU gate on or off) runs its
-    # settings one by one; so does one over detection thresholds when appearance comes from the
-    # frames (computed once per batch)
-    cfgs = [config.load(None, c) for c in runs.grid(["association.min_iou=0,0.05"])]
-    assert not runs._batchable(spec, cfgs)
+    # settings that change the batch's computation (here: the IoU gate on or off) go to batches
+    # of their own; with appearance from the frames (computed once per batch) so do settings
+    # that differ in their detection thresholds; a batch holds at most SWEEP_BATCH_STREAMS
+    batches = lambda items, base=(): runs._batches(spec, [config.load(None, [*base, *c]) for c in runs.grid(items)])
+    assert batches(["association.min_iou=0,0.05"]) == []
+    assert batches(["association.min_iou=0,0.05", "tracker.max_age=5,30"]) == [[0, 1], [2, 3]]
     cues = ["association.cues.area.gate=0.5"]
-    assert runs._batchable(spec, [config.load(None, cues + c) for c in runs.grid(["tracker.max_age=5,30"])])
-    assert not runs._batchable(spec, [config.load(None, cues + c)
-                                      for c in runs.grid(["detections.min_confidence=0.5,0.8"])])
+    assert batches(["tracker.max_age=5,30"], cues) == [[0, 1]]
+    assert batches(["detections.min_confidence=0.5,0.8"], cues) == []
+    monkeypatch.setattr(runs, "SWEEP_BATCH_STREAMS", 4)     # 2 settings x 2 sequences
+    assert batches(["tracker.max_age=5,10,15,20,30"]) == [[0, 1], [2, 3]]
 
 
 def test_report_and_rerun_reject_non_run_dirs(tmp_path, capsys):
