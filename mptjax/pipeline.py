@@ -52,20 +52,36 @@ def _collect(acc, outputs, sequences):
             kept.append(row_ops.to_frames(out, seq.first_frame))
 
 
-def _frame_inputs(k, sequences, offsets, features, prefilters):
-    """Tracker step k's inputs: per stream the detections [D_s, 5] its prefilter (its
-    ``DetectionsParams``) kept and their feature rows (None without features), and which
-    streams still have frames [S]."""
+def _kept_detections(sequences, features, prefilters):
+    """Per stream what its prefilter keeps of its whole sequence, prefiltered once (not frame
+    by frame, which cost more than the tracker in a batched sweep): (rows [K, 5], their feature
+    rows [K, F + C] or None, frame offsets into them [L + 1]). Streams with the same
+    detections, features and prefilter -- a sweep's settings -- share the arrays."""
+    shared, kept = {}, []
+    for i, seq in enumerate(sequences):
+        d = seq.detections
+        key = (id(d), seq.info.length, prefilters[i], None if features is None else id(features[i]))
+        if key not in shared:
+            offsets = d.frame_slices(seq.info.length)
+            rows = np.c_[d.tlwh, d.scores]
+            idx = prefilter(rows, offsets, prefilters[i])
+            shared[key] = (rows[idx], None if features is None else features[i][idx], np.searchsorted(idx, offsets))
+        kept.append(shared[key])
+    return kept
+
+
+def _frame_inputs(k, sequences, kept):
+    """Tracker step k's inputs: per stream its kept detections [D_s, 5] (``_kept_detections``)
+    and their feature rows (None without features), and which streams still have frames [S]."""
     batch, feats, active = [], [], np.zeros(len(sequences), bool)
     for i, seq in enumerate(sequences):
         frame = seq.first_frame + k * seq.frame_step
         active[i] = frame <= seq.last_frame
-        sl = slice(offsets[i][frame - 1], offsets[i][frame]) if active[i] else slice(0, 0)
-        d = seq.detections
-        dets, kept = prefilter(np.c_[d.tlwh[sl], d.scores[sl]], prefilters[i])
-        batch.append(dets)
-        feats.append(features[i][sl][kept] if features is not None else None)
-    return batch, feats if features is not None else None, active
+        rows, features, offsets = kept[i]
+        sl = slice(offsets[frame - 1], offsets[frame]) if active[i] else slice(0, 0)
+        batch.append(rows[sl])
+        feats.append(features[sl] if features is not None else None)
+    return batch, feats if kept and kept[0][1] is not None else None, active
 
 
 def _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress):
@@ -121,13 +137,12 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
     tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs, feature_dim=feature_dim,
                                   cue_dim=cue_dim, devices=devices)
-    prefilters = [c.detections for c in stream_configs or [cfg] * len(sequences)]
-    offsets = [s.detections.frame_slices(s.info.length) for s in sequences]
+    kept = _kept_detections(sequences, features, [c.detections for c in stream_configs or [cfg] * len(sequences)])
     detected = np.array([-(-s.num_frames // s.frame_step) for s in sequences])   # detected frames of each
     steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
     acc = [[] for _ in sequences]
-    inputs = (_frame_inputs(k, sequences, offsets, features, prefilters)
+    inputs = (_frame_inputs(k, sequences, kept)
               + (frame_steps if k and frame_steps.max() > 1 else None,) for k in range(steps))
     if cfg.tracker.loop == "device":
         _track_resident(tracker, list(inputs), acc, sequences, timing, progress)

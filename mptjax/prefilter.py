@@ -29,9 +29,18 @@ class DetectionsParams:
         return self.min_confidence if self.low_confidence > 0 else None
 
 
-def prefilter(dets: np.ndarray, params: DetectionsParams) -> tuple[np.ndarray, np.ndarray]:
-    """dets [D, 5] (x, y, w, h, score) -> (kept rows [K, 5], their indices into ``dets``)."""
-    idx = np.flatnonzero((dets[:, 4] >= params.lowest_kept) & (dets[:, 3] >= params.min_height))
-    if params.nms_iou < 1.0 and len(idx) > 1:
-        idx = idx[np.sort(greedy_nms(dets[idx, :4], dets[idx, 4], params.nms_iou))]
-    return dets[idx], idx
+def prefilter(dets: np.ndarray, offsets: np.ndarray, params: DetectionsParams) -> np.ndarray:
+    """The detections the tracker sees, a whole sequence at once: dets [N, 5] (x, y, w, h,
+    score) in frame order, offsets [L + 1] (frame f's rows are ``offsets[f-1]:offsets[f]``)
+    -> the kept rows' indices into dets [K], ascending: score and size row by row, NMS
+    within each frame. Rows outside frames 1..L are never kept."""
+    keep = (dets[:, 4] >= params.lowest_kept) & (dets[:, 3] >= params.min_height)
+    keep[:offsets[0]] = keep[offsets[-1]:] = False
+    idx = np.flatnonzero(keep)
+    if params.nms_iou >= 1.0:
+        return idx
+    bounds = np.searchsorted(idx, offsets)
+    frames = [idx[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    return np.concatenate([part if len(part) < 2 else
+                           part[np.sort(greedy_nms(dets[part, :4], dets[part, 4], params.nms_iou))]
+                           for part in frames] or [idx[:0]])

@@ -1,0 +1,21 @@
+"""The detection prefilter: score and size row by row, NMS within each frame only."""
+
+import numpy as np
+
+from mptjax.prefilter import DetectionsParams, prefilter
+
+# Frame 1: two overlapping boxes and a small one; frame 2: an overlapping pair again; then a
+# row of frame 3, past the sequence's two frames (offsets: frame f is rows offsets[f-1]:offsets[f]).
+DETS = np.array([[0, 0, 10, 20, 0.9], [1, 0, 10, 20, 0.8], [50, 0, 2, 3, 0.95],
+                 [0, 0, 10, 20, 0.6], [1, 0, 10, 20, 0.9], [0, 0, 10, 20, 0.99]])
+OFFSETS = np.array([0, 3, 5])
+
+
+def test_scores_sizes_and_nms_within_each_frame():
+    assert prefilter(DETS, OFFSETS, DetectionsParams(min_confidence=0.7, min_height=5, nms_iou=0.5)).tolist() == [0, 4]
+    # without NMS both overlapping rows stay; a row outside the frames never does
+    assert prefilter(DETS, OFFSETS, DetectionsParams(min_confidence=0.7)).tolist() == [0, 1, 2, 4]
+    # BYTE keeps the low-score rows too; NMS never suppresses across frames
+    byte = DetectionsParams(min_confidence=0.7, low_confidence=0.5, nms_iou=0.5)
+    assert prefilter(DETS, OFFSETS, byte).tolist() == [0, 2, 4]
+    assert prefilter(DETS[:0], np.zeros(3, np.int64), byte).tolist() == []
