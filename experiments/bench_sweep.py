@@ -30,10 +30,15 @@ SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
 GRID = ["tracker.max_age=5,10,15,20,30,40,60,90", "tracker.n_init=1,2,3,4", "tracker.fill_gaps=0,8"]
 
 
-def tracker_seconds(folder, once):
-    """Tracker time of a sweep folder's runs (a batched sweep's runs share one batch's)."""
+def tracker_seconds(folder, batches=None):
+    """Tracker time of a sweep folder's runs: their sum, or with ``batches`` (lists of indices
+    of the grid's settings, ``runs._batches``) one run's per batch, which holds the whole
+    batch's time, plus those of the settings in none."""
     times = [json.loads(p.read_text())["timing"]["tracker_s"] for p in sorted(Path(folder).glob("*/run.json"))]
-    return times[0] if once else sum(times)
+    if batches is None:
+        return sum(times)
+    batched = {k for batch in batches for k in batch}
+    return sum(times[batch[0]] for batch in batches) + sum(t for k, t in enumerate(times) if k not in batched)
 
 
 def one_by_one(spec, grid_items, out):
@@ -73,12 +78,15 @@ def main():
         start = time.perf_counter()
         runs.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched")
         report["batched_wall_s"] = time.perf_counter() - start
-        report["batched_tracker_s"] = tracker_seconds(Path(tmp) / "batched", once=True)
+        batches = runs._batches(spec, [config.load(None, [f"tracker.loop={args.loop}", *combo])
+                                       for combo in runs.grid(args.grid)])
+        report["batches"] = [len(batch) for batch in batches]
+        report["batched_tracker_s"] = tracker_seconds(Path(tmp) / "batched", batches)
         print("batched", report, file=sys.stderr)
         start = time.perf_counter()
         one_by_one(spec, args.grid, Path(tmp) / "one_by_one")
         report["one_by_one_wall_s"] = time.perf_counter() - start
-        report["one_by_one_tracker_s"] = tracker_seconds(Path(tmp) / "one_by_one", once=False)
+        report["one_by_one_tracker_s"] = tracker_seconds(Path(tmp) / "one_by_one")
         print("one by one", report, file=sys.stderr)
     report["wall_speedup"] = report["one_by_one_wall_s"] / report["batched_wall_s"]
     report["tracker_speedup"] = report["one_by_one_tracker_s"] / report["batched_tracker_s"]

@@ -81,6 +81,7 @@ class AssociationParams:
 
 
 def _register(cls, meta=()):
+    """Make cls a pytree: its numbers are leaves (traced in the jitted step), ``meta`` static."""
     jax.tree_util.register_dataclass(cls, data_fields=[f.name for f in fields(cls) if f.name not in meta],
                                      meta_fields=list(meta))
 
