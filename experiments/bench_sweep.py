@@ -1,8 +1,9 @@
 """Benchmark: a parameter sweep as one batch against the same sweep one setting after another.
 
 Both write the same run directories (a test checks the files are identical); this times them
-in one process, batched first, JIT compilation included in both (each compiles once).
-Prints JSON: wall seconds and tracker seconds of each, and their ratios.
+in one process, batched first, JIT compilation included in both (each compiles once), and
+the batched sweep once more, compiled already (``batched_compiled_tracker_s``: what
+compiling cost it). Prints JSON: wall seconds and tracker seconds of each, and their ratios.
 
     python3 experiments/bench_sweep.py [--grid tracker.max_age=5,10,15,20,30,40,60,90
         tracker.n_init=1,2,3,4 tracker.fill_gaps=0,8] [--loop host|device] [--visiontrack]
@@ -82,6 +83,9 @@ def main():
                                        for combo in runs.grid(args.grid)])
         report["batches"] = [len(batch) for batch in batches]
         report["batched_tracker_s"] = tracker_seconds(Path(tmp) / "batched", batches)
+        # Again, compiled already: how much of the first batched run was JIT compilation.
+        runs.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched_again")
+        report["batched_compiled_tracker_s"] = tracker_seconds(Path(tmp) / "batched_again", batches)
         print("batched", report, file=sys.stderr)
         start = time.perf_counter()
         one_by_one(spec, args.grid, Path(tmp) / "one_by_one")

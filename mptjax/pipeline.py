@@ -19,7 +19,7 @@ from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence
 from mptjax.linking import link
-from mptjax.prefilter import prefilter
+from mptjax.prefilter import prefilter_frames
 from mptjax.tracker import Tracker, resident
 
 
@@ -64,7 +64,7 @@ def _kept_detections(sequences, features, prefilters):
         if key not in shared:
             offsets = d.frame_slices(seq.info.length)
             rows = np.c_[d.tlwh, d.scores]
-            idx = prefilter(rows, offsets, prefilters[i])
+            idx = prefilter_frames(rows, offsets, prefilters[i])
             shared[key] = (rows[idx], None if features is None else features[i][idx], np.searchsorted(idx, offsets))
         kept.append(shared[key])
     return kept

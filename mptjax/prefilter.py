@@ -29,11 +29,17 @@ class DetectionsParams:
         return self.min_confidence if self.low_confidence > 0 else None
 
 
-def prefilter(dets: np.ndarray, offsets: np.ndarray, params: DetectionsParams) -> np.ndarray:
-    """The detections the tracker sees, a whole sequence at once: dets [N, 5] (x, y, w, h,
-    score) in frame order, offsets [L + 1] (frame f's rows are ``offsets[f-1]:offsets[f]``)
-    -> the kept rows' indices into dets [K], ascending: score and size row by row, NMS
-    within each frame. Rows outside frames 1..L are never kept."""
+def prefilter(dets: np.ndarray, params: DetectionsParams) -> tuple[np.ndarray, np.ndarray]:
+    """One frame's dets [D, 5] (x, y, w, h, score) -> (kept rows [K, 5], their indices into ``dets``)."""
+    idx = prefilter_frames(dets, np.array([0, len(dets)]), params)
+    return dets[idx], idx
+
+
+def prefilter_frames(dets: np.ndarray, offsets: np.ndarray, params: DetectionsParams) -> np.ndarray:
+    """``prefilter`` for a whole sequence at once: dets [N, 5] (x, y, w, h, score) in frame
+    order, offsets [L + 1] (frame f's rows are ``offsets[f-1]:offsets[f]``) -> the kept rows'
+    indices into dets [K], ascending: score and size row by row, NMS within each frame.
+    Rows outside frames 1..L are never kept."""
     keep = (dets[:, 4] >= params.lowest_kept) & (dets[:, 3] >= params.min_height)
     keep[:offsets[0]] = keep[offsets[-1]:] = False
     idx = np.flatnonzero(keep)
