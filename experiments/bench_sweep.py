@@ -15,6 +15,13 @@ runs, one tracker per (setting, sequence), with the setting's max_age and n_init
 fill_gaps) on the same det files, tracker calls only (detections converted before timing).
 
 The default grid is 64 settings over TUD-Campus, TUD-Stadtmitte and PETS09-S2L1 1-397 (192 streams).
+One over association numbers, 64 settings in one batch too:
+
+    python3 experiments/bench_sweep.py --visiontrack --grid association.gating_threshold=4,6,9.4877,12
+        association.weight_iou=0.5,1,2,4 association.kalman.std_weight_position=0.03,0.05
+        association.max_iou_distance=0.6,0.7
+
+JAX runs with synchronous CPU dispatch, as the command line sets it.
 """
 
 import argparse
@@ -25,6 +32,7 @@ import time
 from pathlib import Path
 
 from mptjax import config, records, runs
+from mptjax.runtime import use_synchronous_cpu_dispatch
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"
 SEQUENCES = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
@@ -72,6 +80,7 @@ def main():
     parser.add_argument("--loop", choices=("host", "device"), default="host")
     parser.add_argument("--visiontrack", action="store_true")
     args = parser.parse_args()
+    use_synchronous_cpu_dispatch()      # as the command line runs (mptjax sweep)
     spec = runs.RunSpec(tuple(str(DATA / name) for name in SEQUENCES), (1, 397), score=True)   # PETS: its gt
     report = {"grid": args.grid, "settings": len(runs.grid(args.grid)), "sequences": SEQUENCES,
               "environment": records.environment(), "loop": args.loop}
