@@ -64,7 +64,10 @@ def register(sub):
     p = sub.add_parser("sweep", help="grid search over config keys, one run directory each",
                        description="Track and score SEQ_DIRs once per combination of the "
                        "--grid values; writes OUT/<k>_<values>/ run directories and "
-                       "OUT/sweep.json, prints a table.")
+                       "OUT/sweep.json, prints a table. Settings that differ only in numbers "
+                       "(detections, life-cycle limits, association thresholds, weights and noise, "
+                       "linking) track as one batch of streams, each with the results it would get "
+                       "alone; settings that switch a gate or cue on or off, as separate batches.")
     common.add_run(p)
     p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="e.g. --grid tracker.max_age=15,30 (repeatable: all combinations)")
