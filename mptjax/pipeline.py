@@ -137,7 +137,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
     tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs, feature_dim=feature_dim,
                                   cue_dim=cue_dim, devices=devices)
-    kept = _kept_detections(sequences, features, [c.detections for c in stream_configs or [cfg] * len(sequences)])
+    configs = stream_configs or [cfg] * len(sequences)
+    kept = _kept_detections(sequences, features, [c.detections for c in configs])
     detected = np.array([-(-s.num_frames // s.frame_step) for s in sequences])   # detected frames of each
     steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
@@ -157,7 +158,7 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     merged = {seq.name: row_ops.fill_between_steps(np.concatenate(r) if r else row_ops.empty(),
                                                    seq.frame_step)
               for seq, r in zip(sequences, acc)}
-    for seq, c in zip(sequences, stream_configs or [cfg] * len(sequences)):   # each with its own linking
+    for seq, c in zip(sequences, configs):   # each with its own linking
         if c.linking.enabled:
             merged[seq.name] = link(merged[seq.name], c.linking,
                                     fragment_appearance(seq, merged[seq.name], cfg.appearance.reid_weights))

@@ -126,8 +126,8 @@ def shared_switches(params: Sequence[AssociationParams]) -> Switches:
 
 def stream_values(params: Sequence[AssociationParams]) -> np.ndarray:
     """Every stream's numbers as one array [S, P] float32 (P: the leaves of
-    ``AssociationParams``): what the tracker hands its bound step functions (``bind``)."""
-    shared_switches(params)
+    ``AssociationParams``): what the tracker hands its bound step functions (``bind``).
+    The params must share their switches (``shared_switches`` checks it)."""
     return np.array([jax.tree.leaves(p) for p in params], np.float32)
 
 

@@ -88,7 +88,7 @@ class Tracker:
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
         self.values = self._place(jax.device_put(step.stream_values(associations)))
-        self.byte_gate = np.array([a.byte_max_iou_distance for a in associations], np.float32)   # [S]
+        self.byte_gate = np.array([a.byte_max_iou_distance for a in associations], np.float32)   # [S], host side
         budget = self.params.budget if feature_dim else 0
         self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
                                                          feature_dim, cue_dim))

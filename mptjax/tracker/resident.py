@@ -72,7 +72,7 @@ class _Carry(NamedTuple):
     overflow: jax.Array       # [] bool: a frame had more new tracks than free slots
 
 
-def _frame(carry, x, limits, values, byte_gate, switches, cascade_levels, sparse):
+def _frame(carry, x, limits, values, switches, cascade_levels, sparse):
     """One frame of every stream: the previous frame's correction, then predict, cost,
     match and the life cycle."""
     det_tlwh, num_dets, low, features, active, elapsed = x
@@ -87,7 +87,8 @@ def _frame(carry, x, limits, values, byte_gate, switches, cascade_levels, sparse
     counts = counts._replace(time_since_update=since)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
     matched_det, unmatched = match(cascade, iou_stage, tentative, confirmed, det_mask, since,
-                                   cascade_levels, low, byte_gate, frames, solve=augmenting.solve_streams)
+                                   cascade_levels, low, values.byte_max_iou_distance, frames,
+                                   solve=augmenting.solve_streams)
     gaps = jnp.where(matched_det >= 0, since - 1, 0)
     max_age, n_init = limits
     counts, confirmed_now, dead = after_matches(counts, matched_det, tentative, confirmed, max_age, n_init)
@@ -111,13 +112,12 @@ def _computed_once(fn, counts):
 
 
 @partial(jax.jit, static_argnames=("switches", "cascade_levels", "sparse"))
-def run_chunk(carry: _Carry, frames: Frames, limits: tuple, values, byte_gate: jax.Array,
-              switches: core_step.Switches, cascade_levels: bool, sparse: bool) -> tuple[_Carry, SlotRecord]:
+def run_chunk(carry: _Carry, frames: Frames, limits: tuple, values: jax.Array, switches: core_step.Switches,
+              cascade_levels: bool, sparse: bool) -> tuple[_Carry, SlotRecord]:
     """K frames (``Frames``) from carry; limits: (max_age, n_init), each [S]; values [S, P],
-    byte_gate [S], switches: the tracker's association (``core.step.stream_values``). Returns
+    switches: the tracker's association (``core.step.stream_values``). Returns
     the carry after them and the frames' ``SlotRecord`` [K, S, T]."""
-    body = partial(_frame, limits=limits, values=core_step.unpacked(values, switches), byte_gate=byte_gate,
-                   switches=switches,
+    body = partial(_frame, limits=limits, values=core_step.unpacked(values, switches), switches=switches,
                    cascade_levels=cascade_levels, sparse=sparse)
     return jax.lax.scan(body, carry, frames)
 
@@ -142,7 +142,7 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
     packed = [(*tracker.pack_inputs(d, f), _active(a, tracker.num_streams), _elapsed(n, tracker.num_streams))
               for d, f, a, n in steps]
     slots = max((p[1].det_tlwh.shape[1] for p in packed), default=1)
-    settings = dict(values=tracker.values, byte_gate=jnp.asarray(tracker.byte_gate), switches=tracker.switches,
+    settings = dict(values=tracker.values, switches=tracker.switches,
                     cascade_levels=tracker.params.matching == "cascade",
                     sparse=any(int(p[3].max(initial=1)) > 1 for p in packed))
     limits = (jnp.asarray(tracker.life.max_age, jnp.int32), jnp.asarray(tracker.life.n_init, jnp.int32))
