@@ -3,7 +3,8 @@
 ``Config`` assembles the parameter classes, each defined beside the code that reads it and
 named like its section: ``detections`` (``prefilter.DetectionsParams``), ``tracker``
 (``tracker.TrackerParams``), ``association`` (``core.step.AssociationParams``), ``linking``
-(``linking.LinkingParams``), ``appearance`` (``appearance.prepass.AppearanceParams``). The
+(``linking.LinkingParams``), ``appearance`` (``appearance.prepass.AppearanceParams``),
+``camera_motion`` (``io.camera_motion.CameraMotionParams``). The
 dataclasses are the single source of the defaults; ``configs/default.yaml`` spells them out
 (a test keeps the two equal).
 """
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 from mptjax import schema
 from mptjax.appearance.prepass import AppearanceParams
 from mptjax.core.step import AssociationParams, Switches
+from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.linking import LinkingParams
 from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
@@ -33,6 +35,7 @@ class Config:
     association: AssociationParams = field(default_factory=AssociationParams)
     linking: LinkingParams = field(default_factory=LinkingParams)
     appearance: AppearanceParams = field(default_factory=AppearanceParams)
+    camera_motion: CameraMotionParams = field(default_factory=CameraMotionParams)
 
 
 def _validate(cfg):
@@ -57,6 +60,10 @@ def _validate(cfg):
         (0.0 < a.byte_max_iou_distance <= a.max_iou_distance,
          "association.byte_max_iou_distance must be in (0, association.max_iou_distance]"),
         (cfg.linking.max_gap >= 1, "linking.max_gap must be >= 1"),
+        (cfg.camera_motion.width >= 16, "camera_motion.width must be >= 16 (px)"),
+        (cfg.camera_motion.max_corners >= cfg.camera_motion.min_inliers >= 3,
+         "camera_motion: need max_corners >= min_inliers >= 3"),
+        (cfg.camera_motion.ransac_threshold > 0, "camera_motion.ransac_threshold must be > 0"),
     ]
     for ok, message in checks:
         if not ok:

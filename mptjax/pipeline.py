@@ -7,7 +7,7 @@ in its own frame numbers (``rows``), linked offline when the config asks for it.
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TextIO
 
 import numpy as np
@@ -15,12 +15,14 @@ import numpy as np
 from mptjax import rows as row_ops
 from mptjax.appearance.prepass import appearance_inputs, fragment_appearance
 from mptjax.config import Config
+from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, estimate
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
-from mptjax.io.sequence import MotSequence
+from mptjax.io.sequence import MotSequence, SequenceError
 from mptjax.linking import link
 from mptjax.prefilter import prefilter_frames
 from mptjax.tracker import Tracker, resident
+from mptjax.tracker.inputs import Step
 
 
 @dataclass
@@ -31,6 +33,7 @@ class Timing:
     steps: int = 0           # tracker steps (each advances all streams)
     tracker_s: float = 0.0   # time inside Tracker.step
     appearance_s: float = 0.0  # re-ID features and cues from the frames, before tracking
+    camera_motion: dict = field(default_factory=dict)   # {sequence: CameraMotion.record()} of those moving
     interrupted: bool = False  # Ctrl-C stopped the run after ``steps`` steps
 
     @property
@@ -42,7 +45,7 @@ class Timing:
         """The timing of two runs of separate groups of streams, one after the other."""
         return Timing(self.frames + other.frames, self.steps + other.steps,
                       self.tracker_s + other.tracker_s, self.appearance_s + other.appearance_s,
-                      self.interrupted or other.interrupted)
+                      self.interrupted or other.interrupted, {**self.camera_motion, **other.camera_motion})
 
 
 def _collect(acc, outputs, sequences):
@@ -70,6 +73,43 @@ def _kept_detections(sequences, features, prefilters):
     return kept
 
 
+def camera_motions(sequences: list[MotSequence], params: CameraMotionParams) -> list[CameraMotion | None]:
+    """Each sequence's camera motion as ``params.source`` asks (``CameraMotionParams``): its
+    gmc.txt's or the detection pass's (``MotSequence.camera_motion``), estimated here from its
+    frames (``frames``, for det.txt folders with images), or None (a static camera). A source
+    asked for that a sequence lacks is a ``SequenceError`` naming it."""
+    motions = []
+    for seq in sequences:
+        known = seq.camera_motion
+        if params.source == "none" or (params.source == "auto" and known is None):
+            motions.append(None)
+        elif params.source in ("auto", known and known.source):
+            motions.append(known)
+        elif params.source == "file":
+            raise SequenceError(f"{seq.name}: camera_motion.source is 'file', but the sequence has no gmc.txt")
+        elif seq.images is None:
+            raise SequenceError(f"{seq.name}: camera_motion.source is 'frames', but the sequence has no "
+                                "frames (img1/ or --video)")
+        else:
+            d = seq.detections
+            motions.append(estimate(seq.images.frames(seq.first_frame, seq.last_frame),
+                                    lambda n: d.tlwh[d.frames == n], params, seq.first_frame))
+    return motions
+
+
+def _step_warps(k, sequences, motions):
+    """The camera motion [S, 2, 3] of every stream from its step k - 1's frame to step k's
+    (the identity where a stream has none, or no such frames); None where no stream moves."""
+    if all(m is None for m in motions):
+        return None
+    warps = np.broadcast_to(np.eye(2, 3), (len(sequences), 2, 3)).copy()
+    for i, (seq, motion) in enumerate(zip(sequences, motions)):
+        frame = seq.first_frame + k * seq.frame_step
+        if motion is not None and k and frame <= seq.last_frame:
+            warps[i] = motion.between(frame - seq.frame_step, frame)
+    return warps
+
+
 def _frame_inputs(k, sequences, kept):
     """Tracker step k's inputs: per stream its kept detections [D_s, 5] (``_kept_detections``)
     and their feature rows (None without features), and which streams still have frames [S]."""
@@ -88,15 +128,15 @@ def _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress):
     """Step the tracker through the steps' inputs, one host step each; Ctrl-C stops after a step."""
     shown = Progress("tracking", steps, progress, unit="frame")
     with StopOnInterrupt() as stop:
-        for k, (batch, feats, active, frames) in enumerate(inputs):
+        for k, inputs_k in enumerate(inputs):
             if stop.requested:
                 timing.interrupted = True
                 break
             start = time.perf_counter()
-            out = tracker.step(batch, feats, active, frames)
+            out = tracker.step(*inputs_k)
             timing.tracker_s += time.perf_counter() - start
             timing.steps += 1
-            timing.frames += int(active.sum())
+            timing.frames += int(inputs_k.active.sum())
             _collect(acc, out, sequences)
             shown.update(k + 1)
     shown.close()
@@ -114,7 +154,7 @@ def _track_resident(tracker, inputs, acc, sequences, timing, progress):
     _collect(acc, rows, sequences)
     timing.interrupted = done < len(inputs)
     timing.steps += done
-    timing.frames += int(sum(active.sum() for _, _, active, _ in inputs[:done]))
+    timing.frames += int(sum(step.active.sum() for step in inputs[:done]))
 
 
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
@@ -135,6 +175,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     began = time.perf_counter()
     features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)
     timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
+    motions = camera_motions(sequences, cfg.camera_motion)
+    timing.camera_motion = {s.name: m.record() for s, m in zip(sequences, motions) if m is not None}
     tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs, feature_dim=feature_dim,
                                   cue_dim=cue_dim, devices=devices)
     configs = stream_configs or [cfg] * len(sequences)
@@ -143,8 +185,8 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
     acc = [[] for _ in sequences]
-    inputs = (_frame_inputs(k, sequences, kept)
-              + (frame_steps if k and frame_steps.max() > 1 else None,) for k in range(steps))
+    inputs = (Step(*_frame_inputs(k, sequences, kept), frame_steps if k and frame_steps.max() > 1 else None,
+                   _step_warps(k, sequences, motions)) for k in range(steps))
     if cfg.tracker.loop == "device":
         _track_resident(tracker, list(inputs), acc, sequences, timing, progress)
     else:

@@ -94,7 +94,8 @@ def _bytes(path: Path) -> bytes | None:
 
 def run_summary(record: dict) -> dict:
     """The short JSON summary of a run: tracks and their lengths, and frames per second of each
-    stage (decode, detect, embed = appearance, associate = tracker) and of the whole run."""
+    stage (decode, detect, embed = appearance, associate = tracker) and of the whole run, and
+    the camera motion of each moving sequence (its source, frames, identity fallbacks, seconds)."""
     t = record["timing"]
     frames = t["stream_frames"]
     detection = t.get("detection") or {}
@@ -108,7 +109,7 @@ def run_summary(record: dict) -> dict:
         "embed": fps(t["appearance_s"]),
         "associate": fps(t["tracker_s"]),
         "pipeline": t.get("pipeline_fps", fps(t["wall_s"])),
-    }}
+    }, "camera_motion": t.get("camera_motion", {})}
 
 
 def track_summary(rows: np.ndarray) -> dict:

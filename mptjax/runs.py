@@ -22,6 +22,7 @@ from mptjax.distributed import track_groups
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.atomic import write_json
+from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.io.rundir import claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
 from mptjax.pipeline import Timing, track_sequences
@@ -78,15 +79,16 @@ class RunSpec:
                           detector=DetectorSpec.from_record(detector) if detector else None))
 
 
-def load_sequences(spec: RunSpec, out_dir: Path | None,
-                   progress: TextIO | None = None) -> tuple[list[MotSequence], dict | None]:
-    """The spec's sequences, read or detected (a detector's detections are kept in out_dir);
+def load_sequences(spec: RunSpec, out_dir: Path | None, progress: TextIO | None = None,
+                   camera_motion: CameraMotionParams | None = None) -> tuple[list[MotSequence], dict | None]:
+    """The spec's sequences, read or detected (a detector's detections are kept in out_dir;
+    camera_motion: the config's section, for the detection pass to estimate it as it decodes);
     -> (sequences, detection timing or None)."""
     if spec.detector is None:
         seqs, detection_timing = [load_sequence(d, spec.frames, video=spec.video) for d in spec.sources], None
     else:
         seqs, detection_timing = detected_sequences(spec.sources, spec.frames, spec.video, spec.detector,
-                                                    out_dir, progress)
+                                                    out_dir, progress, camera_motion)
     names = [s.name for s in seqs]
     if len(set(names)) != len(names):
         raise SequenceError(f"two sequences share a name: {names}")
@@ -148,7 +150,7 @@ class Tracked:
 
 def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
     if tracked is None:
-        seqs, detection_timing = load_sequences(spec, out_dir, progress)
+        seqs, detection_timing = load_sequences(spec, out_dir, progress, cfg.camera_motion)
         warn_if_nothing_to_track(seqs, cfg)
         start = time.perf_counter()
         results, timing = _track(seqs, cfg, spec, progress)
@@ -189,7 +191,7 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
 
 def _timing_record(timing: Timing, wall: float, seqs, detection_timing) -> dict:
     out = {"stream_frames": timing.frames, "tracker_s": timing.tracker_s, "tracker_fps": timing.fps,
-           "appearance_s": timing.appearance_s, "wall_s": wall}
+           "appearance_s": timing.appearance_s, "wall_s": wall, "camera_motion": timing.camera_motion}
     if detection_timing is not None:
         out["detection"] = detection_timing
         out["pipeline_fps"] = sum(s.num_frames for s in seqs) / (
@@ -304,7 +306,7 @@ def _batches(spec: RunSpec, cfgs: list[Config]) -> list[list[int]]:
 def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:
     """Every (setting, sequence) pair as one stream of one batch; each setting's ``Tracked``
     (its results equal a run of that setting alone; the timing is the whole batch's)."""
-    seqs, _ = load_sequences(spec, None, progress)
+    seqs, _ = load_sequences(spec, None, progress, cfgs[0].camera_motion)
     warn_if_nothing_to_track(seqs, min(cfgs, key=lambda c: c.detections.lowest_kept))
     start = time.perf_counter()
     features, feature_dim, cue_dim = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting

@@ -1,4 +1,4 @@
-"""Shared fixtures: the read-only MOT15 data beside the repository."""
+"""Shared fixtures: the read-only MOT15 / MOT17 data beside the repository."""
 
 import os
 from pathlib import Path
@@ -18,6 +18,15 @@ def mot15():
     root = _data_root() / "mot15"
     if not (root / "TUD-Campus" / "det" / "det.txt").is_file():
         pytest.fail(f"shared MOT15 data not found at {root} (set MPTJAX_DATA)")
+    return root
+
+
+@pytest.fixture(scope="session")
+def mot17():
+    """Path to shared/data/mot17 (train, gt of the first halves). Missing data is an error."""
+    root = _data_root() / "mot17"
+    if not (root / "MOT17-05" / "gmc.txt").is_file():
+        pytest.fail(f"shared MOT17 data not found at {root} (set MPTJAX_DATA)")
     return root
 
 

@@ -71,7 +71,7 @@ def _axis_variances(height, height_weight, aspect_std):
 def full_covariance(cov: ArrayLike) -> Array:
     """Per-axis covariance [..., 3, 4] -> the full 8x8 state covariance [..., 8, 8]."""
     pos, vel = jnp.arange(4), jnp.arange(4, 8)
-    full = jnp.zeros(cov.shape[:-2] + (8, 8), cov.dtype)
+    full = jnp.zeros(cov.shape[:-2] + (8, 8), jnp.result_type(cov))
     full = full.at[..., pos, pos].set(cov[..., VAR_POS, :])
     full = full.at[..., pos, vel].set(cov[..., COV_POS_VEL, :])
     full = full.at[..., vel, pos].set(cov[..., COV_POS_VEL, :])
@@ -98,6 +98,57 @@ def predict(mean: ArrayLike, cov: ArrayLike, mask: ArrayLike, p: KalmanParams = 
     pp, pv, vv = cov[..., VAR_POS, :], cov[..., COV_POS_VEL, :], cov[..., VAR_VEL, :]
     new_cov = jnp.stack([pp + 2 * pv + vv + q_pos, pv + vv, vv + q_vel], axis=-2)
     new_mean = jnp.concatenate([mean[..., :4] + mean[..., 4:], mean[..., 4:]], axis=-1)
+    return (jnp.where(mask[..., None], new_mean, mean),
+            jnp.where(mask[..., None, None], new_cov, cov))
+
+
+def predict_frames(mean: ArrayLike, cov: ArrayLike, mask: ArrayLike, frames: ArrayLike | None,
+                   p: KalmanParams = KalmanParams()) -> tuple[Array, Array]:
+    """``frames`` [S] (>= 1; None: 1) predictions of every track where mask [S, T]: the motion
+    over the frames since each stream's last step, exactly as that many ``predict`` calls
+    (the process noise follows the predicted height each frame)."""
+    mean, cov = predict(mean, cov, mask, p)
+    if frames is None:
+        return mean, cov
+
+    def another(i, mc):
+        return predict(*mc, mask & (i < frames)[:, None], p)
+
+    return jax.lax.fori_loop(1, jnp.max(frames), another, (mean, cov))
+
+
+def warp(mean: ArrayLike, cov: ArrayLike, transform: ArrayLike, mask: ArrayLike) -> tuple[Array, Array]:
+    """Move tracks into the next frame's pixels: camera-motion compensation.
+
+    mean [S, T, 8], cov [S, T, 3, 4], mask [S, T]; transform [S, 2, 3]: x' = A x + t, from the
+    previous frame's pixels to this frame's (identity for a static stream).
+
+    The centre moves by the full affine map and its velocity by A; the box scales by
+    s = sqrt(|det A|) (h and its velocity; the aspect w/h is left alone, exact for a
+    similarity). The covariance, A P A^T on the (cx, cy) blocks and s^2 P on h, is kept in the
+    per-axis form: each axis gets its exact marginal variances (var(cx') = a11^2 var(cx) +
+    a12^2 var(cy), and likewise for the position-velocity and velocity terms) and the cx-cy
+    correlation a rotation creates, a11 a21 var(cx) + a12 a22 var(cy), is dropped. It is zero
+    without rotation and, at the roll of hand-held or vehicle cameras (MOT17: under 0.5 deg a
+    frame), under 1% of the variances. Sums of squares times variances: the covariance stays
+    symmetric and positive.
+    """
+    a = transform[:, None, :, :2]                                     # [S, 1, 2, 2]
+    shift = transform[:, None, :, 2]                                  # [S, 1, 2]
+    scale = jnp.sqrt(jnp.abs(a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]))   # [S, 1]
+    centre, velocity = mean[..., 0:2], mean[..., 4:6]
+
+    def linear(v):
+        return jnp.stack([a[..., 0, 0] * v[..., 0] + a[..., 0, 1] * v[..., 1],
+                          a[..., 1, 0] * v[..., 0] + a[..., 1, 1] * v[..., 1]], -1)
+
+    new_mean = jnp.concatenate([linear(centre) + shift, mean[..., 2:3], scale[..., None] * mean[..., 3:4],
+                                linear(velocity), mean[..., 6:7], scale[..., None] * mean[..., 7:8]], -1)
+    squared = (a * a)[:, :, None]                                     # [S, 1, 1, 2, 2]
+    cx, cy = cov[..., 0], cov[..., 1]                                 # [S, T, 3] each
+    new_cov = jnp.stack([squared[..., 0, 0] * cx + squared[..., 0, 1] * cy,
+                         squared[..., 1, 0] * cx + squared[..., 1, 1] * cy,
+                         cov[..., 2], (scale * scale)[..., None] * cov[..., 3]], -1)
     return (jnp.where(mask[..., None], new_mean, mean),
             jnp.where(mask[..., None, None], new_cov, cov))
 

@@ -23,11 +23,15 @@ import numpy as np
 from jax import Array
 from jax.typing import ArrayLike
 
-from mptjax.core import costs, cues, kalman
+from mptjax.core import costs, cues
 from mptjax.core import state as track_state
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
+from mptjax.core.motion import CONSTANT_VELOCITY
 from mptjax.core.state import TrackState
+
+# How tracks move: every filter call of the step goes through it (``core.motion``).
+MOTION = CONSTANT_VELOCITY
 
 
 @dataclass(frozen=True)
@@ -145,26 +149,11 @@ def _lifted(values, ndim: int):
                         values)
 
 
-def predict_frames(mean: ArrayLike, cov: ArrayLike, valid: ArrayLike, frames: ArrayLike | None,
-                   p: kalman.KalmanParams) -> tuple[Array, Array]:
-    """``frames`` [S] (>= 1; None: 1) Kalman predictions of every valid track [S, T]: the
-    filter's motion over the frames since the stream's last step, exactly as that many
-    single-frame predictions (the process noise follows the predicted height each frame)."""
-    mean, cov = kalman.predict(mean, cov, valid, p)
-    if frames is None:
-        return mean, cov
-
-    def another(i, mc):
-        return kalman.predict(*mc, valid & (i < frames)[:, None], p)
-
-    return jax.lax.fori_loop(1, jnp.max(frames), another, (mean, cov))
-
-
 @partial(jax.jit, static_argnames="switches")
 def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
                      features: ArrayLike | None, values: AssociationParams, switches: Switches,
-                     frames: ArrayLike | None = None,
-                     iou_gated: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
+                     frames: ArrayLike | None = None, iou_gated: ArrayLike | None = None,
+                     warps: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
@@ -172,14 +161,19 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     state's cue size, may be 0), or None for neither; values: the association's numbers,
     each one value or [S] (``stream_values``); switches: what is computed
     (``Switches.of(params)``); frames [S]: frames since each stream's last step (None: 1);
-    iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate applies to (None: all).
+    iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate applies to (None: all);
+    warps [S, 2, 3]: the camera's motion since each stream's last step, previous frame's
+    pixels to this frame's (None: a static camera), applied to the tracks before predicting.
     Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
     pairs are ``costs.INFEASIBLE``.
     """
     noise, p = _lifted(values.kalman, 2), _lifted(values, 3)     # against [S, T] and [S, T, D]
-    mean, cov = predict_frames(state.mean, state.cov, valid, frames, noise)
+    mean, cov = state.mean, state.cov
+    if warps is not None:
+        mean, cov = MOTION.warp(mean, cov, warps, valid)
+    mean, cov = MOTION.predict(mean, cov, valid, frames, noise)
     det_xyah = tlwh_to_xyah(det_tlwh)
-    d2 = kalman.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
+    d2 = MOTION.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
     iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
     pairs = costs.pair_mask(valid, det_mask)
 
@@ -233,8 +227,8 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     det_xyah = tlwh_to_xyah(det_tlwh)
     matched, started = matched_det >= 0, new_det >= 0
 
-    mean, cov = kalman.update(state.mean, state.cov, gather(det_xyah, matched_det), matched, noise)
-    init_mean, init_cov = kalman.initiate(gather(det_xyah, new_det), noise)
+    mean, cov = MOTION.update(state.mean, state.cov, gather(det_xyah, matched_det), matched, noise)
+    init_mean, init_cov = MOTION.initiate(gather(det_xyah, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
@@ -276,30 +270,31 @@ def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLik
 def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, prev_features: ArrayLike | None,
             status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike, features: ArrayLike | None,
             values: AssociationParams, switches: Switches,
-            frames: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
+            frames: ArrayLike | None = None, warps: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """``correct`` for the previous frame fused with ``frame_costs`` for this one.
 
     One device call per frame instead of two, on few arrays (each host array handed to a
     jitted call costs a conversion): the same results as calling them in turn.
     assignment [S, T, 2] int: the previous frame's (matched, new) detection per slot (-1: none);
     prev_det_tlwh, det_tlwh [S, D, 4] px: the previous and this frame's padded detections;
-    prev_features, features [S, D, F + C], or None without features; values, switches: as
-    ``predict_and_cost``'s.
+    prev_features, features [S, D, F + C], or None without features; values, switches, frames,
+    warps: as ``predict_and_cost``'s.
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]).
     """
     state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                    prev_det_tlwh, prev_features, values, switches)
-    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, values, switches, frames)
+    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, values, switches, frames, warps)
     return state, boxes, costs
 
 
 @partial(jax.jit, static_argnames="switches")
 def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
                 features: ArrayLike | None, values: AssociationParams, switches: Switches,
-                frames: ArrayLike | None = None) -> tuple[TrackState, Array]:
+                frames: ArrayLike | None = None, warps: ArrayLike | None = None) -> tuple[TrackState, Array]:
     """``predict_and_cost`` for a frame, given the slots' status [S, T] (``state.FREE`` /
     ``TENTATIVE`` / ``CONFIRMED``) and num_dets [S] real detections (the rest is padding);
-    frames [S] int: frames since each stream's last step (None: 1 each).
+    frames [S] int: frames since each stream's last step (None: 1 each); warps [S, 2, 3]:
+    the camera's motion since then (None: static).
     Returns (predicted state, costs [2, S, T, D]: the cascade cost, over confirmed tracks
     (all tracks, frames given), and the IoU-stage cost over all).
     """
@@ -311,7 +306,7 @@ def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_d
     # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
     state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
                                                  det_mask, features, values, switches, frames,
-                                                 None if frames is None else confirmed)
+                                                 None if frames is None else confirmed, warps)
     in_cascade = confirmed if frames is None else status != track_state.FREE
     cascade = costs.gate(cascade, in_cascade[..., None])
     return state, jnp.stack([cascade, iou_stage])
@@ -320,8 +315,8 @@ def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_d
 @jax.jit
 def coast_boxes(mean: ArrayLike, offsets: ArrayLike) -> Array:
     """Boxes tlwh [S, T, J, 4] of every track ``offsets`` [S, J] frames from its mean's time:
-    the rows of frames without detections (``kalman.extrapolate``)."""
-    return xyah_to_tlwh(kalman.extrapolate(mean, offsets))
+    the rows of frames without detections (the motion model's ``extrapolate``)."""
+    return xyah_to_tlwh(MOTION.extrapolate(mean, offsets))
 
 
 @cache

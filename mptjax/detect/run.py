@@ -15,6 +15,7 @@ import numpy as np
 from mptjax.detect.detector import Detector
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
+from mptjax.io.camera_motion import CameraMotionParams, FrameMotion
 from mptjax.io.frames import FrameSource, open_source
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
@@ -49,19 +50,25 @@ class DetectionFailed(SequenceError):
 
 
 def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last: int | None = None,
-                  batch_size: int = 8, timing: dict | None = None,
-                  every: int = 1) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+                  batch_size: int = 8, timing: dict | None = None, every: int = 1,
+                  motion: FrameMotion | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """Yields (frame number, tlwh [N, 4] px, scores [N]) for frames first, first + every, ...,
     detecting in batches.
 
     `timing`, if given, accumulates seconds under "decode" and "detect", counts "frames"
-    detected and records the "last_frame" decoded.
+    detected and records the "last_frame" decoded. `motion`, if given, gets every decoded
+    frame, detected or not, in order (``FrameMotion.add``), with the people of the last frame
+    detected at or before it masked out: the camera's motion, with no second decode.
     """
     timing = {} if timing is None else timing
+    waiting = []                         # (number, downscaled grey frame) for ``motion``
+    people = np.zeros((0, 4))
 
     def decoded():
         for number, image in source.frames(first, last):
             timing["last_frame"] = number
+            if motion is not None:
+                waiting.append((number, motion.shrink(image)))
             if (number - first) % every == 0:
                 yield number, image
 
@@ -71,13 +78,20 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
         chunk = list(itertools.islice(frames, batch_size))
         decoded_at = time.perf_counter()
         if not chunk:
+            for _, small in waiting if motion is not None else ():   # frames after the last detected
+                motion.add(small, people)
             return
         found = detector([image for _, image in chunk])
         timing["decode"] = timing.get("decode", 0.0) + decoded_at - start
         timing["detect"] = timing.get("detect", 0.0) + time.perf_counter() - decoded_at
         timing["frames"] = timing.get("frames", 0) + len(chunk)
-        for b, (number, _) in enumerate(chunk):
-            tlwh, scores, _ = found.tlwh(b)
+        detected = {number: found.tlwh(b)[:2] for b, (number, _) in enumerate(chunk)}
+        if motion is not None:
+            for number, small in waiting:
+                people = detected[number][0] if number in detected else people
+                motion.add(small, people)
+            waiting.clear()
+        for number, (tlwh, scores) in detected.items():
             yield number, tlwh, scores
 
 
@@ -122,7 +136,8 @@ def write_detections(path: Path, dets: mot.Detections) -> None:
 
 def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, last: int | None = None,
                       detect_every: int = 1, batch_size: int = 8, timing: dict | None = None,
-                      progress: TextIO | None = None) -> MotSequence:
+                      progress: TextIO | None = None,
+                      camera_motion: CameraMotionParams | None = None) -> MotSequence:
     """A MotSequence whose detections come from `detector` on `source`'s frames first,
     first + detect_every, ... (the tracker then steps once per detected frame).
 
@@ -130,9 +145,13 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
     Ctrl-C stopped the detection early, "interrupted": the sequence then ends at the last
     frame detected, so that what was done is still tracked and written.
     progress: optional stream for a line every 25 detected frames with frames per second.
+    camera_motion: estimate the camera's motion from the frames as they are decoded (the
+    sequence's ``camera_motion``), unless None or its source is "none" or "file".
     """
     timing = {} if timing is None else timing
     numbers, boxes, scores = [], [], []
+    estimating = camera_motion is not None and camera_motion.source in ("auto", "frames")
+    motion = FrameMotion(camera_motion, first) if estimating else None
     shown = Progress(f"detecting {source.name}", detection_count(source, first, last, detect_every), progress)
 
     def so_far():
@@ -143,7 +162,7 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
     with StopOnInterrupt() as stop:
         try:
             for number, tlwh, score in detect_frames(detector, source, first, last, batch_size, timing,
-                                                     every=detect_every):
+                                                     every=detect_every, motion=motion):
                 numbers.append(np.full(len(score), number, int))
                 boxes.append(tlwh.astype(float).reshape(-1, 4))
                 scores.append(score.astype(float))
@@ -162,15 +181,16 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
         raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
     length = timing["last_frame"]
     info = mot.SeqInfo(source.name, source.frame_rate(), length)
-    return MotSequence(source.name, info, so_far(), None, first, length, source, detect_every)
+    return MotSequence(source.name, info, so_far(), None, first, length, source, detect_every,
+                       motion.result() if motion is not None else None)
 
 
 def detected_sequences(sources: list, frames: tuple[int, int | None] | None, video: str | None,
-                       spec: DetectorSpec, out_dir: Path,
-                       progress: TextIO | None = None) -> tuple[list[MotSequence], dict]:
+                       spec: DetectorSpec, out_dir: Path, progress: TextIO | None = None,
+                       camera_motion: CameraMotionParams | None = None) -> tuple[list[MotSequence], dict]:
     """Sequences from a detector run over each source's frames, and each one's detection
     timing; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
-    frames done, when the detector fails part-way)."""
+    frames done, when the detector fails part-way). camera_motion: as ``detected_sequence``'s."""
     from mptjax.detect import load_detector
 
     if spec.every < 1:
@@ -183,7 +203,8 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     for src, source in zip(sources, opened, strict=True):
         timing = {}
         try:
-            seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress)
+            seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress,
+                                    camera_motion)
         except DetectionFailed as failure:
             if not len(failure.done.frames):
                 raise

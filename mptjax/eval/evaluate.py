@@ -72,30 +72,40 @@ def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
     return results
 
 
-def score_tables(tables, benchmark="auto"):
+def score_tables(tables, benchmark="auto", to_gt_end=True):
     """tables: [(name, gt, results, first, last)] -> metrics on frames first..last of each
     (both tables cropped and renumbered so that ``first`` is frame 1).
 
-    Frames scored outside the ground truth's frame range, or an empty ground truth, are
-    scored as MOTChallenge would (every box there a false positive) with a warning."""
-    for name, gt, _, first, last in tables:
+    to_gt_end: frames after the ground truth's last frame are not scored (a gt of part of a
+    sequence, as MOT17's first halves or PETS09-S2L1's 1-397: the rest is held out), said in
+    one line. Otherwise, frames scored outside the ground truth's range, or an empty ground
+    truth, are scored as MOTChallenge would (every box there a false positive), with a warning."""
+    inputs = []
+    for name, gt, res, first, last in tables:
         if not len(gt):
             warnings.warn(f"{name}: the ground truth is empty: every tracked box counts as a false "
                           "positive", stacklevel=2)
+        elif to_gt_end and first <= gt[:, 0].max() < last:
+            end = int(gt[:, 0].max())
+            warnings.warn(f"{name}: scoring frames {first}-{end}: the ground truth ends at frame {end}, "
+                          f"frames {end + 1}-{last} are not scored (--frames {first}-{last} scores them "
+                          "as false positives)", stacklevel=2)
+            last = end
         elif first < gt[:, 0].min() or last > gt[:, 0].max():
             low, high = int(gt[:, 0].min()), int(gt[:, 0].max())
             warnings.warn(f"{name}: scoring frames {first}-{last}, but the ground truth covers frames "
                           f"{low}-{high}: every box outside counts as a false positive (--frames {low}-{high} "
                           "scores only those)", stacklevel=2)
-    inputs = [SequenceInput(name, crop_frames(gt, first, last), crop_frames(res, first, last),
-                            last - first + 1) for name, gt, res, first, last in tables]
+        inputs.append(SequenceInput(name, crop_frames(gt, first, last), crop_frames(res, first, last),
+                                    last - first + 1))
     return evaluate_sequences(inputs, benchmark=benchmark)
 
 
 def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmark="auto"):
     """Score RESULTS_DIR/<seq>.txt (every *.txt but the detections a run keeps beside its
     results, <seq>.det.txt; or those of ``names``) against GT_ROOT/<seq>/gt/gt.txt, on
-    ``frames`` (first, last or None) or every frame."""
+    ``frames`` (first, last or None) as given, or every frame up to the ground truth's last
+    (``score_tables``' to_gt_end)."""
     results_dir, gt_root = Path(results_dir), Path(gt_root)
     if not results_dir.is_dir():
         raise EvalInputError(f"{results_dir}: no such results folder")
@@ -112,7 +122,7 @@ def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmar
         info = mot.read_seqinfo(seq_dir / "seqinfo.ini")
         tables.append((path.stem, mot.read_ground_truth(gt_path), mot.read_results(path),
                        *frame_span(frames, info.length)))
-    return score_tables(tables, benchmark)
+    return score_tables(tables, benchmark, to_gt_end=frames is None)
 
 
 def _cell(name, value):

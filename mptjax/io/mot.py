@@ -1,10 +1,13 @@
-"""MOTChallenge files: ``det.txt``, ``gt.txt``, results, ``seqinfo.ini``.
+"""MOTChallenge files: ``det.txt``, ``gt.txt``, results, ``seqinfo.ini``; and BoT-SORT's
+camera motion file ``gmc.txt`` beside them.
 
 Rows are comma separated, frames 1-based, boxes tlwh in pixels:
 
   det.txt   frame, -1, x, y, w, h, score, -1, -1, -1 [, f_1 ... f_F]   (features optional)
   gt.txt    frame, id, x, y, w, h, conf/zero-marked [, class, visibility | , x, y, z]
   results   frame, id, x, y, w, h, score, -1, -1, -1
+  gmc.txt   index a11 a12 tx a21 a22 ty   (whitespace separated, one line a frame: line k maps
+            frame k's pixels to frame k + 1's; line 0, frame 1, is the identity)
 
 Deep SORT's ``.npy`` detection files (N x (10 + F)) are read too. Every reader raises
 ``MotFormatError`` naming the file, line and field of the first bad value.
@@ -173,6 +176,48 @@ def write_results(path, rows):
     lines = [f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},"
              f"{r[6]:.6g},-1,-1,-1\n" for r in rows]
     write_text(path, "".join(lines))
+
+
+GMC_FIELDS = ("index", "a11", "a12", "tx", "a21", "a22", "ty")
+
+
+def read_camera_motion(path, length):
+    """``gmc.txt`` of a sequence of ``length`` frames -> float64 [length, 2, 3]: row f - 1 maps
+    frame f - 1's pixels to frame f's (row 0 as in the file: frame 1, the identity). One line
+    per frame, numbered 0..length-1 in order, each map finite and invertible; anything else is
+    a ``MotFormatError`` naming the file and line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as err:
+        raise MotFormatError(f"cannot read {path}: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise MotFormatError(f"{path}: not a text file") from None
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if len(lines) != length:
+        raise MotFormatError(f"{path}: {len(lines)} lines, but the sequence has {length} frames "
+                             "(one line a frame)")
+    warps = np.empty((length, 2, 3))
+    for number, line in enumerate(lines, 1):
+        where, parts = f"{path}:{number}", line.split()
+        if len(parts) != len(GMC_FIELDS):
+            raise MotFormatError(f"{where}: expected {len(GMC_FIELDS)} fields ({' '.join(GMC_FIELDS)}), "
+                                 f"found {len(parts)}")
+        bad = next((i for i, p in enumerate(parts) if not _is_float(p) or not np.isfinite(float(p))), None)
+        if bad is not None:
+            raise MotFormatError(f"{where}: field '{GMC_FIELDS[bad]}' is not a finite number: {parts[bad]!r}")
+        values = [float(p) for p in parts]
+        if values[0] != number - 1:
+            raise MotFormatError(f"{where}: field 'index' should be {number - 1} (lines in frame order), "
+                                 f"got {parts[0]!r}")
+        warp = np.reshape(values[1:], (2, 3))
+        if abs(np.linalg.det(warp[:, :2])) < 1e-6:
+            raise MotFormatError(f"{where}: the map is singular (a11 a22 - a12 a21 = "
+                                 f"{np.linalg.det(warp[:, :2]):.3g}): no frame maps to a point")
+        warps[number - 1] = warp
+    return warps
 
 
 def read_seqinfo(path):

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mptjax.io import mot
+from mptjax.io.camera_motion import CameraMotion
 from mptjax.io.frames import FrameSource, FrameSourceError, open_source
 
 
@@ -24,6 +25,7 @@ class MotSequence:
     last_frame: int = 0          # inclusive; 0 until set from the sequence length
     images: FrameSource | None = None   # the frames (img1/ or a video), when there are any
     frame_step: int = 1          # detections every frame_step-th frame (``detect.run``)
+    camera_motion: CameraMotion | None = None   # from gmc.txt or the frames; None: not known
 
     @property
     def num_frames(self) -> int:
@@ -55,6 +57,7 @@ def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSeque
     frames: optional (first, last) to track a part of the sequence (last None: to the end).
     detections: optional path to a det file other than ``SEQ_DIR/det/det.txt``.
     video: the sequence's frames as a video, for folders without ``img1/`` (appearance).
+    A ``gmc.txt`` beside ``seqinfo.ini`` is read as the sequence's camera motion.
     """
     seq_dir = Path(seq_dir)
     if not seq_dir.is_dir():
@@ -81,5 +84,7 @@ def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSeque
         if video is not None:
             raise
         images = None   # motion-only tracking needs no frames
+    gmc = seq_dir / "gmc.txt"
+    motion = CameraMotion(mot.read_camera_motion(gmc, info.length), "file") if gmc.is_file() else None
     return MotSequence(info.name or seq_dir.name, info, dets, gt if gt.is_file() else None,
-                       first, last, images)
+                       first, last, images, camera_motion=motion)

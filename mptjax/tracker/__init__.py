@@ -137,7 +137,7 @@ class Tracker:
         return self.state
 
     def step(self, detections: list, features: list | None = None, active: np.ndarray | None = None,
-             frames: np.ndarray | None = None) -> list:
+             frames: np.ndarray | None = None, warps: np.ndarray | None = None) -> list:
         """Advance every stream to its next detected frame.
 
         detections: S arrays [D_s, 5] (x, y, w, h, score; px), possibly empty.
@@ -147,13 +147,17 @@ class Tracker:
           first step: 1); None: 1 each. Time is counted in frames: the filter predicts over
           them, ``max_age`` and ``fill_gaps`` count them, and rows carry frame numbers; hits
           (``n_init``) count steps, i.e. detected frames.
+        warps: optional [S, 2, 3], the camera's motion since each stream's previous step: the
+          affine map x' = A x + t from that frame's pixels to this one's (identity: a static
+          camera; ``camera_motion``). Tracks are moved by it before they are predicted.
+          None: every camera static.
         Returns S arrays [K_s, 7] of output rows (frame, id, x, y, w, h, score) that became
         final in this step. Rows carry their frame number: with ``emit_tentative`` and
         ``fill_gaps`` some are for earlier frames, and with filtered boxes a frame's rows are
         returned by the next step (or by ``finish``), once its correction has run.
         """
         stacked, packed = self.pack_inputs(detections, features)
-        elapsed = self._elapsed(frames)
+        elapsed, warps = self._elapsed(frames), self.checked_warps(warps)
         life = self.life
         status, live_counts = life.status, stacked.counts
         if active is None:
@@ -166,7 +170,7 @@ class Tracker:
 
         self.state, self._corrected_boxes, costs = self._advance(
             self.state, *(self._deferred or self._no_correction()), status, packed.det_tlwh,
-            live_counts, packed.features, values=self.values, frames=elapsed)
+            live_counts, packed.features, values=self.values, frames=elapsed, warps=warps)
         outputs = self._write_previous()
         if elapsed is not None and self.params.between_detections == "predict":
             skipped = np.where(active, elapsed - 1, 0) if isinstance(active, np.ndarray) else elapsed - 1
@@ -254,6 +258,16 @@ class Tracker:
         if elapsed.shape != (self.num_streams,) or elapsed.min() < 1:
             raise ValueError(f"frames must be [{self.num_streams}] ints >= 1, got {elapsed.tolist()}")
         return None if elapsed.max() == 1 else elapsed
+
+    def checked_warps(self, warps: np.ndarray | None) -> np.ndarray | None:
+        """warps [S, 2, 3] (or None) -> float32 [S, 2, 3] of finite maps, or None."""
+        if warps is None:
+            return None
+        warps = np.asarray(warps, np.float32)
+        if warps.shape != (self.num_streams, 2, 3) or not np.isfinite(warps).all():
+            raise ValueError(f"warps must be [{self.num_streams}, 2, 3] finite affine maps, got shape "
+                             f"{warps.shape}" + ("" if np.isfinite(warps).all() else " with non-finite values"))
+        return warps
 
     def _no_correction(self):
         """A deferred correction that changes nothing (the first frame has none), shaped

@@ -26,6 +26,17 @@ class DeviceInputs(NamedTuple):
     low: np.ndarray | None         # [S, D] bool: low-score detections (BYTE), or None
 
 
+class Step(NamedTuple):
+    """One tracker step's inputs, as ``Tracker.step`` takes them (the device-resident loop
+    takes a run of them)."""
+
+    detections: list                  # S arrays [D_s, 5] (x, y, w, h, score; px)
+    features: list | None = None      # S arrays [D_s, F + C], or None
+    active: np.ndarray | None = None  # [S] bool: streams that have this step (None: all)
+    frames: np.ndarray | None = None  # [S] int >= 1: frames since each stream's last step (None: 1)
+    warps: np.ndarray | None = None   # [S, 2, 3]: the camera's motion since then (None: static)
+
+
 def stack_detections(detections: list) -> StackedDetections:
     """S arrays [D_s, 5] (an empty one may have any shape) -> ``StackedDetections``; a wrong
     shape, a non-finite value or a negative size is an error naming the stream and row."""

@@ -29,6 +29,7 @@ from mptjax.core import step as core_step
 from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
 from mptjax.rows import empty
 from mptjax.tracker import Tracker, output
+from mptjax.tracker.inputs import Step
 from mptjax.tracker.lifecycle import Counts, after_matches, with_new_tracks
 from mptjax.tracker.matching import match
 
@@ -46,6 +47,7 @@ class Frames(NamedTuple):
     features: np.ndarray | None   # [K, S, D, F + C] float32, or None
     active: np.ndarray            # [K, S] bool: the stream has this frame
     elapsed: np.ndarray           # [K, S] int32: frames since the stream's previous step
+    warps: np.ndarray | None      # [K, S, 2, 3] float32: the camera's motion since then, or None
 
 
 class SlotRecord(NamedTuple):
@@ -75,14 +77,14 @@ class _Carry(NamedTuple):
 def _frame(carry, x, limits, values, switches, cascade_levels, sparse):
     """One frame of every stream: the previous frame's correction, then predict, cost,
     match and the life cycle."""
-    det_tlwh, num_dets, low, features, active, elapsed = x
+    det_tlwh, num_dets, low, features, active, elapsed, warps = x
     counts = carry.counts
     status = jnp.where(active[:, None], counts.status, FREE)
     tentative, confirmed = status == TENTATIVE, status == CONFIRMED
     frames = elapsed if sparse else None
     state, boxes, (cascade, iou_stage) = _computed_once(partial(
         core_step.advance, carry.state, carry.assignment, carry.det_tlwh, carry.features, status,
-        det_tlwh, num_dets, features, values, switches, frames), num_dets)
+        det_tlwh, num_dets, features, values, switches, frames, warps), num_dets)
     since = counts.time_since_update + (tentative | confirmed) * elapsed[:, None]
     counts = counts._replace(time_since_update=since)
     det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
@@ -129,7 +131,7 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
     number of steps run).
 
     tracker: a new ``Tracker`` (no step taken): its settings, streams and slots.
-    steps: per step (detections, features, active, frames), as ``Tracker.step`` takes them.
+    steps: ``tracker.inputs.Step``s (or tuples in its order), as ``Tracker.step`` takes them.
     should_stop: asked before each chunk; True ends the run there, with the rows so far.
     progress: called with the steps run after each chunk.
     The tracker is left as after the steps run and ``finish``.
@@ -139,8 +141,11 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
     if tracker.params.between_detections != "interpolate":
         raise ValueError("the device-resident loop writes interpolated in-between frames only "
                          "(tracker.between_detections: interpolate)")
-    packed = [(*tracker.pack_inputs(d, f), _active(a, tracker.num_streams), _elapsed(n, tracker.num_streams))
-              for d, f, a, n in steps]
+    steps = [Step(*s) for s in steps]
+    moving = any(s.warps is not None for s in steps)
+    packed = [(*tracker.pack_inputs(s.detections, s.features), _active(s.active, tracker.num_streams),
+               _elapsed(s.frames, tracker.num_streams), _warps(tracker, s.warps) if moving else None)
+              for s in steps]
     slots = max((p[1].det_tlwh.shape[1] for p in packed), default=1)
     settings = dict(values=tracker.values, switches=tracker.switches,
                     cascade_levels=tracker.params.matching == "cascade",
@@ -187,6 +192,13 @@ def _elapsed(frames, num_streams):
     return np.ones(num_streams, np.int32) if frames is None else np.asarray(frames, np.int32)
 
 
+def _warps(tracker, warps):
+    """A step's camera motion [S, 2, 3] float32, identities for None (as the host checks it)."""
+    if warps is None:
+        return np.broadcast_to(np.eye(2, 3, dtype=np.float32), (tracker.num_streams, 2, 3))
+    return tracker.checked_warps(warps)
+
+
 def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracker) -> Frames:
     """Up to ``chunk`` packed steps -> ``Frames`` of exactly ``chunk`` frames (the last
     chunk padded with frames no stream has), detections padded to ``slots``."""
@@ -197,7 +209,9 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
     features = np.zeros((chunk, num_streams, slots, width), np.float32) if width else None
     active = np.zeros((chunk, num_streams), bool)
     elapsed = np.ones((chunk, num_streams), np.int32)
-    for k, (stacked, inputs, on, frames) in enumerate(part):
+    moving = part[0][4] is not None
+    warps = np.broadcast_to(np.eye(2, 3, dtype=np.float32), (chunk, num_streams, 2, 3)).copy() if moving else None
+    for k, (stacked, inputs, on, frames, warp) in enumerate(part):
         d = inputs.det_tlwh.shape[1]
         det_tlwh[k, :, :d] = inputs.det_tlwh
         num_dets[k] = np.where(on, stacked.counts, 0)
@@ -206,7 +220,9 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
             low[k, :, :d] = inputs.low
         if features is not None:
             features[k, :, :d] = inputs.features
-    return Frames(det_tlwh, num_dets, low, features, active, elapsed)
+        if warps is not None:
+            warps[k] = warp
+    return Frames(det_tlwh, num_dets, low, features, active, elapsed, warps)
 
 
 def _grown(carry: _Carry, capacity: int) -> _Carry:
@@ -233,7 +249,7 @@ class _Rows:
         tracker, life = self.tracker, self.tracker.life
         if records.status.shape[2] > life.capacity:
             life.grow(records.status.shape[2])
-        for k, (stacked, _, on, frames) in enumerate(part):
+        for k, (stacked, _, on, frames, _) in enumerate(part):
             self._write_unwritten(records.boxes[k])
             tracker.frame[on] += frames[on]
             life.status, life.track_id = records.status[k].astype(np.int32), records.track_id[k].astype(np.int64)

@@ -1,0 +1,146 @@
+"""Camera motion: the 2x3 map from each frame's pixels to the next one's, from the frames
+themselves or from a sequence's ``gmc.txt``, for the tracker to move its tracks by.
+
+A moving camera moves every person in the image; a filter that does not know it predicts
+them where they were. ``FrameMotion`` estimates the map as BoT-SORT's GMC does: corners on a
+downscaled grey frame, away from the detected people and the image border, followed into the
+next frame by pyramidal Lucas-Kanade flow, and a similarity (rotation, uniform scale, shift)
+fitted with RANSAC. A similarity, not a full affine map: pans, tilts, zooms and roll are
+similarities, and the two extra degrees of freedom (shear, unequal scales) would mostly fit
+the noise of features crowded on one side of the frame, distorting every box's aspect ratio.
+A frame without enough texture gets the identity, and is counted.
+
+``CameraMotion`` holds a sequence's maps, one per frame ([L, 2, 3]: row f - 1 maps frame
+f - 1 to frame f; row 0 is the identity); ``between`` composes them over the frames a
+tracker step spans (detecting every n-th frame).
+"""
+
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+IDENTITY = np.eye(2, 3)
+
+
+@dataclass(frozen=True)
+class CameraMotionParams:
+    """The config's ``camera_motion`` section."""
+
+    # auto: a sequence's gmc.txt where it has one, else estimated from its frames where it has
+    # frames (videos, image folders), else off; file: gmc.txt (an error where there is none);
+    # frames: estimated from the frames; none: a static camera (not "off", which YAML reads as false).
+    source: Literal["auto", "none", "file", "frames"] = "auto"
+    width: int = 320               # px: frames are downscaled to this width to estimate
+    max_corners: int = 300         # features tracked per frame
+    min_inliers: int = 12          # fewer RANSAC inliers: the identity, counted
+    ransac_threshold: float = 1.0  # px at the downscaled width
+
+
+@dataclass(frozen=True)
+class CameraMotion:
+    """A sequence's camera motion. warps [L, 2, 3] float64 (row f - 1: frame f - 1 -> f);
+    fallbacks: frames estimated as the identity for want of texture; seconds: estimation time."""
+
+    warps: np.ndarray
+    source: str                    # "file" or "frames"
+    fallbacks: int = 0
+    seconds: float = 0.0
+
+    def between(self, before: int, after: int) -> np.ndarray:
+        """The map [2, 3] from frame ``before``'s pixels to frame ``after``'s (1-based, before <=
+        after): the maps of the frames in between composed."""
+        total = np.eye(3)
+        for f in range(before + 1, after + 1):
+            total = np.vstack([self.warps[f - 1], [0, 0, 1]]) @ total
+        return total[:2]
+
+    def record(self) -> dict:
+        """What summary.json says of it."""
+        return {"source": self.source, "frames": len(self.warps), "identity_fallbacks": self.fallbacks,
+                "seconds": round(self.seconds, 4)}
+
+
+class FrameMotion:
+    """Estimates, frame after frame, the map from the previous frame to this one.
+
+    ``shrink(image)`` downscales a BGR frame [H, W, 3] to the grey frame the estimate uses (so
+    that frames waiting for their detections are kept small); ``add(small, people)`` then takes
+    it, in frame order, with the people to mask out (tlwh [N, 4] px at full size, may be empty),
+    and appends the 2x3 map from the previous frame's pixels to this frame's to ``warps`` (the
+    identity for the first frame, and for a frame without enough texture, counted)."""
+
+    def __init__(self, params: CameraMotionParams = CameraMotionParams(), first_frame: int = 1):
+        self.params = params
+        self.warps = [IDENTITY] * (first_frame - 1)   # frames before the first: no motion known
+        self.previous = None          # (grey, mask) of the previous frame, downscaled
+        self.scale = 1.0
+        self.fallbacks = 0
+        self.seconds = 0.0
+
+    def shrink(self, image: np.ndarray) -> np.ndarray:
+        start = time.perf_counter()
+        self.scale = min(1.0, self.params.width / image.shape[1])
+        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        if self.scale < 1.0:
+            grey = cv2.resize(grey, (round(image.shape[1] * self.scale), round(image.shape[0] * self.scale)),
+                              interpolation=cv2.INTER_AREA)
+        self.seconds += time.perf_counter() - start
+        return grey
+
+    def add(self, small: np.ndarray, people: np.ndarray) -> np.ndarray:
+        start = time.perf_counter()
+        current = (small, _mask(small.shape, np.asarray(people, np.float64).reshape(-1, 4) * self.scale))
+        warp = IDENTITY if self.previous is None else self._estimate(self.previous, current)
+        self.previous = current
+        self.warps.append(warp)
+        self.seconds += time.perf_counter() - start
+        return warp
+
+    def result(self) -> CameraMotion:
+        return CameraMotion(np.array(self.warps).reshape(-1, 2, 3), "frames", self.fallbacks, self.seconds)
+
+    def _estimate(self, previous, current):
+        (before, mask), (after, _) = previous, current
+        p = self.params
+        corners = cv2.goodFeaturesToTrack(before, p.max_corners, 0.01, 4, mask=mask, blockSize=3)
+        fitted = None
+        if corners is not None and len(corners) >= p.min_inliers:
+            moved, found, _ = cv2.calcOpticalFlowPyrLK(before, after, corners, None)
+            ok = found.ravel() == 1
+            if ok.sum() >= p.min_inliers:
+                fitted, inliers = cv2.estimateAffinePartial2D(corners[ok], moved[ok], method=cv2.RANSAC,
+                                                              ransacReprojThreshold=p.ransac_threshold)
+                if fitted is not None and (inliers is None or inliers.sum() < p.min_inliers):
+                    fitted = None
+        if fitted is None or not np.isfinite(fitted).all():
+            self.fallbacks += 1
+            return IDENTITY
+        fitted = fitted.astype(np.float64)
+        fitted[:, 2] /= self.scale            # the shift in full-resolution pixels
+        return fitted
+
+
+def _mask(shape, people):
+    """uint8 mask [h, w]: 255 where corners may be taken -- not within 2% of the border, not
+    on a person (their boxes, scaled to the frame)."""
+    h, w = shape
+    mask = np.zeros(shape, np.uint8)
+    mask[int(0.02 * h):int(0.98 * h), int(0.02 * w):int(0.98 * w)] = 255
+    for x, y, bw, bh in people:
+        if np.isfinite([x, y, bw, bh]).all():
+            mask[max(int(y), 0):max(int(y + bh) + 1, 0), max(int(x), 0):max(int(x + bw) + 1, 0)] = 0
+    return mask
+
+
+def estimate(frames, people, params: CameraMotionParams = CameraMotionParams(),
+             first_frame: int = 1) -> CameraMotion:
+    """A sequence's ``CameraMotion`` from its (frame number, BGR image) pairs in order, from
+    ``first_frame`` up without gaps, and ``people(number)``: the tlwh boxes [N, 4] to mask out
+    of that frame."""
+    estimator = FrameMotion(params, first_frame)
+    for number, image in frames:
+        estimator.add(estimator.shrink(image), people(number))
+    return estimator.result()

@@ -1,0 +1,221 @@
+"""Camera-motion compensation: the warp of the filter, the estimate from frames, gmc.txt, and
+the tracker keeping people through a pan."""
+
+import cv2
+import jax
+import numpy as np
+import pytest
+
+from mptjax.cli import main
+from mptjax.core import kalman
+from mptjax.io import mot
+from mptjax.io.camera_motion import CameraMotion, estimate
+from mptjax.tracker import Tracker, resident
+from mptjax.tracker.inputs import Step
+
+warp = jax.jit(kalman.warp)
+
+
+def _similarity(angle_deg, scale, tx, ty):
+    a = np.deg2rad(angle_deg)
+    return np.array([[scale * np.cos(a), -scale * np.sin(a), tx], [scale * np.sin(a), scale * np.cos(a), ty]])
+
+
+def _random_tracks(rng, n):
+    mean = np.c_[rng.uniform(0, 600, (n, 2)), rng.uniform(0.3, 0.6, n), rng.uniform(50, 200, n),
+                 rng.normal(0, 3, (n, 2)), rng.normal(0, 1e-3, n), rng.normal(0, 1, n)]
+    cov = np.stack([rng.uniform(1, 30, (n, 4)), rng.uniform(-1, 1, (n, 4)), rng.uniform(1, 5, (n, 4))], 1)
+    return mean, cov
+
+
+def test_warp_is_the_full_transform_on_each_axis():
+    """Against J P J^T of the 8x8 covariance, J the map's Jacobian on (cx, cy, a, h) and their
+    velocities: the mean exactly, each axis' 2x2 block exactly, and -- without rotation -- the
+    whole matrix (no correlation is dropped)."""
+    rng = np.random.default_rng(0)
+    for angle in (0.0, 0.4):
+        transform = _similarity(angle, 1.03, 12.5, -7.0)
+        mean, cov = _random_tracks(rng, 5)
+        new_mean, new_cov = warp(mean[None], cov[None], transform[None], np.ones((1, 5), bool))
+        s = np.sqrt(np.linalg.det(transform[:, :2]))
+        block = np.eye(4)
+        block[:2, :2], block[3, 3] = transform[:, :2], s
+        jac = np.kron(np.eye(2), block)                       # positions, then velocities
+        for t in range(5):
+            want_mean = jac @ mean[t] + np.r_[transform[:, 2], 0, 0, 0, 0, 0, 0]
+            np.testing.assert_allclose(new_mean[0, t], want_mean, rtol=1e-5, atol=1e-3)
+            want = jac @ np.asarray(kalman.full_covariance(cov[t])) @ jac.T
+            got = np.asarray(kalman.full_covariance(new_cov[0, t]))
+            axes = np.kron(np.ones((2, 2)), np.eye(4)).astype(bool)   # each axis with its velocity
+            np.testing.assert_allclose(got[axes], want[axes], rtol=1e-5, atol=1e-6)
+            if angle == 0.0:
+                np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+            np.testing.assert_array_equal(got, got.T)
+            assert np.all(np.linalg.eigvalsh(got) > 0)
+
+
+def test_warp_leaves_masked_slots_and_the_identity_leaves_everything():
+    rng = np.random.default_rng(1)
+    mean, cov = _random_tracks(rng, 4)
+    mask = np.array([[True, False, True, False]])
+    moved, moved_cov = warp(mean[None], cov[None], _similarity(1, 1.1, 5, 5)[None], mask)
+    np.testing.assert_array_equal(moved[0, ~mask[0]], np.float32(mean[~mask[0]]))
+    same, same_cov = warp(mean[None], cov[None], np.eye(2, 3)[None], np.ones((1, 4), bool))
+    np.testing.assert_allclose(same[0], mean, rtol=1e-6)
+    np.testing.assert_allclose(same_cov[0], cov, rtol=1e-6)
+
+
+def _textured(rng, height=900, width=1200):
+    noise = cv2.GaussianBlur((rng.random((height, width)) * 255).astype(np.uint8), (0, 0), 3)
+    return cv2.cvtColor(cv2.normalize(noise, None, 0, 255, cv2.NORM_MINMAX), cv2.COLOR_GRAY2BGR)
+
+
+def _map_error(est, true, width, height):
+    """Largest distance, in px, between where est and true send the frame's corners and centre."""
+    points = np.array([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1], [width / 2, height / 2, 1]])
+    return np.abs(points @ est.T - points @ true.T).max()
+
+
+def test_a_synthetic_pan_is_recovered_within_half_a_pixel():
+    rng = np.random.default_rng(2)
+    scene, width, height = _textured(rng), 640, 480
+    # The camera pans, tilts, rolls and zooms a little each frame (sub-pixel shifts included);
+    # a "person" -- a bright block moving against the pan -- is masked out by its box.
+    views = [_similarity(0.25 * k, 1 + 0.004 * k, -150 - 7.3 * k, -120 - 3.1 * k) for k in range(8)]
+    frames, people = [], {}
+    for k, view in enumerate(views):
+        image = cv2.warpAffine(scene, view, (width, height))
+        x = 100 + 25 * k
+        image[200:400, x:x + 80] = 255 - image[200:400, x:x + 80]
+        frames.append((k + 1, image))
+        people[k + 1] = np.array([[x, 200, 80, 200]], float)
+    motion = estimate(frames, people.__getitem__)
+    assert motion.warps.shape == (8, 2, 3) and motion.fallbacks == 0
+    np.testing.assert_array_equal(motion.warps[0], np.eye(2, 3))
+    for k in range(1, 8):
+        true = (np.vstack([views[k], [0, 0, 1]]) @ np.linalg.inv(np.vstack([views[k - 1], [0, 0, 1]])))[:2]
+        assert _map_error(motion.warps[k], true, width, height) < 0.5
+    composed = (np.vstack([views[7], [0, 0, 1]]) @ np.linalg.inv(np.vstack([views[4], [0, 0, 1]])))[:2]
+    assert _map_error(motion.between(5, 8), composed, width, height) < 1.0
+
+
+def test_frames_without_texture_fall_back_to_the_identity_and_are_counted():
+    flat = np.full((480, 640, 3), 128, np.uint8)
+    motion = estimate([(k, flat) for k in range(1, 5)], lambda n: np.zeros((0, 4)))
+    assert motion.fallbacks == 3                         # every frame after the first
+    np.testing.assert_array_equal(motion.warps, np.broadcast_to(np.eye(2, 3), (4, 2, 3)))
+    assert motion.record()["identity_fallbacks"] == 3
+
+
+def _walker_under_a_jerky_pan(frames=30):
+    """One person walking 3 px a frame while the camera jumps 45 px a frame in frames 11-15:
+    (detections per frame [1, 5], camera maps [frames, 2, 3])."""
+    shifts = np.where((np.arange(frames) >= 10) & (np.arange(frames) < 15), -45.0, 0.0)
+    warps = np.broadcast_to(np.eye(2, 3), (frames, 2, 3)).copy()
+    warps[:, 0, 2] = shifts
+    warps[0] = np.eye(2, 3)
+    x = 300 + 3 * np.arange(frames) + np.cumsum(shifts)
+    dets = [np.array([[x[k], 200.0, 40.0, 100.0, 0.9]]) for k in range(frames)]
+    return dets, warps
+
+
+def _ids(rows):
+    return set(np.concatenate(rows)[:, 1].astype(int).tolist())
+
+
+def test_a_track_kept_through_a_pan_that_breaks_it_without_compensation():
+    dets, warps = _walker_under_a_jerky_pan()
+    compensated, plain = Tracker(), Tracker()
+    with_cmc = [compensated.step([d], warps=w[None]) for d, w in zip(dets, warps)] + [compensated.finish()]
+    without = [plain.step([d]) for d in dets] + [plain.finish()]
+    assert len(_ids([r[0] for r in with_cmc])) == 1
+    assert len(_ids([r[0] for r in without])) > 1
+    assert sum(len(r[0]) for r in with_cmc) == len(dets)
+
+
+def test_host_and_device_loops_agree_with_camera_motion():
+    rng = np.random.default_rng(5)
+    streams = 3
+    people = rng.uniform([50, 50], [550, 350], (streams, 6, 2))
+    steps = []
+    for k in range(40):
+        warps = np.stack([_similarity(rng.normal(0, 0.2), 1 + rng.normal(0, 0.005), *rng.normal(0, 8, 2))
+                          for _ in range(streams)])
+        warps[0] = np.eye(2, 3)                         # a static stream beside moving ones
+        people = people @ warps[:, :, :2].transpose(0, 2, 1) + warps[:, None, :, 2] + rng.normal(0, 2, people.shape)
+        seen = rng.random((streams, 6)) > 0.15
+        dets = [np.c_[p[s], np.full((s.sum(), 2), [40.0, 100.0]), rng.uniform(0.5, 1, s.sum())]
+                for p, s in zip(people, seen)]
+        steps.append(Step(dets, warps=warps.astype(np.float32)))
+    host = Tracker(num_streams=streams)
+    host_rows = [[] for _ in range(streams)]
+    for step in steps:
+        for s, out in enumerate(host.step(*step)):
+            host_rows[s].append(out)
+    for s, out in enumerate(host.finish()):
+        host_rows[s].append(out)
+    device_rows, done = resident.run(Tracker(num_streams=streams), steps, chunk=16)
+    assert done == len(steps)
+    for want, got in zip(host_rows, device_rows, strict=True):
+        assert len(np.concatenate(want))
+        np.testing.assert_array_equal(got, np.concatenate(want))
+
+
+def test_bad_warps_are_a_clear_error():
+    tracker = Tracker(num_streams=2)
+    with pytest.raises(ValueError, match=r"warps must be \[2, 2, 3\]"):
+        tracker.step([np.zeros((0, 5))] * 2, warps=np.eye(2, 3)[None])
+    with pytest.raises(ValueError, match="non-finite"):
+        tracker.step([np.zeros((0, 5))] * 2, warps=np.full((2, 2, 3), np.nan))
+
+
+GMC = "0\t1.0\t0.0\t0.0\t0.0\t1.0\t0.0\n1\t1.01\t-0.002\t2.5\t0.002\t1.01\t-2.0\n2\t1.0\t0.0\t-1.0\t0.0\t1.0\t0.5\n"
+
+
+def test_gmc_file_reads_as_maps_into_each_frame(tmp_path):
+    path = tmp_path / "gmc.txt"
+    path.write_text(GMC)
+    warps = mot.read_camera_motion(path, 3)
+    assert warps.shape == (3, 2, 3)
+    np.testing.assert_array_equal(warps[1], [[1.01, -0.002, 2.5], [0.002, 1.01, -2.0]])
+    both = CameraMotion(warps, "file").between(1, 3)
+    np.testing.assert_allclose(both, (np.vstack([warps[2], [0, 0, 1]]) @ np.vstack([warps[1], [0, 0, 1]]))[:2])
+
+
+@pytest.mark.parametrize("text, length, message", [
+    (GMC, 4, "3 lines, but the sequence has 4 frames"),
+    (GMC.replace("2.5", "x"), 3, ":2: field 'tx' is not a finite number: 'x'"),
+    (GMC.replace("-1.0", "nan"), 3, ":3: field 'tx' is not a finite number: 'nan'"),
+    (GMC.replace("1\t1.01\t-0.002\t2.5\t0.002\t1.01", "1\t0\t0\t2.5\t0\t0"), 3, ":2: the map is singular"),
+    (GMC.replace("\t0.5\n", "\n"), 3, ":3: expected 7 fields"),
+    (GMC.replace("2\t1.0", "5\t1.0"), 3, ":3: field 'index' should be 2"),
+])
+def test_bad_gmc_files_name_file_and_line(tmp_path, text, length, message):
+    path = tmp_path / "gmc.txt"
+    path.write_text(text)
+    with pytest.raises(mot.MotFormatError, match=message) as error:
+        mot.read_camera_motion(path, length)
+    assert str(path) in str(error.value)
+
+
+def test_a_bad_gmc_file_is_one_line_through_the_cli(tmp_path, mot15, capsys):
+    import shutil
+
+    seq = shutil.copytree(mot15 / "TUD-Campus", tmp_path / "TUD-Campus")
+    (seq / "gmc.txt").write_text(GMC)
+    assert main(["track", str(seq), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if line.startswith("mptjax track: error:")]
+    assert len(errors) == 1 and "gmc.txt: 3 lines, but the sequence has 71 frames" in errors[0]
+    assert "Traceback" not in err
+
+
+def test_asking_for_a_camera_motion_a_sequence_lacks_is_one_line(tmp_path, mot15, capsys):
+    out = tmp_path / "out"
+    assert main(["track", str(mot15 / "TUD-Campus"), "--out", str(out), "--quiet",
+                 "--set", "camera_motion.source=file"]) == 2
+    assert "camera_motion.source is 'file', but the sequence has no gmc.txt" in capsys.readouterr().err
+    assert main(["track", str(mot15 / "TUD-Campus"), "--out", str(out), "--quiet",
+                 "--set", "camera_motion.source=frames"]) == 2
+    assert "has no frames" in capsys.readouterr().err
+
