@@ -7,9 +7,10 @@ import pytest
 from trackeval_reference import run_trackeval
 
 from mptjax import config
+from mptjax.cli import main
 from mptjax.eval import evaluate_sequences
 from mptjax.eval.data import EvalInputError
-from mptjax.eval.evaluate import SequenceInput, crop_frames
+from mptjax.eval.evaluate import SequenceInput, crop_frames, score_results_folder
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
 from mptjax.pipeline import track_sequences
@@ -145,3 +146,29 @@ def test_sort_output_scores_its_published_tud_campus_row(tmp_path, mot15):
     assert round(100 * m["MOTA"], 1) == 62.7 and round(100 * m["MOTP"], 1) == 73.7
     assert (m["FP"], m["FN"], m["IDSW"], m["Frag"]) == (15, 113, 6, 9)
     assert_same_as_trackeval(ours, run_trackeval(tmp_path, [("TUD-Campus", gt, res, 71)]))
+
+
+def test_mot17_first_halves_score_as_trackeval_through_the_cli(tmp_path, mot17, capsys):
+    """`mptjax track` on MOT17 sequences (whole, with their gmc.txt) then `mptjax eval --benchmark
+    MOT17`: frames after the gt's last (the held-out second halves) are not scored, said in one
+    line each, and the numbers are TrackEval's on the first halves, digit for digit."""
+    names = ("MOT17-05", "MOT17-09")
+    out = tmp_path / "run"
+    assert main(["track", *(str(mot17 / n) for n in names), "--out", str(out), "--quiet"]) == 0
+    with pytest.warns(UserWarning) as caught:
+        ours = score_results_folder(out, mot17, benchmark="MOT17")
+    said = sorted(str(w.message) for w in caught)
+    assert said == ["MOT17-05: scoring frames 1-419: the ground truth ends at frame 419, frames 420-837 are "
+                    "not scored (--frames 1-837 scores them as false positives)",
+                    "MOT17-09: scoring frames 1-263: the ground truth ends at frame 263, frames 264-525 are "
+                    "not scored (--frames 1-525 scores them as false positives)"]
+    inputs = []
+    for name in names:
+        half = mot.read_seqinfo(mot17 / name / "seqinfo.ini").length // 2 + 1
+        inputs.append((name, mot.read_ground_truth(mot17 / name / "gt" / "gt.txt"),
+                       crop_frames(mot.read_results(out / f"{name}.txt"), 1, half), half))
+    assert_same_as_trackeval(ours, run_trackeval(tmp_path / "te", inputs, benchmark="MOT17", do_preproc=True))
+    assert ours["MOT17-05"]["benchmark"] == "MOT17" and ours["COMBINED"]["HOTA"] > 0.4
+    with pytest.warns(UserWarning, match="frames 420-837 are not scored"):
+        assert main(["eval", str(out), "--gt", str(mot17), "--benchmark", "MOT17"]) == 0
+    assert "COMBINED" in capsys.readouterr().out
