@@ -58,10 +58,10 @@ def main():
     parser.add_argument("--compare-cmc", action="store_true")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    label = args.label or f"mptjax {args.config.name if args.config else 'defaults'} {' '.join(args.overrides)}"
+    label = args.label or " ".join(["mptjax", args.config.name if args.config else "defaults", *args.overrides])
     runs = {label: args.overrides}
     if args.compare_cmc:
-        runs[f"{label}, camera motion off"] = args.overrides + ["camera_motion.source=none"]
+        runs[f"{label}, camera motion none"] = args.overrides + ["camera_motion.source=none"]
     out = {"date": time.strftime("%Y-%m-%d"), "command": " ".join(["python"] + sys.argv), "runs": {}}
     print("| run | " + " | ".join(FIELDS) + " |\n" + "|---" * (len(FIELDS) + 1) + "|")
     for name, overrides in runs.items():

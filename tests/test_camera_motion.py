@@ -6,10 +6,16 @@ import jax
 import numpy as np
 import pytest
 
+from mptjax import config
 from mptjax.cli import main
 from mptjax.core import kalman
 from mptjax.io import mot
-from mptjax.io.camera_motion import CameraMotion, estimate
+from mptjax.detect.detector import FrameDetections
+from mptjax.detect.run import detect_frames
+from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, FrameMotion, estimate
+from mptjax.io.frames import open_source
+from mptjax.io.sequence import MotSequence
+from mptjax.pipeline import track_sequences
 from mptjax.tracker import Tracker, resident
 from mptjax.tracker.inputs import Step
 
@@ -99,6 +105,31 @@ def test_a_synthetic_pan_is_recovered_within_half_a_pixel():
     assert _map_error(motion.between(5, 8), composed, width, height) < 1.0
 
 
+class _FixedBoxes:
+    """A detector that finds the same person in every frame (the detection pass's plumbing)."""
+
+    name, classes = "fixed", ("person",)
+
+    def __call__(self, images, bgr=True):
+        n = len(images)
+        return FrameDetections(np.tile([[100.0, 200.0, 180.0, 400.0]], (n, 1, 1)), np.full((n, 1), 0.9),
+                               np.zeros((n, 1), int), np.ones((n, 1), bool))
+
+
+def test_the_detection_pass_estimates_every_decoded_frame_detecting_every_third(tmp_path):
+    rng = np.random.default_rng(3)
+    scene, views = _textured(rng), [_similarity(0, 1, -100 - 6 * k, -90 - 2 * k) for k in range(10)]
+    for k, view in enumerate(views):
+        cv2.imwrite(str(tmp_path / f"{k + 1:06d}.png"), cv2.warpAffine(scene, view, (640, 480)))
+    motion = FrameMotion(CameraMotionParams())
+    detected = [n for n, _, _ in detect_frames(_FixedBoxes(), open_source(tmp_path), batch_size=2, every=3,
+                                               motion=motion)]
+    assert detected == [1, 4, 7, 10]
+    result = motion.result()
+    assert result.warps.shape == (10, 2, 3) and result.fallbacks == 0
+    np.testing.assert_allclose(result.between(1, 4)[:, 2], [-18, -6], atol=0.5)
+
+
 def test_frames_without_texture_fall_back_to_the_identity_and_are_counted():
     flat = np.full((480, 640, 3), 128, np.uint8)
     motion = estimate([(k, flat) for k in range(1, 5)], lambda n: np.zeros((0, 4)))
@@ -131,6 +162,27 @@ def test_a_track_kept_through_a_pan_that_breaks_it_without_compensation():
     assert len(_ids([r[0] for r in with_cmc])) == 1
     assert len(_ids([r[0] for r in without])) > 1
     assert sum(len(r[0]) for r in with_cmc) == len(dets)
+
+
+def _walker_sequence(frame_step, motion):
+    """The jerky-pan walker as a sequence of 30 frames detected every frame_step-th frame."""
+    dets, warps = _walker_under_a_jerky_pan()
+    detected = [k for k in range(30) if k % frame_step == 0]
+    table = mot.Detections(np.array([k + 1 for k in detected]), np.array([dets[k][0, :4] for k in detected]),
+                           np.full(len(detected), 0.9), None)
+    return MotSequence("walker", mot.SeqInfo("walker", 10.0, 30), table, None, 1, 30, None, frame_step,
+                       CameraMotion(warps, "file") if motion else None)
+
+
+@pytest.mark.parametrize("frame_step", [1, 3])
+def test_the_pipeline_composes_the_motion_of_skipped_frames(frame_step):
+    """Detecting every 3rd frame, the step from frame k to k + 3 moves the tracks by the three
+    frames' maps composed: one identity through the pan, several without camera motion."""
+    cfg = config.load(None, ["tracker.n_init=2"])
+    with_cmc, _ = track_sequences([_walker_sequence(frame_step, True)], cfg, progress=None)
+    without, _ = track_sequences([_walker_sequence(frame_step, False)], cfg, progress=None)
+    assert len(set(with_cmc["walker"][:, 1])) == 1 and len(with_cmc["walker"]) == 30
+    assert len(set(without["walker"][:, 1])) > 1
 
 
 def test_host_and_device_loops_agree_with_camera_motion():
