@@ -45,7 +45,8 @@ class Timing:
         """The timing of two runs of separate groups of streams, one after the other."""
         return Timing(self.frames + other.frames, self.steps + other.steps,
                       self.tracker_s + other.tracker_s, self.appearance_s + other.appearance_s,
-                      self.interrupted or other.interrupted, {**self.camera_motion, **other.camera_motion})
+                      camera_motion={**self.camera_motion, **other.camera_motion},
+                      interrupted=self.interrupted or other.interrupted)
 
 
 def _collect(acc, outputs, sequences):

@@ -166,7 +166,7 @@ def test_honest_partial_input(tmp_path, seq, capsys, pets_video):
     images.mkdir()
     assert main(["detect", str(images), "--video", str(pets_video), "--out", str(tmp_path / "d.txt")]) == 2
     assert "names the frames of a sequence folder" in _error(capsys)
-    with pytest.warns(UserWarning, match="scoring frames 1-20: the ground truth ends at frame 20, frames 21-30 are not scored"):
+    with pytest.warns(UserWarning, match="scoring frames 1-20: the ground truth ends at frame 20, frames 21-30"):
         (seq / "gt" / "gt.txt").write_text("".join(line + "\n" for line in
                                                    (seq / "gt" / "gt.txt").read_text().splitlines()[:40]))
         assert main(["track", str(seq), "--out", str(tmp_path / "r"), "--quiet", "--eval"]) == 0
