@@ -35,6 +35,7 @@ from mptjax.records import (
     track_summary,
     write_run_record,
 )
+from mptjax.schema import override_value, parse_yaml
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,8 +98,14 @@ def load_sequences(spec: RunSpec, out_dir: Path | None, progress: TextIO | None 
 
 def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
     """One line for a sequence without detections, or whose detections the score threshold
-    removes: still a valid run, but one whose metrics would say nothing."""
+    removes, or with fewer detected frames than it takes to confirm a track: still a valid
+    run, but one whose results would say nothing."""
     for s in seqs:
+        detected = -(-s.num_frames // s.frame_step)
+        if detected < cfg.tracker.n_init:
+            warnings.warn(f"{s.name}: detecting every {s.frame_step}th frame of {s.num_frames} detects only "
+                          f"{detected}, fewer than tracker.n_init ({cfg.tracker.n_init}): no track can be "
+                          "confirmed, the results will be empty", stacklevel=2)
         d = s.detections
         scores = d.scores[(d.frames >= s.first_frame) & (d.frames <= s.last_frame)]
         if not len(scores):
@@ -209,9 +216,15 @@ class Rerun:
     differing_results: list[str]
 
     @property
+    def scored(self) -> bool:
+        """Both runs have metrics (the new one has none where no ground truth lies beside its
+        sequences, e.g. an old run scored afterwards with `mptjax eval RUN --gt ROOT --json`)."""
+        return self.old_metrics is not None and self.new_metrics is not None
+
+    @property
     def same(self) -> bool:
-        """Identical metrics where the old run has them, else identical result files."""
-        if self.old_metrics is not None:
+        """Identical metrics where both runs have them, else identical result files."""
+        if self.scored:
             return self.old_metrics == self.new_metrics
         return not self.differing_results
 
@@ -222,12 +235,24 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     into ``out_dir``, and compare: the metrics (RUN/metrics.json) when it has them, the result
     files always."""
     old = read_run(run_dir)
-    cfg = config.load(Path(run_dir) / "config.yaml")
+    cfg = _run_config(Path(run_dir) / "config.yaml")
     spec = RunSpec.from_record(old)
     old_metrics = read_metrics(run_dir, old)
     new = track_run(dataclasses.replace(spec, score=spec.score or old_metrics is not None), cfg, out_dir,
                     progress=progress, command=sys.argv, overwrite=overwrite)
     return Rerun(old_metrics, new.get("metrics"), differing_results(run_dir, out_dir, old))
+
+
+def _run_config(path: Path) -> Config:
+    """A run directory's resolved config. One written before the ``camera_motion`` section
+    existed has none, and its run tracked without camera motion: so it reads as source none
+    (not as today's default, which would make its rerun differ)."""
+    try:
+        written = parse_yaml(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, ConfigError):
+        written = None                  # config.load says what is wrong with it
+    before = isinstance(written, dict) and "camera_motion" not in written
+    return config.load(path, ["camera_motion.source=none"] if before else ())
 
 
 def grid(items: list[str]) -> list[list[str]]:
@@ -237,8 +262,11 @@ def grid(items: list[str]) -> list[list[str]]:
         key, sep, raw = item.partition("=")
         if not sep or not raw:
             raise ConfigError(f"--grid {item!r}: expected KEY=V1,V2,...")
+        if key.strip() in keys:
+            raise ConfigError(f"--grid {key.strip()} is given twice: give its values once, "
+                              f"e.g. --grid {key.strip()}=V1,V2,V3")
         keys.append(key.strip())
-        values.append([yaml.safe_load(v) for v in raw.split(",")])
+        values.append([override_value(item, v) for v in raw.split(",")])
     return [[f"{k}={_yaml_scalar(v)}" for k, v in zip(keys, combo)]
             for combo in itertools.product(*values)]
 

@@ -43,3 +43,21 @@ def use_one_cpu_core() -> int | None:
     core = min(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {core})
     return core
+
+
+class AcceleratorError(RuntimeError):
+    """The environment asks JAX for a platform this machine does not have (``JAX_PLATFORMS``)."""
+
+
+def check_platforms() -> None:
+    """Where ``JAX_PLATFORMS`` names the platforms to use, make sure JAX can start one of them
+    now: a one-line ``AcceleratorError`` here, instead of an assertion deep in JAX later."""
+    wanted = os.environ.get("JAX_PLATFORMS", "").strip()
+    if not wanted:
+        return
+    try:
+        jax.devices()
+    except (RuntimeError, AssertionError) as err:     # JAX 0.10 asserts when no platform started
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise AcceleratorError(f"JAX_PLATFORMS={wanted}: JAX cannot start it on this machine ({reason}); "
+                               "unset JAX_PLATFORMS to run on the CPU") from None

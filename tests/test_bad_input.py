@@ -11,6 +11,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
 from mptjax.cli import main
@@ -151,6 +152,20 @@ def test_metrics_live_in_metrics_json_and_rerun_always_checks_something(tmp_path
     assert "no metrics" not in capsys.readouterr().err
 
 
+def test_rerun_of_a_run_scored_afterwards_against_gt_elsewhere_compares_files(tmp_path, seq, capsys):
+    """Its metrics came from `mptjax eval RUN --gt ROOT --json RUN/metrics.json`; the rerun has
+    no gt beside its sequence to score: it compares the result files and says why."""
+    bare = tmp_path / "bare" / "SEQ"
+    shutil.copytree(seq, bare, ignore=shutil.ignore_patterns("gt"))
+    run = tmp_path / "run"
+    assert main(["track", str(bare), "--out", str(run), "--quiet"]) == 0
+    assert main(["eval", str(run), "--gt", str(tmp_path), "--json", str(run / "metrics.json")]) == 0
+    capsys.readouterr()
+    assert main(["rerun", str(run), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "no ground truth lies beside its sequences" in out and "identical" in out
+
+
 def test_honest_partial_input(tmp_path, seq, capsys, pets_video):
     det = seq / "det" / "det.txt"
     det.write_bytes(b"\xef\xbb\xbf" + det.read_bytes())                       # a byte-order mark
@@ -224,6 +239,143 @@ def test_a_second_ctrl_c_while_detecting_exits_130_at_once(tmp_path, pets_video)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    assert "interrupted again: stopped at once" in err and "Traceback" not in err
+    assert "Ctrl-C again: stopped at once" in err and "Traceback" not in err
     leftovers = [p.name for p in (tmp_path / "run").iterdir()] if (tmp_path / "run").exists() else []
     assert not [n for n in leftovers if n.endswith(".tmp")]
+
+
+def test_sigterm_while_detecting_stops_cleanly_and_keeps_what_was_detected(tmp_path, pets_video):
+    """What a service manager sends: taken as Ctrl-C is -- the frames detected so far tracked
+    and written, the run marked interrupted, the lock released -- and exit 143."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_DETECTOR, "track", str(pets_video), "--detector", "yolox",
+                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    line = proc.stderr.readline()
+    while line and "detecting" not in line:
+        line = proc.stderr.readline()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "SIGTERM: stopping after the current step" in err and "Traceback" not in err
+    record = json.loads((out / "run.json").read_text())
+    assert record["interrupted"]["detection_stopped"] == ["PETS09-S2L1"]
+    assert len(mot.read_detections(out / "PETS09-S2L1.det.txt")) > 0
+    assert (out / "PETS09-S2L1.txt").is_file()
+    assert not [p.name for p in out.iterdir() if p.name.endswith((".tmp", ".lock"))]
+
+
+def test_a_closed_stderr_does_not_take_the_run_down(tmp_path, seq):
+    """`mptjax track ... 2>&1 | head -2`: the reader goes away; the run still writes everything."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "mptjax.cli", "track", str(seq), "--out", str(out), "--eval"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 0
+    assert {"SEQ.txt", "run.json", "metrics.json"} <= {p.name for p in out.iterdir()}
+
+
+def test_a_closed_stdout_ends_quietly(tmp_path, seq):
+    """`mptjax eval ... | head -1` once the reader has gone: no traceback, the SIGPIPE status."""
+    out = tmp_path / "run"
+    assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "mptjax.cli", "eval", str(out), "--gt", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["demo", "--people", "0"], "argument --people: must be at least 1, got 0"),
+    (["demo", "--people", "-3"], "argument --people: must be at least 1, got -3"),
+    (["demo", "--frames", "0"], "argument --frames: must be at least 4, got 0"),
+    (["demo", "--frames", "1"], "argument --frames: must be at least 4, got 1"),
+    (["track"], "the following arguments are required"),
+])
+def test_argument_errors_are_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"mptjax {argv[0]}: error: ") and message in err[0], err
+
+
+def test_version(capsys):
+    from mptjax import __version__
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"mptjax {__version__}"
+
+
+def test_seqinfo_that_is_not_utf8_is_one_line(tmp_path, seq, capsys):
+    for name, data in (("latin1", "[Sequence]\nname=Caf\xe9\nframeRate=10\nseqLength=30\n".encode("latin-1")),
+                       ("binary", bytes(range(256)))):
+        folder = shutil.copytree(seq, tmp_path / name)
+        (folder / "seqinfo.ini").write_bytes(data)
+        assert main(["track", str(folder), "--out", str(tmp_path / f"out-{name}"), "--quiet"]) == 2
+        assert "seqinfo.ini: not UTF-8 text" in _error(capsys)
+
+
+def test_a_platform_the_machine_lacks_is_one_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "mptjax.cli", "demo"], capture_output=True, text=True,
+                          env={**os.environ, "JAX_PLATFORMS": "tpu"}, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0].startswith("mptjax demo: error: JAX_PLATFORMS=tpu: JAX cannot start it")
+
+
+def test_weights_names_are_plain_names(tmp_path, capsys):
+    assert main(["weights", "import-yolox", str(tmp_path / "model.onnx"), "--name", "../../evil"]) == 2
+    assert "use a plain name" in _error(capsys)
+
+
+@pytest.mark.parametrize("scale", ["0", "-1", "nan", "20", "x"])
+def test_input_scale_out_of_range_is_refused_before_any_work(tmp_path, pets_video, scale, capsys):
+    assert main(["track", str(pets_video), "--input-scale", scale, "--out", str(tmp_path / "run")]) == 2
+    err = _error(capsys).strip().splitlines()
+    assert len(err) == 1 and "argument --input-scale" in err[0]
+    assert not (tmp_path / "run").exists()
+
+
+def test_eval_scores_the_frames_the_run_tracked(tmp_path, mot15, capsys):
+    run = tmp_path / "run"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "1-150", "--out", str(run), "--quiet"]) == 0
+    with pytest.warns(UserWarning, match=r"scoring the frames the run tracked .*PETS09-S2L1 1-150"):
+        assert main(["eval", str(run), "--gt", str(mot15)]) == 0
+    tracked = capsys.readouterr().out
+    assert main(["eval", str(run), "--gt", str(mot15), "--frames", "1-150"]) == 0
+    assert capsys.readouterr().out == tracked
+    assert main(["eval", str(run), "--gt", str(mot15), "--frames", "500-600"]) == 2
+    assert "nothing to score in frames 500-600" in _error(capsys)
+
+
+def test_report_leaves_out_runs_without_metrics_and_says_so(tmp_path, seq, capsys):
+    scored, bare = tmp_path / "scored", tmp_path / "bare"
+    assert main(["track", str(seq), "--out", str(scored), "--quiet", "--eval"]) == 0
+    assert main(["track", str(seq), "--out", str(bare), "--quiet"]) == 0
+    capsys.readouterr()
+    with pytest.warns(UserWarning, match="bare: no metrics, left out"):
+        assert main(["report", str(scored), str(bare)]) == 0
+    out = capsys.readouterr().out
+    assert str(scored) in out and str(bare) not in out
+    assert main(["report", str(bare)]) == 2
+
+
+class _OnePerson:
+    name, classes = "one", ("person",)
+
+    def __call__(self, images, bgr=True):
+        from mptjax.detect.detector import FrameDetections
+
+        b = len(images)
+        return FrameDetections(np.tile([[[100.0, 100.0, 140.0, 200.0]]], (b, 1, 1)), np.full((b, 1), 0.9),
+                               np.zeros((b, 1), int), np.ones((b, 1), bool))
+
+
+def test_detecting_every_nth_frame_past_the_confirmation_says_so(tmp_path, pets_video, monkeypatch, capsys):
+    import mptjax.detect
+
+    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _OnePerson())
+    with pytest.warns(UserWarning, match=r"detecting every 10th frame of 20 detects only 2, fewer than "
+                                         r"tracker.n_init \(3\)"):
+        assert main(["track", str(pets_video), "--frames", "1-20", "--detect-every", "10", "--out",
+                     str(tmp_path / "run"), "--quiet"]) == 0
+    assert "(20 frames, 2 of them detected" in capsys.readouterr().err

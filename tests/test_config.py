@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mptjax import config
+from mptjax import config, runs, schema
 from mptjax.config import ConfigError
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -31,10 +31,61 @@ def test_video_appearance_yaml_equals_the_defaults_of_sparse_detection():
     assert config.video_defaults(1) is config.VIDEO_DEFAULTS and sparse.linking.enabled
 
 
-@pytest.mark.parametrize("name", ["default", "sort", "deepsort"])
-def test_shipped_configs_load(name):
-    cfg = config.load(CONFIGS / f"{name}.yaml")
-    assert config.load(overrides=[]) != cfg or name == "default"
+TRAINING = {"reid.yaml", "detector.yaml"}     # the trainers' configs, not tracking ones
+
+
+@pytest.mark.parametrize("path", sorted(p for p in CONFIGS.rglob("*.yaml") if p.name not in TRAINING),
+                         ids=lambda p: str(p.relative_to(CONFIGS)))
+def test_shipped_configs_load(path):
+    cfg = config.load(path)
+    same_as_defaults = "= configs/default.yaml" in path.read_text() or path.name == "default.yaml"
+    assert (cfg == config.Config()) == same_as_defaults
+
+
+@pytest.mark.parametrize("text, value", [
+    ("1:00", "1:00"), ("15:30", "15:30"), ("off", "off"), ("yes", "yes"), ("no", "no"), ("010", 10),
+    ("0x1f", 31), ("0o17", 15), ("1e3", 1000.0), (".inf", float("inf")), ("-.Inf", float("-inf")),
+    ("true", True), ("False", False), ("~", None), ("null", None), ("2026-12-18", "2026-12-18"),
+])
+def test_values_are_yaml_1_2_core_scalars(text, value):
+    assert schema.parse_yaml(text) == value and type(schema.parse_yaml(text)) is type(value)
+
+
+def test_sexagesimal_and_yaml_1_1_booleans_are_not_numbers_in_overrides(tmp_path):
+    with pytest.raises(ConfigError, match=r"tracker.max_age: expected an integer, got '1:00'"):
+        config.load(overrides=["tracker.max_age=1:00"])
+    with pytest.raises(ConfigError, match=r"tracker.emit_tentative: expected true/false, got 'no'"):
+        config.load(overrides=["tracker.emit_tentative=no"])
+    path = tmp_path / "c.yaml"
+    path.write_text("tracker:\n  max_age: 1:00\n")
+    with pytest.raises(ConfigError, match="expected an integer, got '1:00'"):
+        config.load(path)
+
+
+def test_a_key_given_twice_in_a_file_is_an_error_naming_its_lines(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("tracker:\n  max_age: 10\n  n_init: 2\n  max_age: 40\n")
+    with pytest.raises(ConfigError, match=r"c.yaml: line 4: key 'max_age' given twice \(first on line 2\)"):
+        config.load(path)
+
+
+def test_a_grid_key_given_twice_is_an_error():
+    assert runs.grid(["tracker.max_age=15,30", "tracker.n_init=2"]) == [
+        ["tracker.max_age=15", "tracker.n_init=2"], ["tracker.max_age=30", "tracker.n_init=2"]]
+    with pytest.raises(ConfigError, match="--grid tracker.max_age is given twice"):
+        runs.grid(["tracker.max_age=15", "tracker.max_age=30"])
+
+
+def test_a_run_config_from_before_camera_motion_reads_as_none(tmp_path):
+    """A run directory's config.yaml without the camera_motion section was made by a version
+    that tracked without camera motion: its rerun must too."""
+    path = tmp_path / "config.yaml"
+    data = config.to_dict(config.Config())
+    path.write_text(yaml.safe_dump(data))
+    assert runs._run_config(path).camera_motion.source == "auto"
+    del data["camera_motion"]
+    path.write_text(yaml.safe_dump(data))
+    assert runs._run_config(path).camera_motion.source == "none"
 
 
 def test_sort_config_has_no_gate():

@@ -2,7 +2,7 @@
 handler; handlers parse, call the library and print.
 
   mptjax demo                         track a simulated scene and score it (no files needed)
-  mptjax track SEQ_DIR... --out DIR   track MOTChallenge sequences from their detections
+  mptjax track SOURCE... --out DIR    track sequence folders (det.txt), videos or image folders
   mptjax eval RESULTS_DIR --gt ROOT   score result files as MOTChallenge does
   mptjax rerun | report | sweep       reproduce, compare and grid-search run directories
   mptjax weights import-yolox FILE    convert a YOLOX / ByteTrack detector once (the default)
@@ -13,6 +13,7 @@ handler; handlers parse, call the library and print.
 """
 
 import argparse
+import os
 import sys
 import warnings
 
@@ -24,19 +25,20 @@ from mptjax.detect import ImageError, WeightsError
 from mptjax.detect.graphdef import GraphDefError
 from mptjax.distributed import ClusterError
 from mptjax.eval.data import EvalInputError
+from mptjax.io import interrupt
 from mptjax.io.atomic import OutputError
 from mptjax.io.frames import FrameSourceError
 from mptjax.io.mot import MotFormatError
 from mptjax.io.rundir import RunDirError
 from mptjax.io.sequence import SequenceError
-from mptjax.runtime import use_compilation_cache, use_synchronous_cpu_dispatch
+from mptjax.runtime import AcceleratorError, check_platforms, use_compilation_cache, use_synchronous_cpu_dispatch
 from mptjax.target import TargetError
 from mptjax.viewer.server import ViewerError
 
 # Errors in what the user gave (files, arguments, environment): one line, exit 2.
 USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError, WeightsError,
                GraphDefError, FrameSourceError, ImageError, AppearanceError, TargetError, RunDirError,
-               OutputError, ViewerError)
+               OutputError, ViewerError, AcceleratorError)
 
 COMMAND_GROUPS = (demo, track, reproduce, view, detect, score, train)
 
@@ -56,11 +58,20 @@ EXAMPLES = """examples:
 """
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (`mptjax track: error: ...`, exit 2) and where
+    to look for the usage, instead of a usage block."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mptjax", description="Multi-person tracking in JAX: track MOTChallenge "
-        "sequences and score them as MOTChallenge does.", epilog=EXAMPLES,
+        "sequences, videos and image folders, and score them as MOTChallenge does.", epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"mptjax {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for group in COMMAND_GROUPS:
         group.register(sub)
@@ -74,16 +85,24 @@ def main(argv=None) -> int:
         return stop.code
     use_synchronous_cpu_dispatch()
     use_compilation_cache()
-    default_format = warnings.formatwarning
+    interrupt.stop_signals_interrupt()
+    default_format, stderr = warnings.formatwarning, sys.stderr
     warnings.formatwarning = _warning_line(args.command)
+    sys.stderr = _Unbreakable(stderr)
     try:
-        return _run(args)
+        status = _run(args)
+        sys.stdout.flush()        # here, not at exit: a closed stdout is then caught below
+        return status
+    except BrokenPipeError:       # stdout closed by its reader (`mptjax eval ... | head -1`)
+        _silence_stdout()
+        return 128 + 13           # as a shell reports a process ended by SIGPIPE
     finally:
-        warnings.formatwarning = default_format
+        warnings.formatwarning, sys.stderr = default_format, stderr
 
 
 def _run(args) -> int:
     try:
+        check_platforms()
         return args.func(args)
     except USER_ERRORS as err:
         print(f"mptjax {args.command}: error: {err}", file=sys.stderr)
@@ -97,10 +116,42 @@ def _run(args) -> int:
         return 2
     except KeyboardInterrupt:
         print(f"mptjax {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return interrupt.exit_status()
     except Exception:
         _report_bug(args.command)
         raise
+
+
+class _Unbreakable:
+    """stderr that a vanished reader cannot break: progress and messages are not worth a run
+    (`mptjax track ... 2>&1 | head -2` must still write its results)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except (OSError, ValueError):
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except (OSError, ValueError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _silence_stdout():
+    """Point stdout at /dev/null, so that the interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def _report_bug(command):

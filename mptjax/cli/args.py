@@ -14,6 +14,34 @@ def frames(text):
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def at_least(minimum: int):
+    """An argparse type: an integer >= minimum (argparse then names the argument, exit 2)."""
+    def integer(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        return value
+    integer.__name__ = f"integer >= {minimum}"
+    return integer
+
+
+MAX_INPUT_SCALE = 4.0    # a 1080p frame at 4x is 7680x4320 already: beyond, memory runs out
+
+
+def input_scale(text):
+    """--input-scale S -> a float in (0, MAX_INPUT_SCALE]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < value <= MAX_INPUT_SCALE:        # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_INPUT_SCALE:g}], got {text}")
+    return value
+
+
 def tiles(text):
     """--tiles RxC -> (rows, cols)."""
     try:

@@ -5,10 +5,13 @@ from pathlib import Path
 
 from mptjax import config, records
 from mptjax.cli import args as common
-from mptjax.eval import format_table, score_tables
+from mptjax.eval import evaluate_sequences, format_table
+from mptjax.eval.evaluate import SequenceInput
 from mptjax.io import mot
 from mptjax.io.atomic import write_json
 from mptjax.pipeline import track_sequences
+
+MIN_FRAMES = 4   # the scene starts people in its first half and keeps them a third of it
 
 
 def cmd_demo(args):
@@ -24,7 +27,8 @@ def cmd_demo(args):
     if args.out:
         mot.write_results(args.out / f"{seq.name}.txt", rows)
         rows = mot.read_results(args.out / f"{seq.name}.txt")   # score what was written
-    metrics = score_tables([(seq.name, gt, rows, 1, spec.num_frames)], "MOT15")
+    # Every frame of the scene is scored: its ground truth is whole, empty frames included.
+    metrics = evaluate_sequences([SequenceInput(seq.name, gt, rows, spec.num_frames)], "MOT15")
     print(format_table(metrics))
     print(f"tracker: {timing.fps:.0f} frames/s (including JIT compilation)", file=sys.stderr)
     if args.out:
@@ -38,7 +42,8 @@ def register(sub):
                        description="Simulate people walking and crossing with noisy, missed "
                        "and false detections; track them and print the MOTChallenge metrics.")
     common.add_config(p)
-    p.add_argument("--people", type=int, default=12, help="people in the scene (default 12)")
-    p.add_argument("--frames", type=int, default=200, help="frames (default 200)")
+    p.add_argument("--people", type=common.at_least(1), default=12, help="people in the scene (default 12)")
+    p.add_argument("--frames", type=common.at_least(MIN_FRAMES), default=200,
+                   help=f"frames (default 200; at least {MIN_FRAMES}: people enter in the first half)")
     p.add_argument("--out", type=Path, help="also write results, metrics and config here")
     p.set_defaults(func=cmd_demo)

@@ -44,13 +44,14 @@ def _with_progress(rows, shown):
 
 
 def cmd_weights(args):
-    from mptjax.detect.weights import save_weights
+    from mptjax.detect.weights import cached_weights, save_weights
 
     if args.what == "import-yolox":
         from mptjax.detect.import_yolox import download_release, import_yolox
 
         if (args.file is None) == (args.download is None):
             raise WeightsError("import-yolox takes FILE or --download NAME (one of them)")
+        cached_weights(args.name)             # a bad --name before any work
         source = download_release(args.download, args.sha256) if args.download else args.file
         params, meta = import_yolox(source, num_classes=args.num_classes)
         path = save_weights(args.name, params, meta, Path(source))
@@ -99,7 +100,8 @@ def register(sub):
     p.add_argument("--batch", type=int, default=8, help="images per jitted call (default 8)")
     p.add_argument("--weights", type=Path, help="yolox: an imported model (default CACHE/yolox.msgpack); "
                    "faster_rcnn: trained weights (default: the shipped PETS09 model)")
-    p.add_argument("--input-scale", type=float, default=1.0, metavar="S", help="yolox: scale frames by S first")
+    p.add_argument("--input-scale", type=common.input_scale, default=1.0, metavar="S",
+                   help="yolox: scale frames by S first (0 < S <= 4)")
     p.add_argument("--min-score", type=float, help="drop detections below this score (default: yolox 0.01; "
                    "keep all of ssdlite; faster_rcnn: 0.7, the chapter's threshold)")
     p.add_argument("--out", type=Path, required=True, help="det.txt to write")

@@ -1,6 +1,7 @@
 """`mptjax rerun`, `report` and `sweep`: reproduce, compare and grid-search run directories."""
 
 import sys
+import warnings
 from pathlib import Path
 
 from mptjax import records, runs
@@ -13,9 +14,11 @@ from mptjax.io.sequence import SequenceError
 def cmd_rerun(args):
     found = runs.rerun(args.run_dir, args.out, progress=None if args.quiet else sys.stderr,
                        overwrite=args.overwrite)
-    if found.old_metrics is None:
+    if not found.scored:
         differ = ", ".join(found.differing_results)
-        print(f"{args.run_dir} has no metrics: compared the result files, "
+        why = "has no metrics" if found.old_metrics is None else \
+            "has metrics, but no ground truth lies beside its sequences to score the new run"
+        print(f"{args.run_dir} {why}: compared the result files, "
               + (f"which DIFFER for {differ}" if differ else "identical"))
         return 0 if found.same else 1
     print(format_table(found.new_metrics))
@@ -29,8 +32,12 @@ def cmd_report(args):
         record = records.read_run(run_dir)
         metrics = records.read_metrics(run_dir, record)
         if not metrics:
-            raise SequenceError(f"{run_dir}: no metrics (track with --eval)")
+            warnings.warn(f"{run_dir}: no metrics, left out (track with --eval, or `mptjax eval {run_dir} "
+                          f"--gt ROOT --json {run_dir}/metrics.json`)", stacklevel=2)
+            continue
         rows.append((str(run_dir), metrics["COMBINED"], record["timing"]["tracker_fps"]))
+    if not rows:
+        raise SequenceError("no run has metrics to report (track with --eval)")
     print(format_report(rows))
     return 0
 

@@ -2,6 +2,7 @@
 (detections: AP50, AP50:95, recall)."""
 
 import json
+import warnings
 from pathlib import Path
 
 from mptjax.cli import args as common
@@ -16,11 +17,27 @@ from mptjax.io.atomic import check_writable, write_json, write_text
 def cmd_eval(args):
     if args.json:
         check_writable(args.json, "--json")
-    metrics = score_results_folder(args.results, args.gt, args.seqs, args.frames, args.benchmark)
+    tracked = _tracked_frames(args.results) if args.frames is None else None
+    metrics = score_results_folder(args.results, args.gt, args.seqs, args.frames, args.benchmark, tracked)
     print(format_table(metrics))
     if args.json:
         write_json(args.json, metrics)
     return 0
+
+
+def _tracked_frames(results: Path) -> dict | None:
+    """The frames each sequence of a run directory was tracked on ({name: (first, last)}, from
+    its run.json), said in one line where the run had --frames; None for a plain folder."""
+    try:
+        record = json.loads((results / "run.json").read_text())
+        tracked = {name: tuple(s["frames"]) for name, s in record["sequences"].items()}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if (record.get("spec") or {}).get("frames"):
+        spans = ", ".join(f"{name} {first}-{last}" for name, (first, last) in tracked.items())
+        warnings.warn(f"scoring the frames the run tracked (its --frames, in run.json): {spans}; "
+                      "--frames scores others", stacklevel=2)
+    return tracked
 
 
 def cmd_eval_det(args):

@@ -7,6 +7,7 @@ from mptjax import config, runs
 from mptjax.cli import args as common
 from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
+from mptjax.io import interrupt
 from mptjax.io.atomic import check_writable
 from mptjax.io.sequence import SequenceError
 from mptjax.runtime import use_one_cpu_core
@@ -48,15 +49,17 @@ def cmd_track(args):
     record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr,
                             overwrite=args.overwrite)
     t = record["timing"]
-    print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({t['stream_frames']} "
-          f"frames, {t['tracker_fps']:.0f} tracker frames/s with JIT compilation; boxes: "
+    frames = sum(last - first + 1 for first, last in (s["frames"] for s in record["sequences"].values()))
+    detected = f", {t['stream_frames']} of them detected" if t["stream_frames"] != frames else ""
+    print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({frames} frames{detected}, "
+          f"{t['tracker_fps']:.0f} tracker steps/s with JIT compilation; boxes: "
           f"{record['output_boxes']})", file=sys.stderr)
     if args.target or args.video_out:
         _target_and_video(args, record)
     if "interrupted" in record:
         print(f"interrupted after {record['interrupted']['after_steps']} frames: partial "
               f"results written, not scored", file=sys.stderr)
-        return 130
+        return interrupt.exit_status()
     if "metrics" in record:
         print(format_table(record["metrics"]))
     elif args.eval:
@@ -116,9 +119,10 @@ def register(sub):
     p.add_argument("--weights", type=Path, help="yolox: an imported model (CACHE/NAME.msgpack, default "
                    "CACHE/yolox.msgpack); faster_rcnn: trained weights (default: the shipped PETS09 "
                    "model); without --detector, the file says which")
-    p.add_argument("--input-scale", type=float, default=1.0, metavar="S",
-                   help="yolox: scale frames by S before detecting (1.5 or 2 help with people under ~40 px)")
-    p.add_argument("--detect-every", type=int, default=1, metavar="N",
+    p.add_argument("--input-scale", type=common.input_scale, default=1.0, metavar="S",
+                   help="yolox: scale frames by S before detecting (0 < S <= 4; 1.5 or 2 help with people "
+                   "under ~40 px)")
+    p.add_argument("--detect-every", type=common.at_least(1), default=1, metavar="N",
                    help="with --detector: detect every N-th frame and track in between (without --config, "
                    "N > 1 adds appearance: configs/video_appearance.yaml)")
     p.add_argument("--link", action="store_true", help="link fragments offline after tracking "

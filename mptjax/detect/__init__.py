@@ -28,11 +28,26 @@ DEFAULT_DETECTOR = "yolox"
 FASTER_RCNN_WEIGHTS = Path(__file__).parent / "trained" / "frcnn_pets09.msgpack"
 
 
+EXPORTS = (".onnx", ".pth", ".pt", ".tar")    # models to import once, not weights to load
+
+
+def check_weights_file(weights: str | Path) -> None:
+    """A `--weights` file that exists and is loadable weights, not a model export to import
+    first; WeightsError saying what to do otherwise."""
+    path = Path(weights)
+    if path.suffix.lower() in EXPORTS:
+        raise WeightsError(f"--weights {path}: a model export, not imported weights: import it once with "
+                           f"`mptjax weights import-yolox {path}` (then `--detector yolox` loads it)")
+    if not path.is_file():
+        raise WeightsError(f"--weights {path}: no such file")
+
+
 def detector_for_weights(weights: str | Path | None) -> str:
     """The detector a `--weights` file is for: yolox for an imported model (its `.json` says
     so), faster_rcnn for a trained one; DEFAULT_DETECTOR without a file."""
     if weights is None:
         return DEFAULT_DETECTOR
+    check_weights_file(weights)
     meta = Path(weights).with_suffix(".json")
     try:
         return "yolox" if json.loads(meta.read_text()).get("model") == "yolox" else "faster_rcnn"
@@ -51,6 +66,8 @@ def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: i
     the shipped PETS09 model). `score_threshold` defaults to 0.01 (yolox) and 0.7 (faster_rcnn,
     the chapter's).
     """
+    if weights is not None:
+        check_weights_file(weights)
     if name != "yolox" and (options or input_scale != 1.0):
         given = [*options, *(["input_scale"] if input_scale != 1.0 else [])]
         raise WeightsError(f"{', '.join(given)}: options of the yolox detector, not {name}")

@@ -109,7 +109,12 @@ IMPORT_HINTS = {
 
 
 def cached_weights(name: str) -> Path:
-    """Where `<name>.msgpack` lives in the cache (whether or not it exists yet)."""
+    """Where `<name>.msgpack` lives in the cache (whether or not it exists yet). A name is a
+    plain name (letters, digits, '-', '_', '.'; not starting with '.'): never a path that
+    could lead out of the cache."""
+    if not name or name.startswith(".") or any(not (c.isalnum() or c in "-_.") for c in name):
+        raise WeightsError(f"weights name {name!r}: use a plain name (letters, digits, '-', '_', '.'), "
+                           "not a path")
     return cache_dir() / f"{name}.msgpack"
 
 

@@ -82,6 +82,10 @@ def score_tables(tables, benchmark="auto", to_gt_end=True):
     truth, are scored as MOTChallenge would (every box there a false positive), with a warning."""
     inputs = []
     for name, gt, res, first, last in tables:
+        in_range = (gt[:, 0] >= first) & (gt[:, 0] <= last) if len(gt) else np.zeros(0, bool)
+        if not in_range.any() and not ((res[:, 0] >= first) & (res[:, 0] <= last)).any():
+            raise EvalInputError(f"{name}: nothing to score in frames {first}-{last}: neither the ground truth "
+                                 "nor the results have a box there")
         if not len(gt):
             warnings.warn(f"{name}: the ground truth is empty: every tracked box counts as a false "
                           "positive", stacklevel=2)
@@ -101,11 +105,12 @@ def score_tables(tables, benchmark="auto", to_gt_end=True):
     return evaluate_sequences(inputs, benchmark=benchmark)
 
 
-def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmark="auto"):
+def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmark="auto", tracked=None):
     """Score RESULTS_DIR/<seq>.txt (every *.txt but the detections a run keeps beside its
     results, <seq>.det.txt; or those of ``names``) against GT_ROOT/<seq>/gt/gt.txt, on
-    ``frames`` (first, last or None) as given, or every frame up to the ground truth's last
-    (``score_tables``' to_gt_end)."""
+    ``frames`` (first, last or None) as given, or else on the frames each sequence was tracked
+    on (``tracked``: {name: (first, last)}, a run's record) or all of them, up to the ground
+    truth's last (``score_tables``' to_gt_end)."""
     results_dir, gt_root = Path(results_dir), Path(gt_root)
     if not results_dir.is_dir():
         raise EvalInputError(f"{results_dir}: no such results folder")
@@ -120,8 +125,9 @@ def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmar
         if not gt_path.is_file():
             raise EvalInputError(f"no ground truth for {path.stem}: {gt_path} does not exist")
         info = mot.read_seqinfo(seq_dir / "seqinfo.ini")
+        span = frames or (tracked or {}).get(path.stem)
         tables.append((path.stem, mot.read_ground_truth(gt_path), mot.read_results(path),
-                       *frame_span(frames, info.length)))
+                       *frame_span(span, info.length)))
     return score_tables(tables, benchmark, to_gt_end=frames is None)
 
 

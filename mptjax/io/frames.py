@@ -129,7 +129,8 @@ def open_source(source: str | Path, video: str | Path | None = None) -> FrameSou
             return FrameSource(source.name, images=_image_files(source / im_dir))
         if video is not None:
             if not Path(video).is_file():
-                raise FrameSourceError(f"{video}: no such video file")
+                what = "a folder, not a video file" if Path(video).is_dir() else "no such video file"
+                raise FrameSourceError(f"--video {video}: {what}")
             return FrameSource(source.name, video=Path(video))
         raise FrameSourceError(f"{source}: a sequence folder without {im_dir}/ images; pass --video PATH")
     images = _image_files(source)

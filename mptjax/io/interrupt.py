@@ -1,26 +1,66 @@
-"""Ctrl-C as a request: long loops stop at a clean point and keep what they did."""
+"""Ctrl-C as a request: long loops stop at a clean point and keep what they did. SIGTERM
+(what a service manager or `kill` sends) and SIGHUP (a closed terminal) are taken the same way."""
 
 import os
 import signal
 import sys
 
-_presses = 0       # Ctrl-Cs this process has had while a StopOnInterrupt was (or had been) active
+# The signals that ask a run to stop: Ctrl-C, `kill` / a service manager, a closed terminal.
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+_presses = 0       # stop signals this process has had while a StopOnInterrupt was (or had been) active
+_first = signal.SIGINT   # the first of them: the exit status says which (128 + its number)
+
+
+def _name(signum):
+    return "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
+
+
+def _say(text):
+    try:                     # a closed stderr must not turn a clean stop into a crash
+        sys.stderr.write(text)
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
 
 
 def _handle(signum, frame):
-    global _presses
+    global _presses, _first
     _presses += 1
     if _presses > 1:
-        sys.stderr.write("\ninterrupted again: stopped at once (files written so far are complete)\n")
-        sys.stderr.flush()
-        os._exit(130)
-    sys.stderr.write("\nCtrl-C: stopping after the current step (Ctrl-C again: at once)\n")
+        _say(f"\n{_name(signum)} again: stopped at once (files written so far are complete)\n")
+        os._exit(128 + signum)
+    _first = signum
+    _say(f"\n{_name(signum)}: stopping after the current step ({_name(signum)} again: at once)\n")
+
+
+def exit_status() -> int:
+    """The exit status of a run stopped by a signal: 128 + the first one's number (130 for
+    Ctrl-C, 143 for SIGTERM, 129 for SIGHUP), as a shell reports a process it ended."""
+    return 128 + _first
+
+
+def _raise(signum, frame):
+    global _first
+    _first = signum
+    raise KeyboardInterrupt(_name(signum))
+
+
+def stop_signals_interrupt() -> None:
+    """Outside a ``StopOnInterrupt``, every stop signal raises KeyboardInterrupt, as Ctrl-C
+    does by default (so that the command line cleans up and says so, instead of dying
+    mid-write); ``exit_status`` then tells which."""
+    for signum in STOP_SIGNALS:
+        try:
+            signal.signal(signum, _raise)
+        except ValueError:      # not the main thread
+            return
 
 
 class StopOnInterrupt:
-    """While active, the first Ctrl-C only sets ``requested`` (the loop stops after its current
-    item, so no step is left half-way); a second one, here or in any later stage of the run,
-    ends the process at once (exit 130).
+    """While active, the first stop signal (Ctrl-C, SIGTERM, SIGHUP) only sets ``requested``
+    (the loop stops after its current item, so no step is left half-way); a second one, here or
+    in any later stage of the run, ends the process at once (exit 128 + its number).
 
     At once means ``os._exit``: raising KeyboardInterrupt there would unwind through a JAX/XLA
     call in flight and tear its threads down under it (a segmentation fault, seen). Every
@@ -29,7 +69,7 @@ class StopOnInterrupt:
     writing) still stop at once on the second."""
 
     def __init__(self):
-        self._previous = None
+        self._previous = {}
         self._at_start = 0
 
     @property
@@ -39,12 +79,13 @@ class StopOnInterrupt:
     def __enter__(self):
         self._at_start = _presses
         try:
-            self._previous = signal.signal(signal.SIGINT, _handle)
+            self._previous = {signum: signal.signal(signum, _handle) for signum in STOP_SIGNALS}
         except ValueError:      # not the main thread (e.g. a worker): leave signals alone
-            self._previous = None
+            self._previous = {}
         return self
 
     def __exit__(self, *exc):
-        if self._previous is not None and not _presses:
-            signal.signal(signal.SIGINT, self._previous)
+        if not _presses:
+            for signum, previous in self._previous.items():
+                signal.signal(signum, previous)
         return False

@@ -225,8 +225,12 @@ def read_seqinfo(path):
     path = Path(path)
     parser = configparser.ConfigParser()
     try:
-        if not parser.read(path):
-            raise MotFormatError(f"cannot read {path}")
+        parser.read_string(path.read_text(encoding="utf-8-sig"), source=str(path))
+    except OSError as err:
+        raise MotFormatError(f"cannot read {path}: {err.strerror}") from None
+    except UnicodeDecodeError as err:
+        raise MotFormatError(f"{path}: not UTF-8 text (byte {err.start}: {err.object[err.start:err.start + 1]!r}); "
+                             "save it as UTF-8") from None
     except configparser.Error as err:
         raise MotFormatError(f"{path}: not a valid ini file: {err}") from None
     if "Sequence" not in parser:

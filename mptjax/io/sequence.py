@@ -1,6 +1,7 @@
 """Sequences to track: a MOTChallenge sequence folder read into a ``MotSequence``, and the
 frame ranges (``--frames FIRST-LAST``) that pick part of one."""
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,7 +41,10 @@ def parse_frame_range(text: str) -> tuple[int, int | None]:
         last = int(last) if last else None
     except ValueError:
         raise SequenceError(f"--frames {text!r}: expected FIRST-LAST, e.g. 1-397") from None
-    if not sep or first < 1 or (last is not None and last < first):
+    if not sep:
+        raise SequenceError(f"--frames {text!r}: expected FIRST-LAST, e.g. {first}-{first} for one frame "
+                            f"or {first}- for all from it")
+    if first < 1 or (last is not None and last < first):
         raise SequenceError(f"--frames {text!r}: expected FIRST-LAST with 1 <= FIRST <= LAST")
     return first, last
 
@@ -60,6 +64,9 @@ def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSeque
     A ``gmc.txt`` beside ``seqinfo.ini`` is read as the sequence's camera motion.
     """
     seq_dir = Path(seq_dir)
+    if seq_dir.is_file():
+        raise SequenceError(f"{seq_dir}: a file, not a sequence folder (seqinfo.ini, det/det.txt); videos and "
+                            "image folders are tracked by `mptjax track`, with a detector")
     if not seq_dir.is_dir():
         raise SequenceError(f"{seq_dir}: no such sequence folder")
     ini = seq_dir / "seqinfo.ini"
@@ -73,10 +80,14 @@ def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSeque
     if len(dets) and dets.frames.max() > info.length:
         raise SequenceError(f"{det_path}: detections for frame {dets.frames.max()}, but "
                             f"{ini} says seqLength={info.length}")
-    first, last = frames or (1, None)
-    last = info.length if last is None else min(last, info.length)
-    if first > last:
-        raise SequenceError(f"{seq_dir}: frames {first}-{last} are outside 1-{info.length}")
+    first, asked = frames or (1, None)
+    if first > info.length:
+        raise SequenceError(f"{seq_dir}: --frames {first}-{asked or ''} starts past the sequence's "
+                            f"{info.length} frames")
+    last = info.length if asked is None else min(asked, info.length)
+    if asked is not None and asked > info.length:
+        warnings.warn(f"{seq_dir}: --frames {first}-{asked} asked, but the sequence ends at frame "
+                      f"{info.length}: tracking {first}-{last}", stacklevel=2)
     gt = seq_dir / "gt" / "gt.txt"
     try:
         images = open_source(seq_dir, video=video)
