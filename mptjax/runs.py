@@ -21,7 +21,7 @@ from mptjax.detect.run import DetectorSpec, detected_sequences
 from mptjax.distributed import track_groups
 from mptjax.eval import score_tables
 from mptjax.io import mot
-from mptjax.io.atomic import write_json
+from mptjax.io.atomic import WriteFailed, write_json
 from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.io.rundir import claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
@@ -141,7 +141,24 @@ def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO 
     they were tracked already, in a batch with other settings (``sweep``); they are then written.
     """
     with claim(out_dir, overwrite):
-        return _write_run(spec, cfg, Path(out_dir), progress, command, tracked)
+        try:
+            return _write_run(spec, cfg, Path(out_dir), progress, command, tracked)
+        except WriteFailed as err:
+            removed = _remove_run_files(Path(out_dir))
+            said = f"; the run's {removed} file(s) written before were removed, so that no incomplete " \
+                "run looks complete (detections kept)" if removed else ""
+            raise WriteFailed(err.errno, f"{err.strerror}{said}") from None
+
+
+def _remove_run_files(out_dir: Path) -> int:
+    """Remove what a run writes after tracking (results, summary, metrics, record) from out_dir,
+    which holds this run's files only (``claim``); -> how many. Kept: OUT/<name>.det.txt."""
+    names = {"summary.json", METRICS, "config.yaml", "run.json"}
+    doomed = [p for p in out_dir.iterdir() if p.is_file() and (p.name in names or (
+        p.suffix == ".txt" and not p.name.endswith(".det.txt")))]
+    for path in doomed:
+        path.unlink(missing_ok=True)
+    return len(doomed)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -30,6 +30,8 @@ def parse_target(text: str) -> tuple[float, float, int]:
     match = TARGET.match(text)
     if not match:
         raise TargetError(f"--target {text!r}: expected X,Y@FRAME (pixels, 1-based frame), e.g. 320,240@15")
+    if int(match.group(3)) < 1:
+        raise TargetError(f"--target {text!r}: frames count from 1")
     return float(match.group(1)), float(match.group(2)), int(match.group(3))
 
 

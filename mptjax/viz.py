@@ -6,6 +6,7 @@ crash or Ctrl-C never leaves a truncated video behind.
 
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 from typing import TextIO
@@ -13,7 +14,7 @@ from typing import TextIO
 import cv2
 import numpy as np
 
-from mptjax.io.atomic import temporary
+from mptjax.io.atomic import WriteFailed, temporary
 from mptjax.io.frames import FrameSource, FrameSourceError
 from mptjax.io.progress import Progress
 
@@ -40,6 +41,17 @@ def draw_frame(image: np.ndarray, rows: np.ndarray, history: np.ndarray, number:
                     colour, 2, cv2.LINE_AA)
     cv2.putText(out, f"frame {number}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
     return out
+
+
+def _check_complete(tmp: str, path: Path, written: int) -> None:
+    """OpenCV's writer reports nothing when a write fails (a full disk, a file size limit): read
+    the finished file back and refuse it, as a ``WriteFailed``, unless it holds every frame."""
+    capture = cv2.VideoCapture(tmp)
+    found = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
+    capture.release()
+    if found != written:
+        raise WriteFailed(errno.EIO, f"{path}: not written: the video holds {found} of its {written} frames "
+                          "(is the disk full?); nothing was kept")
 
 
 def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, first: int, last: int,
@@ -69,6 +81,7 @@ def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, fir
         if writer is not None:
             writer.release()
             writer = None
+        _check_complete(tmp, path, written)
         os.replace(tmp, path)
     finally:
         if writer is not None:

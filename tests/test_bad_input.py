@@ -379,3 +379,62 @@ def test_detecting_every_nth_frame_past_the_confirmation_says_so(tmp_path, pets_
         assert main(["track", str(pets_video), "--frames", "1-20", "--detect-every", "10", "--out",
                      str(tmp_path / "run"), "--quiet"]) == 0
     assert "(20 frames, 2 of them detected" in capsys.readouterr().err
+
+
+def _file_size_limit(limit):
+    def apply():
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+@pytest.mark.parametrize("limit, broken", [(1500, "SEQ.txt"), (3000, "run.json")])   # SEQ.txt: 2.5 kB
+def test_running_out_of_room_is_one_line_exit_1_and_leaves_no_run_that_looks_complete(tmp_path, seq, limit, broken):
+    """A file size limit (as a full disk) while writing a result file, or the run record after
+    it: one line naming the file, exit 1, no result file left without its run.json."""
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "mptjax.cli", "track", str(seq), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, timeout=120, preexec_fn=_file_size_limit(limit),
+                          env={**os.environ, "MPTJAX_CACHE": str(tmp_path / "cache")})
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("mptjax track: error:")]
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert len(errors) == 1 and f"{broken}: not written: File too large" in errors[0]
+    left = {p.name for p in out.iterdir()} if out.exists() else set()
+    assert not left & {"SEQ.txt", "summary.json", "run.json", "config.yaml"}, left
+
+
+def test_an_annotated_video_that_cannot_be_written_whole_is_an_error(tmp_path, pets_video):
+    """OpenCV's writer says nothing when the disk fills: the finished file is read back."""
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-c", SLOW_DETECTOR, "track", str(pets_video), "--frames", "1-24",
+                           "--out", str(out), "--quiet", "--video-out", str(out / "annotated.avi")],
+                          capture_output=True, text=True, timeout=180, preexec_fn=_file_size_limit(300_000),
+                          env={**os.environ, "MPTJAX_CACHE": str(tmp_path / "cache")})
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "annotated.avi: not written: the video holds" in proc.stderr
+    assert "annotated video:" not in proc.stderr and not (out / "annotated.avi").exists()
+    assert (out / "PETS09-S2L1.txt").is_file()      # the run itself is whole
+
+
+@pytest.mark.parametrize("option, message", [
+    (["--video-out", "x.mp4"], "the annotated video is an MJPG AVI; name it NAME.avi"),
+    (["--video-out", "x"], "the annotated video is an MJPG AVI"),
+    (["--video-out", "x.avi"], "a sequence folder without img1/ images"),
+    (["--target", "20,60@0"], "frames count from 1"),
+    (["--target", "20,60@50", "--frames", "1-20"], "frame 50 is outside --frames 1-20"),
+])
+def test_video_out_and_target_are_checked_before_any_work(tmp_path, seq, option, message, capsys):
+    out = tmp_path / "run"
+    option = [str(tmp_path / o) if o.startswith("x") else o for o in option]
+    assert main(["track", str(seq), "--out", str(out), "--quiet", *option]) == 2
+    assert message in _error(capsys)
+    assert not out.exists()
+
+
+def test_a_target_known_bad_only_after_tracking_keeps_the_results(tmp_path, seq, capsys):
+    out = tmp_path / "run"
+    assert main(["track", str(seq), "--out", str(out), "--quiet", "--target", "600,400@5"]) == 2
+    assert "no tracked person there" in _error(capsys) and (out / "SEQ.txt").is_file()
+    assert main(["track", str(seq), "--out", str(out), "--quiet", "--overwrite", "--target", "20,60@40"]) == 2
+    assert "frame 40 is outside the frames tracked, 1-30; the run's results are written" in _error(capsys)

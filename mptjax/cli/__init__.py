@@ -26,7 +26,7 @@ from mptjax.detect.graphdef import GraphDefError
 from mptjax.distributed import ClusterError
 from mptjax.eval.data import EvalInputError
 from mptjax.io import interrupt
-from mptjax.io.atomic import OutputError
+from mptjax.io.atomic import OutputError, WriteFailed
 from mptjax.io.frames import FrameSourceError
 from mptjax.io.mot import MotFormatError
 from mptjax.io.rundir import RunDirError
@@ -63,6 +63,8 @@ class _Parser(argparse.ArgumentParser):
     to look for the usage, instead of a usage block."""
 
     def error(self, message):
+        if message.startswith("argument ") and message.endswith("expected one argument"):
+            message += " (a value that starts with '-' is written --option=VALUE)"
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
@@ -104,6 +106,9 @@ def _run(args) -> int:
     try:
         check_platforms()
         return args.func(args)
+    except WriteFailed as err:      # the machine's, not the user's: exit 1
+        print(f"mptjax {args.command}: error: {err.strerror}", file=sys.stderr)
+        return 1
     except USER_ERRORS as err:
         print(f"mptjax {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -9,9 +9,10 @@ from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
 from mptjax.io import interrupt
 from mptjax.io.atomic import check_writable
+from mptjax.io.frames import open_source
 from mptjax.io.sequence import SequenceError
 from mptjax.runtime import use_one_cpu_core
-from mptjax.target import parse_target
+from mptjax.target import TargetError, parse_target
 
 
 def _detector_spec(args):
@@ -34,9 +35,16 @@ def cmd_track(args):
     if (args.target or args.video_out) and len(args.seq_dirs) != 1:
         raise SequenceError("--target and --video-out take one SEQ_DIR / video")
     if args.target:
-        parse_target(args.target)    # a malformed target fails now, not after tracking
+        frame = parse_target(args.target)[2]    # a malformed target fails now, not after tracking
+        if args.frames and not args.frames[0] <= frame <= (args.frames[1] or frame):
+            raise TargetError(f"--target {args.target}: frame {frame} is outside --frames "
+                              f"{args.frames[0]}-{args.frames[1] or ''}")
     if args.video_out:
+        if args.video_out.suffix.lower() != ".avi":
+            raise SequenceError(f"--video-out {args.video_out}: the annotated video is an MJPG AVI; "
+                                "name it NAME.avi")
         check_writable(args.video_out, "--video-out")
+        open_source(args.seq_dirs[0], video=args.video)   # frames to draw on, before any work
     detector = _detector_spec(args)
     video_defaults = config.video_defaults(detector.every) if detector is not None and args.config is None else None
     cfg = config.load(args.config, args.overrides + (["linking.enabled=true"] if args.link else []),
@@ -71,11 +79,18 @@ def _target_and_video(args, record):
     """--target: keep the clicked person's trajectory; --video-out: draw the results."""
     from mptjax import target as target_mode
     from mptjax import viz
-    from mptjax.io.frames import open_source
 
     name, entry = next(iter(record["sequences"].items()))
     if args.target:
-        found = target_mode.export_target(args.out, name, args.target)
+        first, last = entry["frames"]
+        frame = parse_target(args.target)[2]
+        try:
+            if not first <= frame <= last:
+                raise TargetError(f"--target {args.target}: frame {frame} is outside the frames tracked, "
+                                  f"{first}-{last}")
+            found = target_mode.export_target(args.out, name, args.target)
+        except TargetError as err:     # known only now: the run's results stay
+            raise TargetError(f"{err}; the run's results are written to {args.out}/") from None
         print(f"target: track {found.track_id}, {len(found.rows)} frames -> {found.csv_path}", file=sys.stderr)
     if args.video_out:
         rows = found.rows if args.target else target_mode.result_rows(args.out, name)

@@ -5,6 +5,7 @@ temporaries of a killed process are named so that ``stale_temporaries`` finds th
 get the mode the umask gives (0644 under the usual 022), as ``open`` would.
 """
 
+import errno
 import json
 import os
 import re
@@ -41,8 +42,19 @@ def stale_temporaries(folder: Path) -> list[Path]:
     return [p for p in Path(folder).iterdir() if p.is_file() and _TEMPORARY.match(p.name)]
 
 
+# The machine ran out of room for a write: a full disk, a quota, a file size limit.
+_NO_ROOM = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT}
+
+
+class WriteFailed(OSError):
+    """Writing an output failed part-way, for want of room (a full disk, a quota, a file size
+    limit) or as a writer found it incomplete; nothing of it was kept. Its message
+    (``strerror``) names the file."""
+
+
 def write_bytes(path, data):
-    """Atomically replace ``path`` with ``data`` (bytes). Creates parent folders."""
+    """Atomically replace ``path`` with ``data`` (bytes). Creates parent folders. A write that
+    runs out of room is a ``WriteFailed`` naming the file, its temporary removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = temporary(path)
@@ -52,6 +64,11 @@ def write_bytes(path, data):
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        if err.errno in _NO_ROOM:
+            raise WriteFailed(err.errno, f"{path}: not written: {os.strerror(err.errno)}") from None
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -108,15 +108,22 @@ def _is_float(text):
         return False
 
 
+# px: no image is this large; beyond it a box is a unit or export error (and float32 filter
+# state would lose whole pixels of its position).
+MAX_COORDINATE = 1e6
+
+
 def _check_rows(path, table, fields, line_numbers=None):
-    """Frame numbers must be integers >= 1, widths and heights >= 0."""
+    """Frame numbers must be integers >= 1, widths and heights >= 0, and box values at most
+    ``MAX_COORDINATE`` px in size."""
     numbers = np.arange(1, len(table) + 1) if line_numbers is None else line_numbers
     checks = [
         ((table[:, 0] < 1) | (table[:, 0] != np.round(table[:, 0])), 0,
          "must be an integer >= 1"),
         (table[:, 4] < 0, 4, "must be >= 0"),
         (table[:, 5] < 0, 5, "must be >= 0"),
-    ]
+    ] + [(np.abs(table[:, c]) > MAX_COORDINATE, c, f"must be at most {MAX_COORDINATE:g} px in size")
+         for c in (2, 3, 4, 5)]
     for bad, column, rule in checks:
         if bad.any():
             i = int(np.argmax(bad))

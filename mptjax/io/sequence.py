@@ -5,6 +5,8 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from mptjax.io import mot
 from mptjax.io.camera_motion import CameraMotion
 from mptjax.io.frames import FrameSource, FrameSourceError, open_source
@@ -55,6 +57,19 @@ def frame_span(frames: tuple[int, int | None] | None, length: int) -> tuple[int,
     return first, length if last is None else min(last, length)
 
 
+def _warn_if_larger_than_the_frame(path, dets: mot.Detections, info: mot.SeqInfo) -> None:
+    """One line for detections more than twice the frame's width or height (seqinfo.ini's
+    imWidth / imHeight): valid input, but probably not what was meant; they are kept."""
+    if not len(dets) or not (info.width and info.height):
+        return
+    large = (dets.tlwh[:, 2] > 2 * info.width) | (dets.tlwh[:, 3] > 2 * info.height)
+    if large.any():
+        w, h = dets.tlwh[np.argmax(large), 2:4]
+        warnings.warn(f"{path}: {int(large.sum())} detection(s) more than twice the {info.width}x{info.height} "
+                      f"frame (the first: {w:g} x {h:g} px, frame {dets.frames[np.argmax(large)]}); kept as they are",
+                      stacklevel=3)
+
+
 def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSequence:
     """Read a MOTChallenge sequence folder.
 
@@ -77,6 +92,7 @@ def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSeque
     if not det_path.is_file():
         raise SequenceError(f"{seq_dir}: no detections at {det_path}")
     dets = mot.read_detections(det_path)
+    _warn_if_larger_than_the_frame(det_path, dets, info)
     if len(dets) and dets.frames.max() > info.length:
         raise SequenceError(f"{det_path}: detections for frame {dets.frames.max()}, but "
                             f"{ini} says seqLength={info.length}")
