@@ -153,7 +153,7 @@ def load(schema, path=None, overrides=(), defaults=None):
     where = "config"
     if path is not None:
         path = Path(path)
-        where = str(path)
+        where = f"{path}: config"     # keys follow: "x.yaml: config.tracker.max_age"
         try:
             loaded = parse_yaml(path.read_text()) or {}
         except OSError as err:

@@ -96,7 +96,7 @@ def test_sort_config_has_no_gate():
 def test_unknown_key_is_named(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("tracker:\n  max_agee: 3\n")
-    with pytest.raises(ConfigError, match=r"c.yaml.tracker: unknown key\(s\) 'max_agee'"):
+    with pytest.raises(ConfigError, match=r"c.yaml: config.tracker: unknown key\(s\) 'max_agee'"):
         config.load(path)
 
 

@@ -12,11 +12,10 @@ def test_library_example_runs_and_tracks():
     text = README.read_text()
     section = text[text.index("## As a library"):]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
-    # Two people walking right, one per stream, seen in every frame with a high score.
-    frames = [[np.array([[10.0 + 3 * k + 50 * s, 20.0, 30.0, 80.0, 0.95]]) for s in range(2)]
-              for k in range(20)]
-    scope = {"frames": frames}
+    scope = {}
     exec(compile(code, str(README), "exec"), scope)
-    assert scope["rows_a"].shape[1] == scope["rows_b"].shape[1] == 7 and len(scope["rest"]) == 2
-    last = np.concatenate([scope["rows_a"], scope["rest"][0]])   # the last two frames' rows
-    assert len(last) == 2 and set(last[:, 1].astype(int)) == {1}  # one track, ID 1
+    rows = scope["rows"]
+    assert len(rows) == 2 and all(r.shape == (20, 7) for r in rows)        # every frame of each stream
+    for stream in rows:
+        assert set(stream[:, 1].astype(int)) == {1}                       # one track, ID 1
+        np.testing.assert_array_equal(np.sort(stream[:, 0]), np.arange(1, 21))

@@ -17,6 +17,10 @@ import os
 import sys
 import warnings
 
+# FFmpeg's own log lines ("moov atom not found") would come before our one-line errors, which
+# say the same with the file's name: keep FFmpeg quiet (AV_LOG_QUIET) unless the user asks.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 from mptjax import __version__
 from mptjax.appearance.describe import AppearanceError
 from mptjax.cli import demo, detect, reproduce, score, track, train, view

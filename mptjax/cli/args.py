@@ -66,11 +66,16 @@ def add_overwrite(p):
                    "folder is refused)")
 
 
-def add_run(p):
-    """What every command that tracks sequence folders takes."""
-    p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
-                   help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt); `track` also "
-                   "takes video files and image folders (people found by --detector)")
+def add_run(p, videos=False):
+    """What every command that tracks sequence folders takes (videos: and video files and
+    image folders, as `track` does)."""
+    if videos:
+        p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SOURCE",
+                       help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt), video files or "
+                       "image folders (people found by --detector, YOLOX by default)")
+    else:
+        p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
+                       help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     add_overwrite(p)
     add_config(p)

@@ -55,10 +55,10 @@ def register(sub):
                        description="Track RUN_DIR's sequences again as they ran, with "
                        "RUN_DIR/config.yaml, into OUT; exit 0 when the metrics are identical, "
                        "1 when they differ.")
-    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run directory (its run.json and config.yaml)")
+    p.add_argument("--out", type=Path, required=True, help="where the new run is written (a run directory)")
     common.add_overwrite(p)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_rerun)
 
     p = sub.add_parser("report", help="compare run directories in one table",

@@ -33,7 +33,7 @@ def cmd_track(args):
     if args.one_core:
         use_one_cpu_core()   # first: before JAX starts its CPU client
     if (args.target or args.video_out) and len(args.seq_dirs) != 1:
-        raise SequenceError("--target and --video-out take one SEQ_DIR / video")
+        raise SequenceError("--target and --video-out take one SOURCE (a sequence folder, video or image folder)")
     if args.target:
         frame = parse_target(args.target)[2]    # a malformed target fails now, not after tracking
         if args.frames and not args.frames[0] <= frame <= (args.frames[1] or frame):
@@ -115,12 +115,12 @@ def cmd_batch(args):
 
 
 def register(sub):
-    p = sub.add_parser("track", help="track MOTChallenge sequence folders from their detections",
+    p = sub.add_parser("track", help="track sequence folders (det.txt), videos or image folders",
                        description="Track one or more MOTChallenge sequence folders (each with "
-                       "seqinfo.ini and det/det.txt) as one batch of streams. Writes "
-                       "OUT/<sequence>.txt, OUT/config.yaml (the resolved config) and "
-                       "OUT/run.json (timing, versions).")
-    common.add_run(p)
+                       "seqinfo.ini and det/det.txt), videos or image folders (with a detector) as one "
+                       "batch of streams. Writes OUT/<sequence>.txt, OUT/config.yaml (the resolved "
+                       "config), OUT/run.json (timing, versions) and OUT/summary.json.")
+    common.add_run(p, videos=True)
     p.add_argument("--eval", action="store_true",
                    help="score against SEQ_DIR/gt/gt.txt where it exists; writes metrics.json")
     p.add_argument("--quiet", action="store_true", help="no progress output")

@@ -16,7 +16,7 @@ from mptjax.detect.detector import Detector
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.camera_motion import CameraMotionParams, FrameMotion
-from mptjax.io.frames import FrameSource, open_source
+from mptjax.io.frames import FrameSource, FrameSourceError, open_source
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence, SequenceError
@@ -172,6 +172,11 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
                     timing["interrupted"] = True
                     timing["last_frame"] = number
                     break
+        except FrameSourceError as error:
+            if not numbers:         # not a video at all: its own one-line error
+                raise
+            raise DetectionFailed(f"{source.name}: the frames stop being readable after frame "
+                                  f"{first + (len(numbers) - 1) * detect_every}: {error}", so_far()) from None
         except Exception as error:  # any failure of the detector or the decoder: keep what is done
             reached = f"after frame {first + (len(numbers) - 1) * detect_every}" if numbers else "at the start"
             raise DetectionFailed(f"{source.name}: detection failed {reached}: {type(error).__name__}: {error}",
