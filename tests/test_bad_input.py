@@ -438,3 +438,10 @@ def test_a_target_known_bad_only_after_tracking_keeps_the_results(tmp_path, seq,
     assert "no tracked person there" in _error(capsys) and (out / "SEQ.txt").is_file()
     assert main(["track", str(seq), "--out", str(out), "--quiet", "--overwrite", "--target", "20,60@40"]) == 2
     assert "frame 40 is outside the frames tracked, 1-30; the run's results are written" in _error(capsys)
+
+
+def test_a_checkpoint_that_is_not_one_says_so(tmp_path, capsys):
+    fake = tmp_path / "random.pth"
+    fake.write_bytes(np.random.default_rng(0).bytes(3000))
+    assert main(["weights", "import-yolox", str(fake), "--name", "tst"]) == 2
+    assert "random.pth: not a PyTorch checkpoint in torch.save's zip format" in _error(capsys)

@@ -96,3 +96,23 @@ def test_server_refuses_other_host_names_and_says_when_a_port_is_taken(served, m
                           (["--port", "70000"], "a port is 0-65535")):
         assert main(["view", results, str(pets_video), "--frames", "1-3", *argv]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_results_not_of_the_video_are_said_and_exports_keep_to_the_track(tmp_path, pets_video, capsys):
+    """Rows past the frames shown and boxes outside the picture: one line each. The highlighted
+    video of a track holds the track's frames only; `mptjax view` shows the run's frames."""
+    rows = np.array([[f, 1, 100 + f, 100, 40, 100, 1] for f in range(3, 9)]
+                    + [[f, 2, 5000, 100, 40, 100, 1] for f in range(3, 5)] + [[40, 3, 10, 10, 40, 100, 1]], float)
+    with pytest.warns(UserWarning) as said:
+        viewer = Viewer(open_source(pets_video), rows, 1, 10)
+    messages = [str(w.message) for w in said]
+    assert any("1 row(s) for frames 40-40, but PETS09-S2L1 is shown on frames 1-10" in m for m in messages)
+    assert any("2 result box(es) lie wholly outside the 768x576 frames" in m for m in messages)
+    video, _ = viewer.export(1, "avi")
+    path = tmp_path / "track1.avi"
+    path.write_bytes(video)
+    assert len(list(open_source(path).frames())) == 6            # frames 3-8, not 1-10
+    from mptjax.cli.view import frames_to_show
+
+    assert frames_to_show(rows[:6], None) == (3, 8) and frames_to_show(rows, (1, 5)) == (1, 5)
+    assert frames_to_show(rows[:0], None) == (1, None)

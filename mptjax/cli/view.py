@@ -8,11 +8,19 @@ from mptjax.io import mot
 from mptjax.io.frames import open_source
 
 
+def frames_to_show(rows, asked: tuple[int, int | None] | None) -> tuple[int, int | None]:
+    """--frames as given, else the frames the results cover (the slider runs over the run, not
+    the whole video), else all."""
+    if asked:
+        return asked
+    return (int(rows[:, 0].min()), int(rows[:, 0].max())) if len(rows) else (1, None)
+
+
 def cmd_view(args):
     from mptjax.viewer.server import Viewer
 
-    first, last = args.frames or (1, None)
-    viewer = Viewer(open_source(args.source, video=args.video), mot.read_results(args.results), first, last)
+    rows = mot.read_results(args.results)
+    viewer = Viewer(open_source(args.source, video=args.video), rows, *frames_to_show(rows, args.frames))
     url = viewer.serve(args.port)
     print(f"viewing {args.results} on {url}  (loopback only; Ctrl-C to stop)", flush=True)
     try:

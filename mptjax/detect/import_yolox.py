@@ -222,6 +222,9 @@ def import_yolox(path: str | Path, num_classes: int | None = None) -> tuple[dict
         raise WeightsError(f"{path}: no such file")
     with path.open("rb") as file:
         is_zip = file.read(4) == b"PK\x03\x04"
+    if not is_zip and path.suffix.lower() in (".pth", ".pt", ".tar"):
+        raise WeightsError(f"{path}: not a PyTorch checkpoint in torch.save's zip format (the one this "
+                           "reads), and a .pth is not an ONNX export")
     params, meta = import_checkpoint(path) if is_zip else import_onnx(path)
     found = meta["spec"]["num_classes"]
     if num_classes is not None and num_classes != found:

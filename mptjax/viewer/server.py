@@ -13,6 +13,7 @@ import errno
 import json
 import tempfile
 import threading
+import warnings
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import parse_qs, urlparse
@@ -32,6 +33,21 @@ class ViewerError(ValueError):
     """The viewer cannot serve (a bad or busy port); the message says what to do."""
 
 
+def _warn_if_not_of(rows: np.ndarray, name: str, first: int, last: int, size: tuple[int, int]) -> None:
+    """One line each where the results do not look like this video's: rows past its frames,
+    boxes wholly outside its picture (they are shown as they are)."""
+    later = rows[rows[:, 0] > last]
+    if len(later):
+        warnings.warn(f"the results have {len(later)} row(s) for frames {int(later[:, 0].min())}-"
+                      f"{int(later[:, 0].max())}, but {name} is shown on frames {first}-{last}: are they "
+                      "this video's?", stacklevel=3)
+    x, y, w, h = rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5]
+    outside = (x >= size[0]) | (y >= size[1]) | (x + w <= 0) | (y + h <= 0)
+    if outside.any():
+        warnings.warn(f"{int(outside.sum())} result box(es) lie wholly outside the {size[0]}x{size[1]} "
+                      f"frames of {name}: are the results this video's?", stacklevel=3)
+
+
 class Viewer:
     """Frames (as JPEG) and result rows [N, 7] of one sequence, served on 127.0.0.1:port."""
 
@@ -44,6 +60,7 @@ class Viewer:
         if not self.jpegs:
             raise FrameSourceError(f"{source.name}: no frames to show")
         self.first, self.last = min(self.jpegs), max(self.jpegs)
+        _warn_if_not_of(self.rows, source.name, self.first, self.last, self.size)
         by_frame: dict[str, list] = {}
         for f, i, x, y, w, h, _ in self.rows:
             by_frame.setdefault(str(int(f)), []).append([int(i), round(x, 1), round(y, 1), round(w, 1), round(h, 1)])
@@ -58,7 +75,8 @@ class Viewer:
             return trajectory_json(track_id, rows).encode(), "application/json"
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "highlight.avi"
-            viz.write_annotated_video(path, self.source, rows, self.first, self.last)
+            # The track's own frames, not the whole video.
+            viz.write_annotated_video(path, self.source, rows, int(rows[:, 0].min()), int(rows[:, 0].max()))
             return path.read_bytes(), "video/x-msvideo"
 
     def serve(self, port: int = 0) -> str:
