@@ -445,3 +445,18 @@ def test_a_checkpoint_that_is_not_one_says_so(tmp_path, capsys):
     fake.write_bytes(np.random.default_rng(0).bytes(3000))
     assert main(["weights", "import-yolox", str(fake), "--name", "tst"]) == 2
     assert "random.pth: not a PyTorch checkpoint in torch.save's zip format" in _error(capsys)
+
+
+def test_eval_det_of_a_runs_detections_scores_the_frames_it_detected(tmp_path, pets_video, mot15, monkeypatch,
+                                                                      capsys):
+    import mptjax.detect
+
+    monkeypatch.setattr(mptjax.detect, "load_detector", lambda *a, **k: _OnePerson())
+    out = tmp_path / "run"
+    assert main(["track", str(pets_video), "--frames", "1-20", "--out", str(out), "--quiet"]) == 0
+    gt = mot15 / "PETS09-S2L1" / "gt" / "gt.txt"
+    capsys.readouterr()
+    with pytest.warns(UserWarning, match="scoring frames 1-20, the frames the run detected"):
+        assert main(["eval-det", str(out / "PETS09-S2L1.det.txt"), "--gt", str(gt)]) == 0
+    in_range = int(((mot.read_ground_truth(gt)[:, 0] <= 20) & (mot.read_ground_truth(gt)[:, 6] != 0)).sum())
+    assert f"{in_range} gt boxes" in capsys.readouterr().out

@@ -25,7 +25,7 @@ def cmd_eval(args):
     return 0
 
 
-def _tracked_frames(results: Path) -> dict | None:
+def _tracked_frames(results: Path, quiet: bool = False) -> dict | None:
     """The frames each sequence of a run directory was tracked on ({name: (first, last)}, from
     its run.json), said in one line where the run had --frames; None for a plain folder."""
     try:
@@ -33,18 +33,32 @@ def _tracked_frames(results: Path) -> dict | None:
         tracked = {name: tuple(s["frames"]) for name, s in record["sequences"].items()}
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    if (record.get("spec") or {}).get("frames"):
+    if (record.get("spec") or {}).get("frames") and not quiet:
         spans = ", ".join(f"{name} {first}-{last}" for name, (first, last) in tracked.items())
         warnings.warn(f"scoring the frames the run tracked (its --frames, in run.json): {spans}; "
                       "--frames scores others", stacklevel=2)
     return tracked
 
 
+def _detected_frames(det_path: Path) -> tuple[int, int] | None:
+    """The frames a run detected, for the OUT/<name>.det.txt it keeps (run.json beside it),
+    said in one line; None for any other det file."""
+    name = det_path.name.removesuffix(".det.txt")
+    tracked = _tracked_frames(det_path.parent, quiet=True) if name != det_path.name else None
+    if not tracked or name not in tracked:
+        return None
+    first, last = tracked[name]
+    warnings.warn(f"scoring frames {first}-{last}, the frames the run detected (its run.json); --frames "
+                  "scores others", stacklevel=2)
+    return first, last
+
+
 def cmd_eval_det(args):
     if args.json:
         check_writable(args.json, "--json")
     dets, gt = mot.read_detections(args.detections), mot.read_ground_truth(args.gt)
-    scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, *(args.frames or (1, None)),
+    frames = args.frames or _detected_frames(args.detections) or (1, None)
+    scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, *frames,
                                score_threshold=args.score_threshold)
     print(f"{args.detections}: AP50 {scores.ap50:.3f}  AP50:95 {scores.ap50_95:.3f}  "
           f"max recall {scores.max_recall:.3f}  recall@{args.score_threshold:g} {scores.recall:.3f}  "
