@@ -5,7 +5,6 @@ temporaries of a killed process are named so that ``stale_temporaries`` finds th
 get the mode the umask gives (0644 under the usual 022), as ``open`` would.
 """
 
-import errno
 import json
 import os
 import re
@@ -42,22 +41,23 @@ def stale_temporaries(folder: Path) -> list[Path]:
     return [p for p in Path(folder).iterdir() if p.is_file() and _TEMPORARY.match(p.name)]
 
 
-# The machine ran out of room for a write: a full disk, a quota, a file size limit.
-_NO_ROOM = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT}
-
-
 class WriteFailed(OSError):
-    """Writing an output failed part-way, for want of room (a full disk, a quota, a file size
-    limit) or as a writer found it incomplete; nothing of it was kept. Its message
-    (``strerror``) names the file."""
+    """Writing an output failed part-way (a full disk, a quota, a file size limit, the device)
+    or a writer found it incomplete; nothing of it was kept. Its message (``strerror``) names
+    the file."""
 
 
 def write_bytes(path, data):
-    """Atomically replace ``path`` with ``data`` (bytes). Creates parent folders. A write that
-    runs out of room is a ``WriteFailed`` naming the file, its temporary removed."""
+    """Atomically replace ``path`` with ``data`` (bytes). Creates parent folders. A folder that
+    refuses the file is an OSError naming ``path`` (not its temporary); a write that fails
+    part-way (no room: a full disk, a quota, a file size limit; or the device) a ``WriteFailed``
+    naming it, its temporary removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = temporary(path)
+    try:
+        fd, tmp = temporary(path)
+    except OSError as err:
+        raise OSError(err.errno, err.strerror, str(path)) from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -66,9 +66,7 @@ def write_bytes(path, data):
         os.replace(tmp, path)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
-        if err.errno in _NO_ROOM:
-            raise WriteFailed(err.errno, f"{path}: not written: {os.strerror(err.errno)}") from None
-        raise
+        raise WriteFailed(err.errno, f"{path}: not written: {err.strerror or err}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
