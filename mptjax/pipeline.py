@@ -34,6 +34,7 @@ class Timing:
     tracker_s: float = 0.0   # time inside Tracker.step
     appearance_s: float = 0.0  # re-ID features and cues from the frames, before tracking
     camera_motion: dict = field(default_factory=dict)   # {sequence: CameraMotion.record()} of those moving
+    linking_s: float = 0.0   # offline tracklet linking, after tracking
     interrupted: bool = False  # Ctrl-C stopped the run after ``steps`` steps
 
     @property
@@ -46,7 +47,7 @@ class Timing:
         return Timing(self.frames + other.frames, self.steps + other.steps,
                       self.tracker_s + other.tracker_s, self.appearance_s + other.appearance_s,
                       camera_motion={**self.camera_motion, **other.camera_motion},
-                      interrupted=self.interrupted or other.interrupted)
+                      linking_s=self.linking_s + other.linking_s, interrupted=self.interrupted or other.interrupted)
 
 
 def _collect(acc, outputs, sequences):
@@ -201,8 +202,10 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     merged = {seq.name: row_ops.fill_between_steps(np.concatenate(r) if r else row_ops.empty(),
                                                    seq.frame_step)
               for seq, r in zip(sequences, acc)}
+    start = time.perf_counter()
     for seq, c in zip(sequences, configs):   # each with its own linking
         if c.linking.enabled:
             merged[seq.name] = link(merged[seq.name], c.linking,
                                     fragment_appearance(seq, merged[seq.name], cfg.appearance.reid_weights))
+    timing.linking_s = time.perf_counter() - start
     return merged, timing

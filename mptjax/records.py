@@ -92,24 +92,44 @@ def _bytes(path: Path) -> bytes | None:
     return path.read_bytes() if path.is_file() else None
 
 
+PHASES = ("decode", "detect", "camera_motion", "appearance", "track", "link", "write", "video")
+
+
+def phase_seconds(timing: dict) -> dict:
+    """Where a run's time went, by phase, in seconds (a run record's ``timing``): decoding and
+    detecting (with a detector), camera motion from frames (its downscaling is in decode),
+    the appearance pass, tracking, linking, writing the results and the annotated video."""
+    detection = (timing.get("detection") or {}).values()
+    seconds = {"decode": sum(d["decode"] for d in detection), "detect": sum(d["detect"] for d in detection),
+               "camera_motion": sum(m["seconds"] for m in timing.get("camera_motion", {}).values()
+                                    if m["source"] == "frames"),
+               "appearance": timing["appearance_s"], "track": timing["tracker_s"],
+               "link": timing.get("linking_s", 0.0), "write": timing.get("write_s", 0.0),
+               "video": timing.get("video_s", 0.0)}
+    return {name: round(seconds[name], 4) for name in PHASES}
+
+
 def run_summary(record: dict) -> dict:
-    """The short JSON summary of a run: tracks and their lengths, and frames per second of each
+    """The short JSON summary of a run: tracks and their lengths, the frames written (and
+    detected: tracker steps), seconds per phase (``phase_seconds``), frames per second of each
     stage (decode, detect, embed = appearance, associate = tracker) and of the whole run, and
     the camera motion of each moving sequence (its source, frames, identity fallbacks, seconds)."""
     t = record["timing"]
-    frames = t["stream_frames"]
+    frames = t.get("frames_written", t["stream_frames"])
+    seconds = phase_seconds(t)
     detection = t.get("detection") or {}
 
-    def fps(seconds):
-        return frames / seconds if seconds > 0 else None
+    def fps(value):
+        return frames / value if value > 0 else None
 
-    return {"tracks": record["tracks"], "frames": frames, "frames_per_s": {
-        "decode": fps(sum(d["decode"] for d in detection.values())) if detection else None,
-        "detect": fps(sum(d["detect"] for d in detection.values())) if detection else None,
-        "embed": fps(t["appearance_s"]),
-        "associate": fps(t["tracker_s"]),
-        "pipeline": t.get("pipeline_fps", fps(t["wall_s"])),
-    }, "camera_motion": t.get("camera_motion", {})}
+    return {"tracks": record["tracks"], "frames": frames, "frames_detected": t["stream_frames"],
+            "seconds": seconds, "frames_per_s": {
+                "decode": fps(seconds["decode"]) if detection else None,
+                "detect": fps(seconds["detect"]) if detection else None,
+                "embed": fps(t["appearance_s"]),
+                "associate": fps(t["tracker_s"]),
+                "pipeline": t.get("pipeline_fps", fps(t["wall_s"])),
+            }, "camera_motion": t.get("camera_motion", {})}
 
 
 def track_summary(rows: np.ndarray) -> dict:

@@ -185,14 +185,16 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
     start = time.perf_counter()
     face_record = restore_sequences(seqs, results) if spec.faces else None
     wall += time.perf_counter() - start
+    start = time.perf_counter()
     for seq in seqs:
         mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
+    write_s = time.perf_counter() - start
     record = {"spec": spec.to_record(),
               "sequences": {s.name: {"dir": str(Path(d).resolve()), "frames": [s.first_frame, s.last_frame],
                                      "video": str(Path(spec.video).resolve()) if spec.video else None}
                             for s, d in zip(seqs, spec.sources)},
               "output_boxes": cfg.tracker.output_boxes,
-              "timing": _timing_record(timing, wall, seqs, detection_timing)}
+              "timing": {**_timing_record(timing, wall, seqs, detection_timing), "write_s": write_s}}
     if tracked is not None:
         record["timing"]["batch_streams"] = tracked.batch_streams
     record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
@@ -214,8 +216,9 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
 
 
 def _timing_record(timing: Timing, wall: float, seqs, detection_timing) -> dict:
-    out = {"stream_frames": timing.frames, "tracker_s": timing.tracker_s, "tracker_fps": timing.fps,
-           "appearance_s": timing.appearance_s, "wall_s": wall, "camera_motion": timing.camera_motion}
+    out = {"stream_frames": timing.frames, "frames_written": sum(s.num_frames for s in seqs),
+           "tracker_s": timing.tracker_s, "tracker_fps": timing.fps, "appearance_s": timing.appearance_s,
+           "linking_s": timing.linking_s, "wall_s": wall, "camera_motion": timing.camera_motion}
     if detection_timing is not None:
         out["detection"] = detection_timing
         out["pipeline_fps"] = sum(s.num_frames for s in seqs) / (

@@ -240,7 +240,7 @@ def test_detector_interface_maps_boxes_to_frame_pixels_and_filters_classes(tmp_p
 
 
 def test_missing_or_damaged_weights_are_named(tmp_path):
-    with pytest.raises(WeightsError, match="nope.msgpack: no such weights file"):
+    with pytest.raises(WeightsError, match="--weights .*nope.msgpack: no such file"):
         load_detector("faster_rcnn", weights=tmp_path / "nope.msgpack")
     (tmp_path / "bad.msgpack").write_bytes(b"\x00garbage")
     with pytest.raises(WeightsError, match="bad.msgpack: not a detector weights file"):

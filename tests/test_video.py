@@ -42,6 +42,11 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     summary = json.loads((out / "summary.json").read_text())
     assert summary["tracks"] == record["tracks"]
     assert all(summary["frames_per_s"][k] > 0 for k in ("decode", "detect", "associate", "pipeline"))
+    assert (summary["frames"], summary["frames_detected"]) == (12, 4)          # written, detected
+    seconds = summary["seconds"]
+    assert list(seconds) == ["decode", "detect", "camera_motion", "appearance", "track", "link", "write", "video"]
+    assert min(seconds[k] for k in ("decode", "detect", "camera_motion", "appearance", "track")) > 0
+    assert summary["camera_motion"]["PETS09-S2L1"]["frames"] == 12             # every decoded frame
 
 
 def _write_images(folder, sizes):

@@ -1,6 +1,7 @@
 """`mptjax track` (one batch of streams, here) and `mptjax batch` (in groups, or on Ray)."""
 
 import sys
+import time
 from pathlib import Path
 
 from mptjax import config, runs
@@ -8,9 +9,10 @@ from mptjax.cli import args as common
 from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
 from mptjax.io import interrupt
-from mptjax.io.atomic import check_writable
+from mptjax.io.atomic import check_writable, write_json
 from mptjax.io.frames import open_source
 from mptjax.io.sequence import SequenceError
+from mptjax.records import phase_seconds, run_summary
 from mptjax.runtime import use_one_cpu_core
 from mptjax.target import TargetError, parse_target
 
@@ -62,6 +64,7 @@ def cmd_track(args):
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({frames} frames{detected}, "
           f"{t['tracker_fps']:.0f} tracker steps/s with JIT compilation; boxes: "
           f"{record['output_boxes']})", file=sys.stderr)
+    print(_where_the_time_went(phase_seconds(t)), file=sys.stderr)
     if args.target or args.video_out:
         _target_and_video(args, record)
     if "interrupted" in record:
@@ -95,9 +98,19 @@ def _target_and_video(args, record):
     if args.video_out:
         rows = found.rows if args.target else target_mode.result_rows(args.out, name)
         first, last = entry["frames"]
+        start = time.perf_counter()
         count = viz.write_annotated_video(args.video_out, open_source(args.seq_dirs[0], video=args.video),
                                           rows, first, last, progress=None if args.quiet else sys.stderr)
-        print(f"annotated video: {count} frames -> {args.video_out}", file=sys.stderr)
+        record["timing"]["video_s"] = time.perf_counter() - start
+        write_json(args.out / "summary.json", run_summary(record))      # with the video's time
+        print(f"annotated video: {count} frames -> {args.video_out} ({record['timing']['video_s']:.1f} s)",
+              file=sys.stderr)
+
+
+def _where_the_time_went(seconds: dict) -> str:
+    """One line: the phases that took a tenth of a second or more, longest first."""
+    shown = sorted(((v, k) for k, v in seconds.items() if v >= 0.1), reverse=True)
+    return "time: " + (", ".join(f"{k.replace('_', ' ')} {v:.1f} s" for v, k in shown) or "under 0.1 s a phase")
 
 
 def cmd_batch(args):
