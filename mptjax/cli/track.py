@@ -62,7 +62,7 @@ def cmd_track(args):
     frames = sum(last - first + 1 for first, last in (s["frames"] for s in record["sequences"].values()))
     detected = f", {t['stream_frames']} of them detected" if t["stream_frames"] != frames else ""
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({frames} frames{detected}, "
-          f"{t['tracker_fps']:.0f} tracker steps/s with JIT compilation; boxes: "
+          f"tracker {t['tracker_fps']:.0f} detected frames/s with JIT compilation; boxes: "
           f"{record['output_boxes']})", file=sys.stderr)
     print(_where_the_time_went(phase_seconds(t)), file=sys.stderr)
     if args.target or args.video_out:
