@@ -92,7 +92,7 @@ def test_binary_config_and_bad_targets_fail_before_any_work(tmp_path, seq, capsy
     assert "expected X,Y@FRAME" in _error(capsys)
     assert main(["track", str(seq), str(seq), "--video-out", str(tmp_path / "v.avi"),
                  "--out", str(tmp_path / "c")]) == 2
-    assert "take one SEQ_DIR" in _error(capsys)
+    assert "take one SOURCE" in _error(capsys)
     assert not any((tmp_path / name).exists() for name in ("a", "b", "c"))   # nothing was started
 
 
