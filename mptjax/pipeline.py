@@ -78,14 +78,15 @@ def _kept_detections(sequences, features, prefilters):
 def camera_motions(sequences: list[MotSequence], params: CameraMotionParams) -> list[CameraMotion | None]:
     """Each sequence's camera motion as ``params.source`` asks (``CameraMotionParams``): its
     gmc.txt's or the detection pass's (``MotSequence.camera_motion``), estimated here from its
-    frames (``frames``, for det.txt folders with images), or None (a static camera). A source
-    asked for that a sequence lacks is a ``SequenceError`` naming it."""
-    motions = []
+    frames (``frames``, for det.txt folders with images; once per frames and detections, so a
+    sweep's copies of a sequence share it), or None (a static camera). A source asked for that
+    a sequence lacks is a ``SequenceError`` naming it."""
+    estimated, motions = {}, []
     for seq in sequences:
         known = seq.camera_motion
         if params.source == "none" or (params.source == "auto" and known is None):
             motions.append(None)
-        elif params.source in ("auto", known and known.source):
+        elif known is not None and params.source in ("auto", known.source):
             motions.append(known)
         elif params.source == "file":
             raise SequenceError(f"{seq.name}: camera_motion.source is 'file', but the sequence has no gmc.txt")
@@ -93,9 +94,12 @@ def camera_motions(sequences: list[MotSequence], params: CameraMotionParams) -> 
             raise SequenceError(f"{seq.name}: camera_motion.source is 'frames', but the sequence has no "
                                 "frames (img1/ or --video)")
         else:
-            d = seq.detections
-            motions.append(estimate(seq.images.frames(seq.first_frame, seq.last_frame),
-                                    lambda n: d.tlwh[d.frames == n], params, seq.first_frame))
+            key = (seq.images, seq.first_frame, seq.last_frame, id(seq.detections))
+            if key not in estimated:
+                d = seq.detections
+                estimated[key] = estimate(seq.images.frames(seq.first_frame, seq.last_frame),
+                                          lambda n, d=d: d.tlwh[d.frames == n], params, seq.first_frame)
+            motions.append(estimated[key])
     return motions
 
 

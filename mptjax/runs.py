@@ -35,7 +35,7 @@ from mptjax.records import (
     track_summary,
     write_run_record,
 )
-from mptjax.schema import override_value, parse_yaml
+from mptjax.schema import override_value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,12 +216,13 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
 
 
 def _timing_record(timing: Timing, wall: float, seqs, detection_timing) -> dict:
-    out = {"stream_frames": timing.frames, "frames_written": sum(s.num_frames for s in seqs),
+    written = sum(s.num_frames for s in seqs)
+    out = {"stream_frames": timing.frames, "frames_written": written,
            "tracker_s": timing.tracker_s, "tracker_fps": timing.fps, "appearance_s": timing.appearance_s,
            "linking_s": timing.linking_s, "wall_s": wall, "camera_motion": timing.camera_motion}
     if detection_timing is not None:
         out["detection"] = detection_timing
-        out["pipeline_fps"] = sum(s.num_frames for s in seqs) / (
+        out["pipeline_fps"] = written / (
             wall + sum(t["decode"] + t["detect"] for t in detection_timing.values()))
     return out
 
@@ -263,16 +264,15 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     return Rerun(old_metrics, new.get("metrics"), differing_results(run_dir, out_dir, old))
 
 
+# What a run directory's config.yaml lacks, it ran without: a config written before the
+# camera_motion section existed tracked with no camera motion (today's default, auto, would make
+# its rerun differ). A config.yaml with the section sets it, as it does every other key.
+RUN_CONFIG_DEFAULTS = {"camera_motion": {"source": "none"}}
+
+
 def _run_config(path: Path) -> Config:
-    """A run directory's resolved config. One written before the ``camera_motion`` section
-    existed has none, and its run tracked without camera motion: so it reads as source none
-    (not as today's default, which would make its rerun differ)."""
-    try:
-        written = parse_yaml(path.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, ConfigError):
-        written = None                  # config.load says what is wrong with it
-    before = isinstance(written, dict) and "camera_motion" not in written
-    return config.load(path, ["camera_motion.source=none"] if before else ())
+    """A run directory's resolved config (``RUN_CONFIG_DEFAULTS`` under what it says)."""
+    return config.load(path, defaults=RUN_CONFIG_DEFAULTS)
 
 
 def grid(items: list[str]) -> list[list[str]]:

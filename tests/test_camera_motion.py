@@ -271,3 +271,24 @@ def test_asking_for_a_camera_motion_a_sequence_lacks_is_one_line(tmp_path, mot15
                  "--set", "camera_motion.source=frames"]) == 2
     assert "has no frames" in capsys.readouterr().err
 
+
+
+def test_a_sweeps_copies_of_a_sequence_share_one_estimate_from_frames(tmp_path, monkeypatch):
+    import dataclasses
+
+    from mptjax import pipeline
+    from mptjax.io.camera_motion import CameraMotionParams
+
+    rng = np.random.default_rng(4)
+    scene = _textured(rng)
+    for k in range(4):
+        view = cv2.warpAffine(scene, _similarity(0, 1, -50 - 3 * k, -40), (320, 240))
+        cv2.imwrite(str(tmp_path / f"{k + 1:06d}.png"), view)
+    seq = dataclasses.replace(_walker_sequence(1, False), images=open_source(tmp_path), last_frame=4)
+    calls = []
+    real = pipeline.estimate
+    monkeypatch.setattr(pipeline, "estimate", lambda *a, **k: calls.append(1) or real(*a, **k))
+    copies = [dataclasses.replace(seq, name=f"{i}/walker") for i in range(3)]
+    motions = pipeline.camera_motions(copies, CameraMotionParams(source="frames"))
+    assert len(calls) == 1 and motions[0] is motions[1] is motions[2]
+    np.testing.assert_allclose(motions[0].between(1, 4)[:, 2], [-9, 0], atol=0.5)

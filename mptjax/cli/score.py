@@ -17,7 +17,13 @@ from mptjax.io.atomic import check_writable, write_json, write_text
 def cmd_eval(args):
     if args.json:
         check_writable(args.json, "--json")
-    tracked = _tracked_frames(args.results) if args.frames is None else None
+    tracked = None
+    if args.frames is None and (run := _run_frames(args.results)) is not None:
+        tracked, chosen = run
+        if chosen:
+            spans = ", ".join(f"{name} {first}-{last}" for name, (first, last) in tracked.items())
+            warnings.warn(f"scoring the frames the run tracked (its --frames, in run.json): {spans}; "
+                          "--frames scores others", stacklevel=2)
     metrics = score_results_folder(args.results, args.gt, args.seqs, args.frames, args.benchmark, tracked)
     print(format_table(metrics))
     if args.json:
@@ -25,29 +31,25 @@ def cmd_eval(args):
     return 0
 
 
-def _tracked_frames(results: Path, quiet: bool = False) -> dict | None:
+def _run_frames(run_dir: Path) -> tuple[dict, bool] | None:
     """The frames each sequence of a run directory was tracked on ({name: (first, last)}, from
-    its run.json), said in one line where the run had --frames; None for a plain folder."""
+    its run.json) and whether the run chose them (--frames); None for a folder that is no run."""
     try:
-        record = json.loads((results / "run.json").read_text())
+        record = json.loads((run_dir / "run.json").read_text())
         tracked = {name: tuple(s["frames"]) for name, s in record["sequences"].items()}
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    if (record.get("spec") or {}).get("frames") and not quiet:
-        spans = ", ".join(f"{name} {first}-{last}" for name, (first, last) in tracked.items())
-        warnings.warn(f"scoring the frames the run tracked (its --frames, in run.json): {spans}; "
-                      "--frames scores others", stacklevel=2)
-    return tracked
+    return tracked, bool((record.get("spec") or {}).get("frames"))
 
 
 def _detected_frames(det_path: Path) -> tuple[int, int] | None:
     """The frames a run detected, for the OUT/<name>.det.txt it keeps (run.json beside it),
     said in one line; None for any other det file."""
     name = det_path.name.removesuffix(".det.txt")
-    tracked = _tracked_frames(det_path.parent, quiet=True) if name != det_path.name else None
-    if not tracked or name not in tracked:
+    run = _run_frames(det_path.parent) if name != det_path.name else None
+    if run is None or name not in run[0]:
         return None
-    first, last = tracked[name]
+    first, last = run[0][name]
     warnings.warn(f"scoring frames {first}-{last}, the frames the run detected (its run.json); --frames "
                   "scores others", stacklevel=2)
     return first, last

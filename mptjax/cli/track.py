@@ -59,7 +59,7 @@ def cmd_track(args):
     record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr,
                             overwrite=args.overwrite)
     t = record["timing"]
-    frames = sum(last - first + 1 for first, last in (s["frames"] for s in record["sequences"].values()))
+    frames = t["frames_written"]
     detected = f", {t['stream_frames']} of them detected" if t["stream_frames"] != frames else ""
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({frames} frames{detected}, "
           f"tracker {t['tracker_fps']:.0f} detected frames/s with JIT compilation; boxes: "

@@ -29,9 +29,10 @@ IDENTITY = np.eye(2, 3)
 class CameraMotionParams:
     """The config's ``camera_motion`` section."""
 
-    # auto: a sequence's gmc.txt where it has one, else estimated from its frames where it has
-    # frames (videos, image folders), else off; file: gmc.txt (an error where there is none);
-    # frames: estimated from the frames; none: a static camera (not "off", which YAML reads as false).
+    # auto: a sequence folder's gmc.txt where it has one, else estimated from the frames of videos
+    # and image folders (the detection pass), else none; file: gmc.txt (an error where there is
+    # none); frames: estimated from the frames (det.txt folders with images too); none: a static
+    # camera (not "off", which YAML 1.1 read as false).
     source: Literal["auto", "none", "file", "frames"] = "auto"
     width: int = 320               # px: frames are downscaled to this width to estimate
     max_corners: int = 300         # features tracked per frame

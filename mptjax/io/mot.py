@@ -63,15 +63,20 @@ def _field_name(fields, column):
     return fields[column] if column < len(fields) else f"column {column + 1}"
 
 
-def _parse_rows(path, min_columns, fields):
-    """Read a comma-separated numeric table [N, C]; precise errors for bad lines."""
-    path = Path(path)
+def _read_text(path: Path) -> str:
+    """A data file's text (a UTF-8 byte-order mark is not a field); MotFormatError otherwise."""
     try:
-        text = path.read_text(encoding="utf-8-sig")    # a byte-order mark is not a field
+        return path.read_text(encoding="utf-8-sig")
     except OSError as err:
         raise MotFormatError(f"cannot read {path}: {err.strerror}") from None
     except UnicodeDecodeError:
         raise MotFormatError(f"{path}: not a text file") from None
+
+
+def _parse_rows(path, min_columns, fields):
+    """Read a comma-separated numeric table [N, C]; precise errors for bad lines."""
+    path = Path(path)
+    text = _read_text(path)
     lines = [(n, ln) for n, ln in enumerate(text.splitlines(), 1) if ln.strip()]
     if not lines:
         return np.zeros((0, min_columns))
@@ -194,13 +199,7 @@ def read_camera_motion(path, length):
     per frame, numbered 0..length-1 in order, each map finite and invertible; anything else is
     a ``MotFormatError`` naming the file and line."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as err:
-        raise MotFormatError(f"cannot read {path}: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise MotFormatError(f"{path}: not a text file") from None
-    lines = text.splitlines()
+    lines = _read_text(path).splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
     if len(lines) != length:

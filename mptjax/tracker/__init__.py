@@ -264,9 +264,10 @@ class Tracker:
         if warps is None:
             return None
         warps = np.asarray(warps, np.float32)
-        if warps.shape != (self.num_streams, 2, 3) or not np.isfinite(warps).all():
+        finite = bool(np.isfinite(warps).all())
+        if warps.shape != (self.num_streams, 2, 3) or not finite:
             raise ValueError(f"warps must be [{self.num_streams}, 2, 3] finite affine maps, got shape "
-                             f"{warps.shape}" + ("" if np.isfinite(warps).all() else " with non-finite values"))
+                             f"{warps.shape}" + ("" if finite else " with non-finite values"))
         return warps
 
     def _no_correction(self):
