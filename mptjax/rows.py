@@ -5,6 +5,8 @@ tlwh in pixels, float64. ``interpolate`` fills a track's missing frames between 
 (gap filling, tracklet linking, frames between detections).
 """
 
+import bisect
+
 import numpy as np
 
 COLUMNS = ("frame", "id", "x", "y", "w", "h", "score")
@@ -44,6 +46,49 @@ def fill_between_steps(rows, step):
     pairs = np.flatnonzero(same)
     out = np.concatenate([rows, interpolate(rows[pairs], rows[pairs + 1])])
     return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
+class StepFiller:
+    """``fill_between_steps`` for rows that arrive step by step, the steps any number of frames
+    apart (a live source): ``add(frame)`` before each step's rows, with the step's frame; then
+    ``fill(rows)`` returns them with rows added for the frames between a track's rows at two
+    consecutive steps where the track has no row yet (the tracker's gap filling may have
+    written them). A gap's rows must come no later than its later end's, as the tracker's do.
+    What is older than ``horizon`` steps is forgotten (rows that late are never filled)."""
+
+    def __init__(self, horizon: int = 256):
+        self.steps: list[int] = []               # the frames of the steps so far, ascending
+        self.at_steps: dict[int, dict] = {}      # track id -> {step frame: its row there}
+        self.frames: dict[int, set] = {}         # track id -> the frames it has rows for
+        self.horizon = horizon
+
+    def add(self, frame: int) -> None:
+        self.steps.append(int(frame))
+        if len(self.steps) > 2 * self.horizon:   # forget the oldest half
+            self.steps = self.steps[-self.horizon:]
+            oldest = self.steps[0]
+            self.at_steps = {t: {f: r for f, r in rows.items() if f >= oldest} for t, rows in self.at_steps.items()}
+            self.frames = {t: {f for f in fs if f >= oldest} for t, fs in self.frames.items()}
+
+    def fill(self, rows):
+        if not len(rows):
+            return rows
+        rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
+        before, after = [], []
+        for row in rows:
+            tid, frame = int(row[1]), int(row[0])
+            at_steps, frames = self.at_steps.setdefault(tid, {}), self.frames.setdefault(tid, set())
+            k = bisect.bisect_left(self.steps, frame)
+            if k < len(self.steps) and self.steps[k] == frame:
+                previous = at_steps.get(self.steps[k - 1]) if k else None
+                if previous is not None and not frames.intersection(range(int(previous[0]) + 1, frame)):
+                    before.append(previous)
+                    after.append(row)
+                    frames.update(range(int(previous[0]) + 1, frame))
+                at_steps[frame] = row
+            frames.add(frame)
+        out = np.concatenate([rows, interpolate(np.array(before), np.array(after))]) if before else rows
+        return out[np.lexsort((out[:, 1], out[:, 0]))]
 
 
 def to_frames(rows, first_frame):

@@ -44,8 +44,8 @@ def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarra
                         timing: dict | None = None, progress: TextIO | None = None) -> np.ndarray:
     """Rows [N, F + C] for detections (frames [N], tlwh [N, 4], wanted [N] bool).
 
-    F = 128 with `variables` (re-ID weights), else 0; C = CUE_DIM with `with_cues`, else 0.
-    Detections per frame are padded to a power of two, so few shapes compile.
+    F = 128 with `variables` (re-ID weights), else 0; C = CUE_DIM with `with_cues`, else 0;
+    each frame's through ``describe_frame``.
     """
     width = (128 if variables is not None else 0) + (cues.CUE_DIM if with_cues else 0)
     out = np.zeros((len(frames), width), np.float32)
@@ -57,21 +57,30 @@ def describe_detections(source: FrameSource, frames: np.ndarray, tlwh: np.ndarra
         if len(rows) == 0:
             continue
         start = time.perf_counter()
-        size = padded_size(len(rows))
-        boxes = np.zeros((size, 4), np.float32)
-        boxes[: len(rows)] = tlwh[rows]
-        boxes[len(rows) :] = (0, 0, 1, 1)
-        crops = extract_crops(image, boxes)
-        parts = []
-        if variables is not None:
-            # the net was trained on uint8 crops: round the same way (data._to_uint8)
-            parts.append(_embed_apply(variables, jnp.clip(crops * 255.0 + 0.5, 0, 255).astype(jnp.uint8)))
-        if with_cues:
-            mask = jnp.arange(size) < len(rows)
-            parts.append(cues.describe(crops, jnp.asarray(boxes), mask))
-        out[rows] = np.asarray(jnp.concatenate(parts, axis=1))[: len(rows)]
+        out[rows] = describe_frame(image, tlwh[rows], variables, with_cues)
         spent += time.perf_counter() - start
     shown.close()
     if timing is not None:
         timing["embed_s"] = timing.get("embed_s", 0.0) + spent
     return out
+
+
+def describe_frame(image: np.ndarray, tlwh: np.ndarray, variables: dict | None, with_cues: bool) -> np.ndarray:
+    """Rows [N, F + C] for one frame's detections: image [H, W, 3] BGR uint8, tlwh [N, 4] px
+    (F, C as ``describe_detections``'). Detections are padded to a power of two, so few
+    shapes compile."""
+    if not len(tlwh):
+        return np.zeros((0, (128 if variables is not None else 0) + (cues.CUE_DIM if with_cues else 0)), np.float32)
+    size = padded_size(len(tlwh))
+    boxes = np.zeros((size, 4), np.float32)
+    boxes[: len(tlwh)] = tlwh
+    boxes[len(tlwh) :] = (0, 0, 1, 1)
+    crops = extract_crops(image, boxes)
+    parts = []
+    if variables is not None:
+        # the net was trained on uint8 crops: round the same way (data._to_uint8)
+        parts.append(_embed_apply(variables, jnp.clip(crops * 255.0 + 0.5, 0, 255).astype(jnp.uint8)))
+    if with_cues:
+        mask = jnp.arange(size) < len(tlwh)
+        parts.append(cues.describe(crops, jnp.asarray(boxes), mask))
+    return np.asarray(jnp.concatenate(parts, axis=1))[: len(tlwh)]

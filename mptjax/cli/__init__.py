@@ -18,8 +18,10 @@ import sys
 import warnings
 
 # FFmpeg's own log lines ("moov atom not found") would come before our one-line errors, which
-# say the same with the file's name: keep FFmpeg quiet (AV_LOG_QUIET) unless the user asks.
+# say the same with the file's name: keep FFmpeg quiet (AV_LOG_QUIET) unless the user asks;
+# and OpenCV's warnings (a live stream's failed reconnects), which our messages say too.
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
 
 from mptjax import __version__
 from mptjax.appearance.describe import AppearanceError

@@ -3,6 +3,7 @@
 import argparse
 from pathlib import Path
 
+from mptjax.io.live import is_live
 from mptjax.io.sequence import SequenceError, parse_frame_range
 
 
@@ -66,13 +67,19 @@ def add_overwrite(p):
                    "folder is refused)")
 
 
+def source(text: str) -> Path | str:
+    """A SOURCE argument: a live source's text as given (a URL is no path), else a Path."""
+    return text if is_live(text) else Path(text)
+
+
 def add_run(p, videos=False):
     """What every command that tracks sequence folders takes (videos: and video files and
     image folders, as `track` does)."""
     if videos:
-        p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SOURCE",
-                       help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt), video files or "
-                       "image folders (people found by --detector, YOLOX by default)")
+        p.add_argument("seq_dirs", nargs="+", type=source, metavar="SOURCE",
+                       help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt), video files, "
+                       "image folders (people found by --detector, YOLOX by default), or one live source: "
+                       "rtsp://..., http(s)://..., /dev/videoN, camera:N")
     else:
         p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
                        help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt)")

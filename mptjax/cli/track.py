@@ -11,6 +11,8 @@ from mptjax.eval import format_table
 from mptjax.io import interrupt
 from mptjax.io.atomic import check_writable, write_json
 from mptjax.io.frames import open_source
+from mptjax.io.live import ConnectionLost, is_live
+from mptjax.io.rundir import claim
 from mptjax.io.sequence import SequenceError
 from mptjax.records import phase_seconds, run_summary
 from mptjax.runtime import use_one_cpu_core
@@ -34,6 +36,8 @@ def _detector_spec(args):
 def cmd_track(args):
     if args.one_core:
         use_one_cpu_core()   # first: before JAX starts its CPU client
+    if any(is_live(s) for s in args.seq_dirs):
+        return _track_live(args)
     if (args.target or args.video_out) and len(args.seq_dirs) != 1:
         raise SequenceError("--target and --video-out take one SOURCE (a sequence folder, video or image folder)")
     if args.target:
@@ -75,6 +79,43 @@ def cmd_track(args):
         print(format_table(record["metrics"]))
     elif args.eval:
         print("no ground truth in these sequences: nothing to score", file=sys.stderr)
+    return 0
+
+
+def _track_live(args):
+    """``mptjax track SOURCE`` on a live source (``mptjax.live.live_run``)."""
+    from mptjax.live import live_run
+
+    if len(args.seq_dirs) != 1:
+        raise SequenceError("a live source is tracked alone: give one SOURCE")
+    unsupported = [flag for flag, given in (("--target", args.target), ("--video-out", args.video_out),
+                                            ("--faces", args.faces), ("--eval", args.eval), ("--frames", args.frames),
+                                            ("--video", args.video), ("--shard", args.shard)) if given]
+    if unsupported:
+        raise SequenceError(f"{', '.join(unsupported)}: not for a live source ({args.seq_dirs[0]}); "
+                            "record it to a file and track that")
+    source = args.seq_dirs[0]
+    cfg = config.load(args.config, args.overrides, defaults=None if args.config else
+                      config.video_defaults(args.detect_every))
+    name = args.detector or detector_for_weights(args.weights)
+    options = {"name": name, "tiles": args.tiles, "weights": str(args.weights) if args.weights else None}
+    if args.input_scale != 1.0:
+        options["input_scale"] = args.input_scale
+    print(f"tracking the live source {source} (Ctrl-C to stop)", file=sys.stderr)
+    with claim(args.out, args.overwrite):
+        try:
+            record = live_run(source, cfg, args.out, options, args.detect_every,
+                              progress=None if args.quiet else sys.stderr)
+        except ConnectionLost as err:
+            print(f"mptjax track: error: {err}; the rows so far are in {args.out}/", file=sys.stderr)
+            return 1
+    live = record["live"]
+    print(f"wrote {args.out}/{next(iter(record['sequences']))}.txt: {live['frames_received']} frames received, "
+          f"{live['frames_detected']} detected, lag {live['lag_s']['median']:.2f} s (median)", file=sys.stderr)
+    print(_where_the_time_went(phase_seconds(record["timing"])), file=sys.stderr)
+    if "interrupted" in record:
+        print("interrupted: the rows so far are written", file=sys.stderr)
+        return interrupt.exit_status()
     return 0
 
 

@@ -184,10 +184,13 @@ def write_results(path, rows):
     Rows are sorted by frame then id; the three trailing columns are -1.
     """
     rows = np.asarray(rows, dtype=np.float64).reshape(-1, rows.shape[1] if len(rows) else ROW_WIDTH)
-    rows = rows[np.lexsort((rows[:, 1], rows[:, 0]))]
-    lines = [f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},"
-             f"{r[6]:.6g},-1,-1,-1\n" for r in rows]
-    write_text(path, "".join(lines))
+    write_text(path, "".join(result_lines(rows[np.lexsort((rows[:, 1], rows[:, 0]))])))
+
+
+def result_lines(rows) -> list[str]:
+    """Rows [N, >= 7] as MOTChallenge result lines, in the given order (``write_results``' format)."""
+    return [f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},{r[6]:.6g},-1,-1,-1\n"
+            for r in rows]
 
 
 GMC_FIELDS = ("index", "a11", "a12", "tx", "a21", "a22", "ty")

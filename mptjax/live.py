@@ -1,0 +1,255 @@
+"""Tracking a live source (a camera, an RTSP or HTTP stream): frames as they come, rows as
+they become final.
+
+``track_frames`` is the online loop over (frame number, image) pairs with gaps: detect,
+camera motion from the previous detected frame, appearance where the config weighs it, one
+``Tracker.step`` over the real gap, and the rows final now with the frames in between filled
+(``rows.StepFiller``), as the offline pipeline writes them. ``track_source`` runs it on a
+``io.live.LiveSource`` (the newest frame each time the detector is free: frames that arrive
+meanwhile are skipped), and ``live_run`` is ``mptjax track SOURCE``: rows appended to
+OUT/<name>.txt as they come, the run's record written at the end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from mptjax import rows as row_ops
+from mptjax.config import Config
+from mptjax.io import mot
+from mptjax.io.camera_motion import FrameMotion
+from mptjax.io.interrupt import StopOnInterrupt
+from mptjax.io.live import ConnectionLost, LiveSource
+from mptjax.prefilter import prefilter
+from mptjax.tracker import Tracker
+
+Detect = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]   # BGR image -> (tlwh [N, 4], scores [N])
+
+
+@dataclasses.dataclass
+class LiveStats:
+    """What a live run did: frames detected, the first and last of them, seconds per phase, and
+    per frame with rows the lag: seconds from its arrival to its rows being final."""
+
+    detected: int = 0
+    first_frame: int | None = None
+    last_frame: int | None = None
+    seconds: dict = dataclasses.field(default_factory=lambda: dict.fromkeys(
+        ("detect", "camera_motion", "appearance", "track"), 0.0))
+    lags: list = dataclasses.field(default_factory=list)
+    interrupted: bool = False
+    motion: FrameMotion | None = None
+
+    def add(self, phase: str, began: float) -> None:
+        self.seconds[phase] += time.perf_counter() - began
+
+
+def _appearance(cfg: Config) -> tuple[dict | None, bool]:
+    """(re-ID variables or None, whether cues are computed) for the config, from the frames."""
+    from mptjax.appearance import describe
+
+    a = cfg.association
+    if a.weight_appearance > 0 and not cfg.appearance.reid_weights:
+        warnings.warn("association.weight_appearance > 0 with appearance.reid_weights empty asks for "
+                      "features from detection files, which a live source has not: tracking without "
+                      "re-ID features", stacklevel=3)
+    reid = a.weight_appearance > 0 and bool(cfg.appearance.reid_weights)
+    return (describe.reid_variables(cfg.appearance.reid_weights) if reid else None), bool(a.cues.used())
+
+
+def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: Config,
+                 stats: LiveStats | None = None, arrivals: list | None = None,
+                 should_stop: Callable[[], bool] = lambda: False, last_frame: Callable[[], int] | None = None,
+                 ) -> Iterator[tuple[int, np.ndarray]]:
+    """Track (frame number, BGR image) pairs, numbers increasing with any gaps; yields per
+    detected frame (that frame, rows [K, 7] final now: of it and of earlier frames), and at the
+    end (last frame, the rows held back: the last frame's and, unless stopped, the Kalman
+    predictions up to ``last_frame()``, the last frame received).
+
+    stats: filled as it goes (``LiveStats``); arrivals: each frame's arrival time
+    (``time.perf_counter``, index frame - 1), for the lag; should_stop: checked after each
+    frame (stop there, keeping what is final).
+    """
+    from mptjax.appearance.describe import describe_frame
+    from mptjax.core.cues import CUE_DIM
+
+    stats = LiveStats() if stats is None else stats
+    variables, with_cues = _appearance(cfg)
+    feature_dim, cue_dim = (128 if variables is not None else 0), (CUE_DIM if with_cues else 0)
+    tracker = Tracker.from_config(cfg, 1, feature_dim=feature_dim, cue_dim=cue_dim)
+    estimating = cfg.camera_motion.source in ("auto", "frames")
+    stats.motion = FrameMotion(cfg.camera_motion) if estimating else None
+    filler, lagged = row_ops.StepFiller(), set()
+
+    def final(out):
+        rows = filler.fill(row_ops.to_frames(out, stats.first_frame))
+        if arrivals is not None and len(rows):
+            now = time.perf_counter()
+            for f in np.unique(rows[:, 0]).astype(int):
+                if f not in lagged and f <= len(arrivals):
+                    lagged.add(f)
+                    stats.lags.append(now - arrivals[f - 1])
+        return rows
+
+    for number, image in frames:
+        began = time.perf_counter()
+        tlwh, scores = detect(image)
+        stats.add("detect", began)
+        dets = prefilter(np.c_[np.asarray(tlwh, float).reshape(-1, 4), np.asarray(scores, float)],
+                         cfg.detections)[0]
+        began = time.perf_counter()
+        warp = None if stats.motion is None else stats.motion.add(stats.motion.shrink(image), dets[:, :4])
+        stats.add("camera_motion", began)
+        began = time.perf_counter()
+        features = [describe_frame(image, dets[:, :4], variables, with_cues)] if feature_dim + cue_dim else None
+        stats.add("appearance", began)
+        gap = 1 if stats.last_frame is None else number - stats.last_frame
+        stats.first_frame = number if stats.first_frame is None else stats.first_frame
+        began = time.perf_counter()
+        out = tracker.step([dets], features, frames=np.array([gap]), warps=None if warp is None else warp[None])[0]
+        stats.add("track", began)
+        stats.detected, stats.last_frame = stats.detected + 1, number
+        filler.add(number)
+        yield number, final(out)
+        if should_stop():
+            stats.interrupted = True
+            break
+    if stats.last_frame is None:
+        return
+    after = None if stats.interrupted or last_frame is None else np.array([max(last_frame() - stats.last_frame, 0)])
+    began = time.perf_counter()
+    out = tracker.finish(after)[0]
+    stats.add("track", began)
+    yield stats.last_frame, final(out)
+
+
+def newest_frames(source: LiveSource, every: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+    """The source's newest frame each time one is asked for, at least ``every`` frames after
+    the previous one; ends with the stream."""
+    last = 0
+    while (got := source.newest(after=last + every - 1)) is not None:
+        last = got[0]
+        yield got
+
+
+def track_source(source: str | LiveSource, cfg: Config, detect: Detect | None = None, every: int = 1,
+                 stats: LiveStats | None = None, should_stop: Callable[[], bool] = lambda: False,
+                 ) -> Iterator[tuple[int, np.ndarray]]:
+    """Track a live source (``io.live.is_live``: rtsp://, http(s)://, camera:N, /dev/videoN, or
+    an open ``LiveSource``): yields (frame, rows [K, 7] final now) as ``track_frames`` does,
+    until the stream ends. detect: default YOLOX-Nano (``mptjax weights import-yolox``)."""
+    if detect is None:
+        detect = yolox_detect()
+    reader = source if isinstance(source, LiveSource) else LiveSource(source)
+    with reader:
+        yield from track_frames(newest_frames(reader, every), detect, cfg, stats, reader.arrivals,
+                                should_stop, last_frame=lambda: reader.received)
+
+
+def yolox_detect(name: str = "yolox", **options) -> Detect:
+    """A ``Detect`` for one frame at a time from ``detect.load_detector`` (batch 1: no waiting
+    for a batch to fill)."""
+    from mptjax.detect import load_detector
+
+    detector = load_detector(name, batch_size=1, **options)
+    return lambda image: detector([image]).tlwh(0)[:2]
+
+
+def live_run(source: str, cfg: Config, out_dir: Path, detector_options: dict, every: int = 1,
+             progress: TextIO | None = sys.stderr, command: list[str] | None = None) -> dict:
+    """``mptjax track SOURCE`` for a live source, into a claimed ``out_dir``: rows appended to
+    OUT/<name>.txt as they become final (complete lines, flushed after every detected frame),
+    then OUT/run.json, OUT/summary.json and OUT/config.yaml; returns the run record. Ctrl-C or
+    SIGTERM ends it after the current frame (record: "interrupted"); a lost connection
+    (``io.live.ConnectionLost``) too, and is raised once the record is written."""
+    from mptjax.records import run_summary, track_summary, write_run_record
+
+    if cfg.linking.enabled:
+        warnings.warn("linking is offline (it rewrites finished rows): not applied to a live run", stacklevel=2)
+    detect = yolox_detect(**detector_options)
+    reader, stats = LiveSource(source), LiveStats()
+    path = Path(out_dir) / f"{reader.name}.txt"
+    written, shown, began, lost = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
+    with StopOnInterrupt() as stop, open(path, "w") as results:
+        try:
+            for _, rows in track_source(reader, cfg, detect, every, stats, should_stop=lambda: stop.requested):
+                if len(rows):
+                    results.write("".join(mot.result_lines(rows)))
+                    results.flush()
+                    written.append(rows)
+                shown.update()
+        except ConnectionLost as err:    # the rows so far stay; the record says why it ended
+            lost = err
+    shown.close()
+    wall = time.perf_counter() - began
+    rows = np.concatenate(written) if written else row_ops.empty()
+    end = stats.last_frame if stats.interrupted else reader.received
+    covered = 0 if stats.first_frame is None else end - stats.first_frame + 1
+    record = {"spec": {"sources": [source], "live": True, "detector": detector_options, "detect_every": every},
+              "sequences": {reader.name: {"dir": source, "frames": [stats.first_frame or 0, end], "video": None}},
+              "output_boxes": cfg.tracker.output_boxes,
+              "timing": {"stream_frames": stats.detected, "frames_written": covered,
+                         "tracker_s": stats.seconds["track"],
+                         "tracker_fps": stats.detected / max(stats.seconds["track"], 1e-9),
+                         "appearance_s": stats.seconds["appearance"], "linking_s": 0.0, "wall_s": wall,
+                         "camera_motion": {reader.name: stats.motion.result().record()} if stats.motion else {},
+                         "detection": {reader.name: {"decode": 0.0, "detect": stats.seconds["detect"],
+                                                     "frames": stats.detected}},
+                         "pipeline_fps": covered / wall},
+              "tracks": {reader.name: track_summary(rows)},
+              "live": live_record(reader, stats, wall)}
+    if lost is not None:
+        record["connection_lost"] = str(lost)
+    if stats.interrupted:
+        record["interrupted"] = {"after_steps": stats.detected, "detection_stopped": [reader.name]}
+    from mptjax.io.atomic import write_json
+
+    write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record["live"]})
+    write_run_record(out_dir, cfg, command or sys.argv, **record)
+    if lost is not None:
+        raise lost
+    return record
+
+
+def live_record(reader: LiveSource, stats: LiveStats, wall: float) -> dict:
+    """What summary.json says of a live run: frames received, detected and covered by the
+    tracking (from the first detected frame on), rates, the lag of rows (median, 95th
+    percentile, max), reconnects."""
+    lags = np.asarray(stats.lags) if stats.lags else np.zeros(1)
+    return {"frames_received": reader.received, "frames_detected": stats.detected,
+            "frames_skipped": reader.received - stats.detected,
+            "in_fps": round(reader.received / wall, 3), "detected_fps": round(stats.detected / wall, 3),
+            "lag_s": {"median": round(float(np.median(lags)), 3), "p95": round(float(np.percentile(lags, 95)), 3),
+                      "max": round(float(lags.max()), 3)},
+            "reconnects": reader.reconnects}
+
+
+class _LiveProgress:
+    """One line, about once a second: frames in and tracked per second, and the lag."""
+
+    def __init__(self, reader: LiveSource, stats: LiveStats, stream: TextIO | None):
+        self.reader, self.stats, self.stream = reader, stats, stream
+        self.began = self.shown = time.perf_counter()
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+
+    def update(self) -> None:
+        now = time.perf_counter()
+        if self.stream is None or now - self.shown < 1.0:
+            return
+        self.shown, spent = now, now - self.began
+        lag = f", lag {self.stats.lags[-1]:.2f} s" if self.stats.lags else ""
+        line = (f"  live {self.reader.name}: {self.reader.received} frames in ({self.reader.received / spent:.1f}/s), "
+                f"{self.stats.detected} detected ({self.stats.detected / spent:.1f}/s){lag}")
+        print(f"\r{line}\x1b[K" if self.tty else line, end="" if self.tty else "\n", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=self.stream, flush=True)

@@ -1,0 +1,139 @@
+"""Live sources: the online loop equals the offline pipeline on the same detections; an MJPEG
+stream served over HTTP on loopback (as IP cameras serve it) is read newest-first, ends as
+the stream ends, and a lost connection is one error; `mptjax track URL` end to end."""
+
+import dataclasses
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mptjax import config, live
+from mptjax.cli import main
+from mptjax.io import mot
+from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError, is_live, live_name
+from mptjax.io.mjpeg_server import MjpegServer, jpeg_frames
+from mptjax.io.sequence import load_sequence
+from mptjax.pipeline import track_sequences
+from mptjax.rows import StepFiller, fill_between_steps
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _sorted(rows):
+    return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_online_loop_equals_the_offline_pipeline(mot15, every):
+    seq = load_sequence(mot15 / "PETS09-S2L1", (1, 120))
+    cfg = config.load(overrides=["camera_motion.source=none"])
+    d = seq.detections
+    keep = (d.frames - 1) % every == 0
+    sparse = dataclasses.replace(seq, detections=mot.Detections(d.frames[keep], d.tlwh[keep], d.scores[keep], None),
+                                 frame_step=every)
+    offline = track_sequences([sparse], cfg, progress=None)[0][seq.name]
+    frames = ((n, n) for n in range(1, 121, every))       # the "image" is the frame number here
+    online = [rows for _, rows in live.track_frames(frames, lambda n: (d.tlwh[d.frames == n], d.scores[d.frames == n]),
+                                                    cfg, last_frame=lambda: 120)]
+    np.testing.assert_array_equal(_sorted(np.concatenate(online)), _sorted(offline))
+
+
+def test_step_filler_fills_like_fill_between_steps_at_uneven_steps():
+    steps = [1, 2, 5, 9, 10]
+    rows = np.array([[f, 1, 10.0 * f, 0, 5, 5, 0.9] for f in steps] + [[f, 2, f, 1, 5, 5, 0.8] for f in (1, 5, 9)])
+    filler = StepFiller()
+    out = []
+    for f in steps:
+        filler.add(f)
+        out.append(filler.fill(rows[rows[:, 0] == f]))
+    out = _sorted(np.concatenate(out))
+    track1 = out[out[:, 1] == 1]
+    np.testing.assert_array_equal(track1[:, 0], np.arange(1, 11))
+    np.testing.assert_allclose(track1[:, 2], 10.0 * np.arange(1, 11))        # linear in the frame
+    track2 = out[out[:, 1] == 2]                # missed at steps 2 and 10: only 5 -> 9 is consecutive
+    np.testing.assert_array_equal(track2[:, 0], [1, 5, 6, 7, 8, 9])
+    even = np.array([[f, 1, f, 0, 5, 5, 0.9] for f in (1, 4, 7)])
+    filler = StepFiller()
+    for f in (1, 4, 7):
+        filler.add(f)
+    np.testing.assert_array_equal(_sorted(filler.fill(even)), _sorted(fill_between_steps(even, 3)))
+
+
+def test_live_sources_are_told_from_files():
+    assert is_live("rtsp://cam.local:8554/door/main") and is_live("http://127.0.0.1:8765/stream.mjpg")
+    assert is_live("camera:0") and is_live("/dev/video2")
+    assert not is_live("clip.mp4") and not is_live("../shared/data/mot15/PETS09-S2L1") and not is_live("camera:x")
+    assert live_name("rtsp://cam.local:8554/door/main") == "main"
+    assert live_name("http://127.0.0.1:8765/stream.mjpg") == "stream"
+    assert live_name("camera:0") == "camera0" and live_name("/dev/video2") == "video2"
+
+
+@pytest.fixture(scope="module")
+def jpegs(pets_video):
+    return jpeg_frames(pets_video, 40, quality=70)
+
+
+def test_a_slow_reader_gets_the_newest_frame_and_the_end(jpegs):
+    with MjpegServer(jpegs, fps=40) as server, LiveSource(server.url, retry_wait=0.1) as source:
+        taken = []
+        while (got := source.newest(after=taken[-1] if taken else 0, timeout=10)) is not None:
+            taken.append(got[0])
+            assert got[1].shape == (576, 768, 3)
+            time.sleep(0.1)                     # 4 frames arrive meanwhile: skipped, not queued
+        assert source.received == len(jpegs)   # every frame arrived and was counted
+    assert taken == sorted(set(taken)) and taken[-1] == len(jpegs)
+    assert len(taken) < len(jpegs) / 2         # the reader skipped to the newest
+
+
+def test_a_lost_connection_is_one_error_naming_the_source(jpegs):
+    with MjpegServer(jpegs, fps=40, stop_after=10) as server:
+        url = server.url
+        with LiveSource(url, retries=2, retry_wait=0.1) as source:
+            last = 0
+            with pytest.raises(ConnectionLost, match=re.escape(url) + r": the connection was lost after frame 10 "
+                               r"and 2 reconnects \(0.1 s apart\) failed"):
+                while (got := source.newest(after=last, timeout=10)) is not None:
+                    last = got[0]
+
+
+def test_a_source_that_never_opens_is_a_one_line_error():
+    with pytest.raises(LiveSourceError, match=r"http://127.0.0.1:9/none.mjpg: cannot open the stream \(2 tries"):
+        LiveSource("http://127.0.0.1:9/none.mjpg", retries=1, retry_wait=0.05)
+
+
+def test_track_a_served_stream_from_the_command_line(yolox_cache, jpegs, tmp_path, capsys):
+    import cv2
+
+    # compiled once in this process first, so that the stream is not over before the first detection
+    live.yolox_detect()(cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))
+    out = tmp_path / "live"
+    with MjpegServer(jpegs[:30], fps=5) as server:
+        assert main(["track", server.url, "--out", str(out), "--quiet"]) == 0
+    rows = mot.read_results(out / "stream.txt")
+    summary = json.loads((out / "summary.json").read_text())
+    record = json.loads((out / "run.json").read_text())
+    assert summary["live"]["frames_received"] == 30 and 3 <= summary["live"]["frames_detected"] <= 30
+    assert record["spec"]["sources"] == [server.url] and "interrupted" not in record
+    first, last = record["sequences"]["stream"]["frames"]
+    assert last == 30 and len(rows) and set(np.unique(rows[:, 0]).astype(int)) <= set(range(first, last + 1))
+    assert summary["tracks"]["stream"]["tracks"] >= 3        # PETS's first frames: several people
+    assert "30 frames received" in capsys.readouterr().err
+
+
+def test_live_source_rejects_offline_options(tmp_path, capsys):
+    assert main(["track", "http://127.0.0.1:9/x.mjpg", "--out", str(tmp_path / "o"), "--eval", "--frames", "1-5"]) == 2
+    assert "--eval, --frames: not for a live source" in capsys.readouterr().err
+
+
+def test_readme_live_example_runs(yolox_cache, jpegs):
+    text = README.read_text()
+    section = text[text.index("### From a live source"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    with MjpegServer(jpegs[:20], fps=10) as server:
+        scope = {"URL": server.url}
+        exec(compile(code.replace('"rtsp://camera.local:8554/main"', "URL"), str(README), "exec"), scope)
+    assert scope["frames_with_rows"] >= 1
