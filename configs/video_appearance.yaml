@@ -1,8 +1,8 @@
 # Tracking what our own detector finds, with appearance: configs/video.yaml plus
 # configs/appearance.yaml (re-ID with the shipped weights, the hand-made cues, offline linking).
-# What `mptjax track VIDEO --detect-every N` uses for N > 1 without --config
-# (mptjax.config.VIDEO_APPEARANCE_DEFAULTS; a test keeps them equal): between sparse detections
-# motion alone swaps people in crowds (docs/results.md, "YOLOX detecting every n-th frame").
+# Keeps identities through crossings best when detecting every n-th frame (docs/results.md,
+# "YOLOX detecting every n-th frame"), at the re-ID net's cost: ~20 ms a detection on a 2-core
+# CPU, more than the skipped frames save (`--config configs/video_appearance.yaml`).
 detections:
   min_confidence: 0.7
   low_confidence: 0.2

@@ -21,7 +21,7 @@ from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
 from mptjax.tracker.params import TrackerParams, without_limits
 
-__all__ = ["Config", "ConfigError", "VIDEO_APPEARANCE_DEFAULTS", "VIDEO_DEFAULTS", "dump", "load", "to_dict",
+__all__ = ["Config", "ConfigError", "VIDEO_DEFAULTS", "VIDEO_SPARSE_DEFAULTS", "dump", "load", "to_dict",
            "shared_part", "video_defaults"]
 
 
@@ -77,19 +77,15 @@ def _validate(cfg):
 # them. Chosen on PETS09-S2L1 frames 1-300 with YOLOX-Nano (docs/results.md, "The video defaults").
 VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2}}
 
-# Detecting every n-th frame (n > 1) without --config: the video defaults plus appearance
-# (`configs/appearance.yaml`'s sections; `configs/video_appearance.yaml` holds the same). Between
-# sparse detections motion alone swaps people who cross; re-ID and the cues keep them apart
-# (PETS09-S2L1 1-397, n = 3: HOTA 43.0 without, 62.0 with; docs/results.md).
-_CUES = {"rgb": 0.2, "hsv": 0.2, "cbtf": 0.2, "colour": 0.2, "area": 1.0, "neighbours": 0.5}
-VIDEO_APPEARANCE_DEFAULTS = {
-    **VIDEO_DEFAULTS,
-    "appearance": {"reid_weights": "builtin"},
-    "association": {"weight_appearance": 1.0, "max_appearance_distance": 0.3, "iou_stage_appearance": True,
-                    "cues": {name: {"weight": w, "gate": 0.5 if name == "area" else 0.0}
-                             for name, w in _CUES.items()}},
-    "linking": {"enabled": True},
-}
+# Detecting every n-th frame (n > 1) without --config: the video defaults with one global
+# assignment and a tighter motion gate (`configs/video_sparse.yaml` holds the same). Over n
+# frames the filter's gate grows with its uncertainty; the cascade then lets a track that coasted
+# take a neighbour's detection first, and people who cross swap. Chosen on PETS09-S2L1 frames
+# 1-300, n = 3: HOTA 42.4 (the video defaults) -> 54.6 (plain `track`: 56.0); re-ID and the cues
+# (`configs/video_appearance.yaml`) keep more identities but cost more than the frames skipped
+# save on a CPU (docs/results.md, "Detecting every n-th frame: the default").
+VIDEO_SPARSE_DEFAULTS = {**VIDEO_DEFAULTS, "tracker": {"matching": "global"},
+                         "association": {"gating_threshold": 6.0}}
 
 
 def shared_part(cfg: Config) -> tuple[Config, Switches]:
@@ -105,7 +101,7 @@ def shared_part(cfg: Config) -> tuple[Config, Switches]:
 
 def video_defaults(detect_every: int = 1) -> dict:
     """The changes to the defaults that a run with a detector and no config file starts from."""
-    return VIDEO_DEFAULTS if detect_every == 1 else VIDEO_APPEARANCE_DEFAULTS
+    return VIDEO_DEFAULTS if detect_every == 1 else VIDEO_SPARSE_DEFAULTS
 
 
 def load(path=None, overrides=(), defaults=None) -> Config:

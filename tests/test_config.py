@@ -23,12 +23,18 @@ def test_video_yaml_equals_builtin_video_defaults():
     assert config.load(defaults=config.VIDEO_DEFAULTS) != config.Config()
 
 
-def test_video_appearance_yaml_equals_the_defaults_of_sparse_detection():
-    assert yaml.safe_load((CONFIGS / "video_appearance.yaml").read_text()) == config.VIDEO_APPEARANCE_DEFAULTS
+def test_video_sparse_yaml_equals_the_defaults_of_sparse_detection():
+    assert yaml.safe_load((CONFIGS / "video_sparse.yaml").read_text()) == config.VIDEO_SPARSE_DEFAULTS
     sparse = config.load(defaults=config.video_defaults(3))
-    # the video defaults under configs/appearance.yaml, as measured in docs/results.md
-    assert sparse == config.load(CONFIGS / "appearance.yaml", defaults=config.VIDEO_DEFAULTS)
-    assert config.video_defaults(1) is config.VIDEO_DEFAULTS and sparse.linking.enabled
+    assert sparse == config.load(CONFIGS / "video_sparse.yaml")
+    assert sparse.tracker.matching == "global" and sparse.association.gating_threshold == 6.0
+    assert config.video_defaults(1) is config.VIDEO_DEFAULTS and not sparse.linking.enabled
+
+
+def test_video_appearance_yaml_is_the_video_defaults_under_appearance_yaml():
+    # as measured in docs/results.md
+    assert config.load(CONFIGS / "video_appearance.yaml") == config.load(CONFIGS / "appearance.yaml",
+                                                                         defaults=config.VIDEO_DEFAULTS)
 
 
 TRAINING = {"reid.yaml", "detector.yaml"}     # the trainers' configs, not tracking ones

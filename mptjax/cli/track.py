@@ -193,7 +193,7 @@ def register(sub):
                    "under ~40 px)")
     p.add_argument("--detect-every", type=common.at_least(1), default=1, metavar="N",
                    help="with --detector: detect every N-th frame and track in between (without --config, "
-                   "N > 1 adds appearance: configs/video_appearance.yaml)")
+                   "N > 1 uses configs/video_sparse.yaml: one global assignment, a tighter gate)")
     p.add_argument("--link", action="store_true", help="link fragments offline after tracking "
                    "(= --set linking.enabled=true; see the linking section of the config)")
     p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "

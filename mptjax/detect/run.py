@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import queue
+import threading
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TextIO
 
@@ -15,7 +18,7 @@ import numpy as np
 from mptjax.detect.detector import Detector
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
-from mptjax.io.camera_motion import CameraMotionParams, FrameMotion
+from mptjax.io.camera_motion import IDENTITY, CameraMotionParams, FrameMotion
 from mptjax.io.frames import FrameSource, FrameSourceError, open_source
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
@@ -55,44 +58,105 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
     """Yields (frame number, tlwh [N, 4] px, scores [N]) for frames first, first + every, ...,
     detecting in batches.
 
-    `timing`, if given, accumulates seconds under "decode" and "detect", counts "frames"
-    detected and records the "last_frame" decoded. `motion`, if given, gets every decoded
-    frame, detected or not, in order (``FrameMotion.add``), with the people of the last frame
-    detected at or before it masked out: the camera's motion, with no second decode.
+    The frames are decoded ahead on a thread while the detector runs (frames in between passed
+    over without their pixels), and `motion`, if given, gets each detected frame with its
+    people masked out (``FrameMotion.add``) on a second thread while the next batch is
+    detected: the camera's motion from one detected frame to the next, with no second decode.
+    Both threads only move work off the detector's path: the results are those of doing it in
+    turn. `timing`, if given, accumulates seconds under "decode" (waiting for frames) and
+    "detect", counts "frames" detected and records the "last_frame" decoded.
     """
     timing = {} if timing is None else timing
-    waiting = []                         # (number, downscaled grey frame) for ``motion``
-    people = np.zeros((0, 4))
+    previous = [first - every]                  # the last frame given to ``motion``
 
-    def decoded():
-        for number, image in source.frames(first, last):
+    def decoded():          # on the thread
+        for number, image in source.frames(first, last, every):
+            yield number, image, motion.shrink(image) if motion is not None and image is not None else None
+
+    def to_detect(items):   # here: the frames to detect, counting those passed over
+        for number, image, small in items:
             timing["last_frame"] = number
-            if motion is not None:
-                waiting.append((number, motion.shrink(image)))
-            if (number - first) % every == 0:
-                yield number, image
+            if image is not None:
+                yield number, image, small
 
-    frames = decoded()
-    while True:
-        start = time.perf_counter()
-        chunk = list(itertools.islice(frames, batch_size))
-        decoded_at = time.perf_counter()
-        if not chunk:
-            for _, small in waiting if motion is not None else ():   # frames after the last detected
-                motion.add(small, people)
+    def follow(chunk, detected):
+        for number, _, small in chunk:
+            motion.add(small, detected[number][0], number - previous[0] if previous[0] >= first else 1)
+            previous[0] = number
+
+    with ahead(decoded(), 2 * batch_size * every) as items, ThreadPoolExecutor(1, "camera motion") as worker:
+        frames, following = to_detect(items), None
+        while True:
+            start = time.perf_counter()
+            chunk = list(itertools.islice(frames, batch_size))
+            decoded_at = time.perf_counter()
+            if not chunk:
+                break
+            found = detector([image for _, image, _ in chunk])
+            timing["decode"] = timing.get("decode", 0.0) + decoded_at - start
+            timing["detect"] = timing.get("detect", 0.0) + time.perf_counter() - decoded_at
+            timing["frames"] = timing.get("frames", 0) + len(chunk)
+            detected = {number: found.tlwh(b)[:2] for b, (number, _, _) in enumerate(chunk)}
+            if motion is not None:
+                if following is not None:
+                    following.result()
+                following = worker.submit(follow, chunk, detected)
+            yield from ((number, tlwh, scores) for number, (tlwh, scores) in detected.items())
+        if following is not None:
+            following.result()
+    if motion is not None and timing.get("last_frame", 0) > previous[0] >= first:
+        motion.warps += [IDENTITY] * (timing["last_frame"] - previous[0])   # after the last detected: unknown
+
+
+class ahead:
+    """An iterator's items produced on a thread, up to ``depth`` ahead of the consumer; its
+    errors are raised in the consumer, in order. A context manager (leaving stops the thread)."""
+
+    _END = object()
+
+    def __init__(self, items, depth: int):
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._fill, args=(items,), name="decode ahead", daemon=True)
+
+    def _fill(self, items):
+        try:
+            for item in items:
+                if self._stop.is_set():
+                    return
+                self._put((item, None))
+        except BaseException as error:      # handed to the consumer, raised there
+            self._put((None, error))
             return
-        found = detector([image for _, image in chunk])
-        timing["decode"] = timing.get("decode", 0.0) + decoded_at - start
-        timing["detect"] = timing.get("detect", 0.0) + time.perf_counter() - decoded_at
-        timing["frames"] = timing.get("frames", 0) + len(chunk)
-        detected = {number: found.tlwh(b)[:2] for b, (number, _) in enumerate(chunk)}
-        if motion is not None:
-            for number, small in waiting:
-                people = detected[number][0] if number in detected else people
-                motion.add(small, people)
-            waiting.clear()
-        for number, (tlwh, scores) in detected.items():
-            yield number, tlwh, scores
+        self._put((self._END, None))
+
+    def _put(self, entry):
+        while not self._stop.is_set():
+            try:
+                self._queue.put(entry, timeout=0.1)
+                return
+            except queue.Full:
+                continue
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(timeout=10.0)
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        item, error = self._queue.get()
+        if error is not None:
+            raise error
+        if item is self._END:
+            self._queue.put((self._END, None))    # later calls end too
+            raise StopIteration
+        return item
 
 
 def det_lines(number: int, tlwh: np.ndarray, scores: np.ndarray) -> list[str]:

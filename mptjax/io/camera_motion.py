@@ -71,7 +71,10 @@ class FrameMotion:
     that frames waiting for their detections are kept small); ``add(small, people)`` then takes
     it, in frame order, with the people to mask out (tlwh [N, 4] px at full size, may be empty),
     and appends the 2x3 map from the previous frame's pixels to this frame's to ``warps`` (the
-    identity for the first frame, and for a frame without enough texture, counted)."""
+    identity for the first frame, and for a frame without enough texture, counted). Frames
+    may be left out (detecting every n-th frame): ``frames`` says how many this one is after
+    the previous one, and the map spans them (in the last of their rows; the others identity,
+    so that ``CameraMotion.between`` of two frames added is that map)."""
 
     def __init__(self, params: CameraMotionParams = CameraMotionParams(), first_frame: int = 1):
         self.params = params
@@ -91,12 +94,12 @@ class FrameMotion:
         self.seconds += time.perf_counter() - start
         return grey
 
-    def add(self, small: np.ndarray, people: np.ndarray) -> np.ndarray:
+    def add(self, small: np.ndarray, people: np.ndarray, frames: int = 1) -> np.ndarray:
         start = time.perf_counter()
         current = (small, _mask(small.shape, np.asarray(people, np.float64).reshape(-1, 4) * self.scale))
         warp = IDENTITY if self.previous is None else self._estimate(self.previous, current)
         self.previous = current
-        self.warps.append(warp)
+        self.warps += [IDENTITY] * (frames - 1) + [warp]
         self.seconds += time.perf_counter() - start
         return warp
 

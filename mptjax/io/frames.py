@@ -33,30 +33,38 @@ class FrameSource:
     video: Path | None = None
     images: tuple[Path, ...] = ()
 
-    def frames(self, first: int = 1, last: int | None = None) -> Iterator[tuple[int, np.ndarray]]:
+    def frames(self, first: int = 1, last: int | None = None,
+               every: int = 1) -> Iterator[tuple[int, np.ndarray | None]]:
         """Yields (frame number, BGR image) for frames first..last (1-based, inclusive).
 
-        Every frame must have the first one's size: a different one is an error naming it.
+        every > 1: only frames first, first + every, ... are decoded; the others come as
+        (number, None), passed over without their pixels (a video's are still demuxed and
+        decoded by the codec, not converted). Every frame must have the first one's size: a
+        different one is an error naming it.
         """
         shape = None
-        for number, image in self._decode(first, last):
-            if shape is None:
-                shape = image.shape
-            elif image.shape != shape:
-                where = self.images[number - 1] if self.images else f"{self.video} frame {number}"
-                raise FrameSourceError(f"{where}: size {image.shape[1]}x{image.shape[0]} differs from "
-                                       f"the first frame's {shape[1]}x{shape[0]}")
+        for number, image in self._decode(first, last, every):
+            if image is not None:
+                if shape is None:
+                    shape = image.shape
+                elif image.shape != shape:
+                    where = self.images[number - 1] if self.images else f"{self.video} frame {number}"
+                    raise FrameSourceError(f"{where}: size {image.shape[1]}x{image.shape[0]} differs from "
+                                           f"the first frame's {shape[1]}x{shape[0]}")
             yield number, image
 
-    def _decode(self, first, last):
+    def _decode(self, first, last, every):
         if self.video is not None:
-            yield from _video_frames(self.video, first, last)
+            yield from _video_frames(self.video, first, last, every)
             return
         for number, path in enumerate(self.images, 1):
             if number < first:
                 continue
             if last is not None and number > last:
                 return
+            if (number - first) % every:
+                yield number, None
+                continue
             image = cv2.imread(str(path), cv2.IMREAD_COLOR)
             if image is None:
                 raise FrameSourceError(f"{path}: not a readable image")
@@ -82,14 +90,15 @@ class FrameSource:
         return float(fps) if fps and fps > 0 else default
 
 
-def _video_frames(path: Path, first: int, last: int | None):
+def _video_frames(path: Path, first: int, last: int | None, every: int = 1):
     capture = cv2.VideoCapture(str(path))
     if not capture.isOpened():
         raise FrameSourceError(f"{path}: not a readable video")
     try:
         number, expected = 0, int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         while last is None or number < last:
-            ok, image = capture.read()
+            wanted = number + 1 >= first and (number + 1 - first) % every == 0
+            ok, image = capture.read() if wanted else (capture.grab(), None)
             if not ok:
                 if number == 0:
                     raise FrameSourceError(f"{path}: no frame could be decoded")
