@@ -36,7 +36,7 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert record["spec"]["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
                                   "input_scale": 1.0}
     assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config,
-    assert record["config"]["appearance"]["reid_weights"] == "builtin"  # with appearance at N > 1
+    assert record["config"]["tracker"]["matching"] == "global"         # configs/video_sparse.yaml at N > 1
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
     summary = json.loads((out / "summary.json").read_text())
@@ -45,8 +45,8 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert (summary["frames"], summary["frames_detected"]) == (12, 4)          # written, detected
     seconds = summary["seconds"]
     assert list(seconds) == ["decode", "detect", "camera_motion", "appearance", "track", "link", "write", "video"]
-    assert min(seconds[k] for k in ("decode", "detect", "camera_motion", "appearance", "track")) > 0
-    assert summary["camera_motion"]["PETS09-S2L1"]["frames"] == 12             # every decoded frame
+    assert min(seconds[k] for k in ("decode", "detect", "camera_motion", "track")) > 0 == seconds["appearance"]
+    assert summary["camera_motion"]["PETS09-S2L1"]["frames"] == 12             # a map for every frame
 
 
 def _write_images(folder, sizes):
