@@ -15,7 +15,7 @@ LAYERS = (
     ("config",),
     ("pipeline",),
     ("distributed", "records"),
-    ("runs",),
+    ("runs", "live"),
     ("runtime", "cli"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
