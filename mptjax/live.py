@@ -131,13 +131,13 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
     yield stats.last_frame, final(out)
 
 
-def newest_frames(source: LiveSource, every: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+def newest_frames(source: LiveSource, every: int = 1, after: int = 0) -> Iterator[tuple[int, np.ndarray]]:
     """The source's newest frame each time one is asked for, at least ``every`` frames after
-    the previous one; ends with the stream."""
-    last = 0
-    while (got := source.newest(after=last + every - 1)) is not None:
-        last = got[0]
+    the previous one (the first: after frame ``after``); ends with the stream."""
+    threshold = after
+    while (got := source.newest(after=threshold)) is not None:
         yield got
+        threshold = got[0] + every - 1
 
 
 def track_source(source: str | LiveSource, cfg: Config, detect: Detect | None = None, every: int = 1,
@@ -145,13 +145,30 @@ def track_source(source: str | LiveSource, cfg: Config, detect: Detect | None = 
                  ) -> Iterator[tuple[int, np.ndarray]]:
     """Track a live source (``io.live.is_live``: rtsp://, http(s)://, camera:N, /dev/videoN, or
     an open ``LiveSource``): yields (frame, rows [K, 7] final now) as ``track_frames`` does,
-    until the stream ends. detect: default YOLOX-Nano (``mptjax weights import-yolox``)."""
+    until the stream ends. The first frame warms the programs up (``warm_up``) and is not
+    tracked. detect: default YOLOX-Nano (``mptjax weights import-yolox``)."""
     if detect is None:
         detect = yolox_detect()
     reader = source if isinstance(source, LiveSource) else LiveSource(source)
     with reader:
-        yield from track_frames(newest_frames(reader, every), detect, cfg, stats, reader.arrivals,
+        first = reader.newest()
+        if first is None:
+            return
+        warm_up(detect, cfg, first[1])
+        yield from track_frames(newest_frames(reader, every, after=first[0]), detect, cfg, stats, reader.arrivals,
                                 should_stop, last_frame=lambda: reader.received)
+
+
+def warm_up(detect: Detect, cfg: Config, image: np.ndarray) -> None:
+    """Compile what the loop runs -- the detector on this frame's size, the tracker's steps over
+    one and several frames with and without camera motion -- on a frame that is then dropped,
+    so that the stream's first seconds are not lost to compilation (rows seconds late)."""
+    tlwh, scores = detect(image)
+    dets = prefilter(np.c_[np.asarray(tlwh, float).reshape(-1, 4), np.asarray(scores, float)], cfg.detections)[0]
+    samples = track_frames(((n, image) for n in (1, 2, 4)), lambda _: (dets[:, :4], dets[:, 4]), cfg,
+                           last_frame=lambda: 5)
+    for _ in samples:
+        pass
 
 
 def yolox_detect(name: str = "yolox", **options) -> Detect:

@@ -109,7 +109,8 @@ def test_track_a_served_stream_from_the_command_line(yolox_cache, jpegs, tmp_pat
     import cv2
 
     # compiled once in this process first, so that the stream is not over before the first detection
-    live.yolox_detect()(cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))
+    live.warm_up(live.yolox_detect(), config.load(defaults=config.VIDEO_DEFAULTS),
+                 cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))
     out = tmp_path / "live"
     with MjpegServer(jpegs[:30], fps=5) as server:
         assert main(["track", server.url, "--out", str(out), "--quiet"]) == 0

@@ -23,6 +23,34 @@ def test_fill_between_steps_interpolates_a_track_between_detected_frames():
     assert fill_between_steps(rows, 1) is rows
 
 
+def test_frames_passed_over_come_without_pixels_and_the_rest_unchanged(pets_video, tmp_path):
+    import cv2
+
+    from mptjax.detect.run import ahead
+    from mptjax.io.frames import open_source
+
+    video = open_source(pets_video)
+    every = list(video.frames(2, 9))
+    sparse = list(video.frames(2, 9, every=3))
+    assert [n for n, _ in sparse] == list(range(2, 10))
+    assert [n for n, image in sparse if image is not None] == [2, 5, 8]
+    for (n, image), (_, want) in zip(sparse, every):
+        assert image is None or np.array_equal(image, want)
+    for k in range(1, 5):
+        cv2.imwrite(str(tmp_path / f"{k:06d}.png"), np.full((4, 6, 3), k, np.uint8))
+    images = list(open_source(tmp_path).frames(1, None, every=2))
+    assert [(n, None if im is None else int(im[0, 0, 0])) for n, im in images] == [(1, 1), (2, None), (3, 3), (4, None)]
+
+    def failing():
+        yield 1
+        raise RuntimeError("decoder gone")
+
+    with ahead(failing(), 2) as items:        # made on a thread, raised here, in order
+        assert next(items) == 1
+        with pytest.raises(RuntimeError, match="decoder gone"):
+            next(items)
+
+
 def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video, yolox_cache, capsys):
     out = tmp_path / "run"
     assert main(["track", str(pets_video), "--frames", "1-12", "--detect-every", "3",

@@ -23,6 +23,10 @@ import cv2
 import numpy as np
 
 IDENTITY = np.eye(2, 3)
+# Lucas-Kanade's window, px at the downscaled width. 15 rather than OpenCV's 21: on the panned
+# PETS clip as exact (mean error 0.05 px) at two thirds of the time; with 150 corners instead of
+# 300, the estimate costs ~2/3 as much (docs/performance.md, "Camera motion from frames").
+LK_WINDOW = (15, 15)
 
 
 @dataclass(frozen=True)
@@ -35,7 +39,7 @@ class CameraMotionParams:
     # camera (not "off", which YAML 1.1 read as false).
     source: Literal["auto", "none", "file", "frames"] = "auto"
     width: int = 320               # px: frames are downscaled to this width to estimate
-    max_corners: int = 300         # features tracked per frame
+    max_corners: int = 150         # features tracked per frame
     min_inliers: int = 12          # fewer RANSAC inliers: the identity, counted
     ransac_threshold: float = 1.0  # px at the downscaled width
 
@@ -112,7 +116,7 @@ class FrameMotion:
         corners = cv2.goodFeaturesToTrack(before, p.max_corners, 0.01, 4, mask=mask, blockSize=3)
         fitted = None
         if corners is not None and len(corners) >= p.min_inliers:
-            moved, found, _ = cv2.calcOpticalFlowPyrLK(before, after, corners, None)
+            moved, found, _ = cv2.calcOpticalFlowPyrLK(before, after, corners, None, winSize=LK_WINDOW)
             ok = found.ravel() == 1
             if ok.sum() >= p.min_inliers:
                 fitted, inliers = cv2.estimateAffinePartial2D(corners[ok], moved[ok], method=cv2.RANSAC,
