@@ -25,10 +25,12 @@ import numpy as np
 from mptjax import rows as row_ops
 from mptjax.config import Config
 from mptjax.io import mot
+from mptjax.io.atomic import write_json
 from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource
 from mptjax.prefilter import prefilter
+from mptjax.records import run_summary, track_summary, write_run_record
 from mptjax.tracker import Tracker
 
 Detect = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]   # BGR image -> (tlwh [N, 4], scores [N])
@@ -187,15 +189,12 @@ def live_run(source: str, cfg: Config, out_dir: Path, detector_options: dict, ev
     then OUT/run.json, OUT/summary.json and OUT/config.yaml; returns the run record. Ctrl-C or
     SIGTERM ends it after the current frame (record: "interrupted"); a lost connection
     (``io.live.ConnectionLost``) too, and is raised once the record is written."""
-    from mptjax.records import run_summary, track_summary, write_run_record
-
     if cfg.linking.enabled:
         warnings.warn("linking is offline (it rewrites finished rows): not applied to a live run", stacklevel=2)
     detect = yolox_detect(**detector_options)
     reader, stats = LiveSource(source), LiveStats()
-    path = Path(out_dir) / f"{reader.name}.txt"
     written, shown, began, lost = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
-    with StopOnInterrupt() as stop, open(path, "w") as results:
+    with StopOnInterrupt() as stop, open(Path(out_dir) / f"{reader.name}.txt", "w") as results:
         try:
             for _, rows in track_source(reader, cfg, detect, every, stats, should_stop=lambda: stop.requested):
                 if len(rows):
@@ -206,33 +205,39 @@ def live_run(source: str, cfg: Config, out_dir: Path, detector_options: dict, ev
         except ConnectionLost as err:    # the rows so far stay; the record says why it ended
             lost = err
     shown.close()
-    wall = time.perf_counter() - began
+    record = _run_record(source, cfg, reader, stats, written, time.perf_counter() - began,
+                         {"sources": [source], "live": True, "detector": detector_options, "detect_every": every})
+    if lost is not None:
+        record["connection_lost"] = str(lost)
+    write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record["live"]})
+    write_run_record(out_dir, cfg, command or sys.argv, **record)
+    if lost is not None:
+        raise lost
+    return record
+
+
+def _run_record(source: str, cfg: Config, reader: LiveSource, stats: LiveStats, written: list, wall: float,
+                spec: dict) -> dict:
+    """A live run's record, shaped as an offline run's (``runs.track_run``) plus "live"."""
     rows = np.concatenate(written) if written else row_ops.empty()
     end = stats.last_frame if stats.interrupted else reader.received
     covered = 0 if stats.first_frame is None else end - stats.first_frame + 1
-    record = {"spec": {"sources": [source], "live": True, "detector": detector_options, "detect_every": every},
-              "sequences": {reader.name: {"dir": source, "frames": [stats.first_frame or 0, end], "video": None}},
+    name = reader.name
+    record = {"spec": spec,
+              "sequences": {name: {"dir": source, "frames": [stats.first_frame or 0, end], "video": None}},
               "output_boxes": cfg.tracker.output_boxes,
               "timing": {"stream_frames": stats.detected, "frames_written": covered,
                          "tracker_s": stats.seconds["track"],
                          "tracker_fps": stats.detected / max(stats.seconds["track"], 1e-9),
                          "appearance_s": stats.seconds["appearance"], "linking_s": 0.0, "wall_s": wall,
-                         "camera_motion": {reader.name: stats.motion.result().record()} if stats.motion else {},
-                         "detection": {reader.name: {"decode": 0.0, "detect": stats.seconds["detect"],
-                                                     "frames": stats.detected}},
+                         "camera_motion": {name: stats.motion.result().record()} if stats.motion else {},
+                         "detection": {name: {"decode": 0.0, "detect": stats.seconds["detect"],
+                                              "frames": stats.detected}},
                          "pipeline_fps": covered / wall},
-              "tracks": {reader.name: track_summary(rows)},
+              "tracks": {name: track_summary(rows)},
               "live": live_record(reader, stats, wall)}
-    if lost is not None:
-        record["connection_lost"] = str(lost)
     if stats.interrupted:
-        record["interrupted"] = {"after_steps": stats.detected, "detection_stopped": [reader.name]}
-    from mptjax.io.atomic import write_json
-
-    write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record["live"]})
-    write_run_record(out_dir, cfg, command or sys.argv, **record)
-    if lost is not None:
-        raise lost
+        record["interrupted"] = {"after_steps": stats.detected, "detection_stopped": [name]}
     return record
 
 
