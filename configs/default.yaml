@@ -60,6 +60,6 @@ camera_motion:             # moving cameras: tracks moved by the camera's motion
   source: auto               # auto: gmc.txt where a sequence has one, else estimated from the frames of
                              # videos and image folders, else none; or: file, frames, none
   width: 320                 # px: frames downscaled to this width to estimate the motion
-  max_corners: 300           # corners followed per frame (sparse optical flow + RANSAC similarity)
+  max_corners: 150           # corners followed per frame (sparse optical flow + RANSAC similarity)
   min_inliers: 12            # fewer RANSAC inliers: the identity for that frame (counted in summary.json)
   ransac_threshold: 1.0      # px, at the downscaled width
