@@ -256,6 +256,9 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     into ``out_dir``, and compare: the metrics (RUN/metrics.json) when it has them, the result
     files always."""
     old = read_run(run_dir)
+    if old.get("spec", {}).get("live"):
+        raise SequenceError(f"{run_dir}: a live run ({old['spec']['sources'][0]}) cannot be rerun: its frames "
+                            "were not kept (record the stream to a file and track that)")
     cfg = _run_config(Path(run_dir) / "config.yaml")
     spec = RunSpec.from_record(old)
     old_metrics = read_metrics(run_dir, old)

@@ -21,6 +21,7 @@ from mptjax.pipeline import track_sequences
 from mptjax.rows import StepFiller, fill_between_steps
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+CONFIGS = README.parent / "configs"
 
 
 def _sorted(rows):
@@ -123,6 +124,31 @@ def test_track_a_served_stream_from_the_command_line(yolox_cache, jpegs, tmp_pat
     assert last == 30 and len(rows) and set(np.unique(rows[:, 0]).astype(int)) <= set(range(first, last + 1))
     assert summary["tracks"]["stream"]["tracks"] >= 3        # PETS's first frames: several people
     assert "30 frames received" in capsys.readouterr().err
+
+
+def test_online_loop_with_appearance_from_the_frames(mot15, pets_video):
+    from mptjax.io.frames import open_source
+
+    d = load_sequence(mot15 / "PETS09-S2L1", (1, 9)).detections
+    cfg = config.load(CONFIGS / "video_appearance.yaml", ["tracker.n_init=2"])
+    frames = [(n, image) for n, image in open_source(pets_video).frames(1, 9, every=2) if image is not None]
+    number = {id(image): n for n, image in frames}
+    stats = live.LiveStats()
+    found = live.track_frames(frames, lambda image: (d.tlwh[d.frames == number[id(image)]],
+                                                     d.scores[d.frames == number[id(image)]]),
+                              cfg, stats, last_frame=lambda: 9)
+    rows = np.concatenate([r for _, r in found])
+    assert stats.detected == 5 and stats.seconds["appearance"] > 0      # re-ID and cues ran
+    assert len(rows) and set(rows[:, 0].astype(int)) <= set(range(1, 10))
+
+
+def test_a_live_run_cannot_be_rerun(tmp_path, capsys):
+    run = tmp_path / "live"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"spec": {"sources": ["camera:0"], "live": True}}))
+    (run / "config.yaml").write_text("{}\n")
+    assert main(["rerun", str(run), "--out", str(tmp_path / "again")]) == 2
+    assert "a live run (camera:0) cannot be rerun" in capsys.readouterr().err
 
 
 def test_live_source_rejects_offline_options(tmp_path, capsys):
