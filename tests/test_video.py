@@ -26,7 +26,7 @@ def test_fill_between_steps_interpolates_a_track_between_detected_frames():
 def test_frames_passed_over_come_without_pixels_and_the_rest_unchanged(pets_video, tmp_path):
     import cv2
 
-    from mptjax.detect.run import ahead
+    from mptjax.detect.run import ReadAhead
     from mptjax.io.frames import open_source
 
     video = open_source(pets_video)
@@ -45,7 +45,7 @@ def test_frames_passed_over_come_without_pixels_and_the_rest_unchanged(pets_vide
         yield 1
         raise RuntimeError("decoder gone")
 
-    with ahead(failing(), 2) as items:        # made on a thread, raised here, in order
+    with ReadAhead(failing(), 2) as items:        # made on a thread, raised here, in order
         assert next(items) == 1
         with pytest.raises(RuntimeError, match="decoder gone"):
             next(items)

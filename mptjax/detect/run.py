@@ -84,7 +84,7 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
             motion.add(small, detected[number][0], number - previous[0] if previous[0] >= first else 1)
             previous[0] = number
 
-    with ahead(decoded(), 2 * batch_size * every) as items, ThreadPoolExecutor(1, "camera motion") as worker:
+    with ReadAhead(decoded(), 2 * batch_size * every) as items, ThreadPoolExecutor(1, "camera motion") as worker:
         frames, following = to_detect(items), None
         while True:
             start = time.perf_counter()
@@ -108,7 +108,7 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
         motion.warps += [IDENTITY] * (timing["last_frame"] - previous[0])   # after the last detected: unknown
 
 
-class ahead:
+class ReadAhead:
     """An iterator's items produced on a thread, up to ``depth`` ahead of the consumer; its
     errors are raised in the consumer, in order. A context manager (leaving stops the thread)."""
 

@@ -86,7 +86,7 @@ class FrameMotion:
         self.previous = None          # (grey, mask) of the previous frame, downscaled
         self.scale = 1.0
         self.fallbacks = 0
-        self.seconds = 0.0
+        self.shrink_seconds = self.add_seconds = 0.0   # apart: shrink and add may run on two threads
 
     def shrink(self, image: np.ndarray) -> np.ndarray:
         start = time.perf_counter()
@@ -95,7 +95,7 @@ class FrameMotion:
         if self.scale < 1.0:
             grey = cv2.resize(grey, (round(image.shape[1] * self.scale), round(image.shape[0] * self.scale)),
                               interpolation=cv2.INTER_AREA)
-        self.seconds += time.perf_counter() - start
+        self.shrink_seconds += time.perf_counter() - start
         return grey
 
     def add(self, small: np.ndarray, people: np.ndarray, frames: int = 1) -> np.ndarray:
@@ -104,11 +104,12 @@ class FrameMotion:
         warp = IDENTITY if self.previous is None else self._estimate(self.previous, current)
         self.previous = current
         self.warps += [IDENTITY] * (frames - 1) + [warp]
-        self.seconds += time.perf_counter() - start
+        self.add_seconds += time.perf_counter() - start
         return warp
 
     def result(self) -> CameraMotion:
-        return CameraMotion(np.array(self.warps).reshape(-1, 2, 3), "frames", self.fallbacks, self.seconds)
+        return CameraMotion(np.array(self.warps).reshape(-1, 2, 3), "frames", self.fallbacks,
+                            self.shrink_seconds + self.add_seconds)
 
     def _estimate(self, previous, current):
         (before, mask), (after, _) = previous, current
