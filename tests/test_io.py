@@ -95,3 +95,32 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path, monkeypatch):
 def test_bad_seqinfo(tmp_path, text, message):
     with pytest.raises(MotFormatError, match=message):
         mot.read_seqinfo(write(tmp_path, text, "seqinfo.ini"))
+
+
+def test_one_progress_line_for_the_whole_run():
+    import io
+    import time
+
+    from mptjax.io.progress import TRACKING_S_PER_FRAME, Progress, RunProgress
+
+    stream = io.StringIO()
+    with RunProgress([("detecting", 10), ("tracking", 10)], stream, interval=0) as run:
+        detecting = Progress("detecting clip", 10, stream)
+        time.sleep(0.05)
+        detecting.update(5)
+        left = run.seconds_left()            # 5 frames at detecting's rate, then 10 tracked
+        rate = (time.perf_counter() - detecting.began) / 5
+        assert 5 * rate * 0.8 + 10 * TRACKING_S_PER_FRAME < left < 5 * rate * 1.2 + 10 * TRACKING_S_PER_FRAME
+        detecting.update(10)
+        detecting.close()
+        tracking = Progress("tracking", 10, stream, unit="frame")
+        tracking.update(3)
+        tracking.close()
+    lines = stream.getvalue().splitlines()
+    assert lines[0].startswith("  run: detecting 5/10 frames, ") and lines[0].endswith(" s left")
+    assert lines[-1].startswith("  run: tracking 3/10 frames")
+    assert all(line.startswith("  run: ") for line in lines)     # the loops print no lines of their own
+    alone = io.StringIO()
+    Progress("detecting clip", 10, alone).update(10)
+    assert alone.getvalue().startswith("  detecting clip: frames 10/10")
+    assert RunProgress([("detecting", None)], io.StringIO()).seconds_left() is None   # length unknown

@@ -10,8 +10,9 @@ from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
 from mptjax.io import interrupt
 from mptjax.io.atomic import check_writable, write_json
-from mptjax.io.frames import open_source
+from mptjax.io.frames import frame_count, open_source
 from mptjax.io.live import ConnectionLost, is_live
+from mptjax.io.progress import RunProgress
 from mptjax.io.rundir import claim
 from mptjax.io.sequence import SequenceError
 from mptjax.records import phase_seconds, run_summary
@@ -60,8 +61,9 @@ def cmd_track(args):
                         shard=args.shard, score=args.eval)
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
-    record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr,
-                            overwrite=args.overwrite)
+    with RunProgress(_passes(args, detector, cfg), None if args.quiet else sys.stderr):
+        record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr,
+                                overwrite=args.overwrite)
     t = record["timing"]
     frames = t["frames_written"]
     detected = f", {t['stream_frames']} of them detected" if t["stream_frames"] != frames else ""
@@ -117,6 +119,22 @@ def _track_live(args):
         print("interrupted: the rows so far are written", file=sys.stderr)
         return interrupt.exit_status()
     return 0
+
+
+def _passes(args, detector, cfg) -> list[tuple[str, int | None]]:
+    """The passes over the frames a `track` run makes, with their frames (None: not known
+    before), for its one progress line (``io.progress.RunProgress``)."""
+    from mptjax.appearance.prepass import from_frames
+
+    first, last = args.frames or (1, None)
+    frames = [frame_count(d, first, last, args.video) for d in args.seq_dirs]
+    total = None if None in frames else sum(frames)
+    every = detector.every if detector is not None else 1
+    passes = [("detecting", total)] if detector is not None else []
+    if from_frames(cfg):
+        passes.append(("appearance", total))
+    passes.append(("tracking", None if total is None else sum(-(-f // every) for f in frames)))
+    return passes
 
 
 def _target_and_video(args, record):

@@ -1,9 +1,21 @@
 """Progress lines for long loops: done / total, rate and time left. On a terminal the line is
-rewritten in place; in a log file (not a terminal) a plain line about every tenth of the way."""
+rewritten in place; in a log file (not a terminal) a plain line about every tenth of the way.
+
+``Progress`` is one loop's line; inside a ``RunProgress`` (a whole run of several passes over
+its frames: detecting, appearance, tracking, writing a video) the loops report to it instead,
+and the run shows one line: the pass under way, its frames, and the time left for the run.
+"""
+
+from __future__ import annotations
 
 import sys
 import time
-from typing import TextIO
+from typing import ClassVar, TextIO
+
+# Seconds a frame a pass not yet begun is expected to take, where its own rate is unknown:
+# tracking is ~1-5 ms a frame on a 2-core CPU (docs/performance.md); a pass over the images
+# (appearance, writing a video) is taken to be as slow as detecting was.
+TRACKING_S_PER_FRAME = 0.005
 
 
 class Progress:
@@ -11,6 +23,7 @@ class Progress:
 
     def __init__(self, label: str, total: int | None, stream: TextIO | None = sys.stderr, unit: str = "frames"):
         self.label, self.total, self.stream, self.unit = label, total, stream, unit
+        self.run = RunProgress.active if stream is not None else None
         self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
         self.began = time.perf_counter()
         self._step = max(1, (total or 100) // 10)          # a log file gets a line per tenth
@@ -18,6 +31,9 @@ class Progress:
 
     def update(self, done: int, rate: float | None = None) -> None:
         """done items so far; rate: items per second to show (default: since the start)."""
+        if self.run is not None:
+            self.run.report(self, done)
+            return
         if self.stream is None:
             return
         now = time.perf_counter()
@@ -43,6 +59,78 @@ class Progress:
             print(line, file=self.stream, flush=True)
 
     def close(self) -> None:
+        if self.run is not None:
+            self.run.finished(self)
+            return
         if self._open:
             print(file=self.stream, flush=True)
             self._open = False
+
+
+class RunProgress:
+    """One progress line for a whole run: ``passes`` [(kind, frames)] in order, kinds being the
+    first word of the loops' labels ("detecting", "appearance", "tracking", "writing"); frames
+    None where unknown. While active (a context manager), each ``Progress`` made reports here:
+    the line gives the pass under way with its frames done / total and the run's time left --
+    the rest of each pass at its own rate, or, not begun, at ``TRACKING_S_PER_FRAME`` (tracking)
+    or detecting's rate (the other passes over the images). On a terminal the line is rewritten
+    at most 4 times a second; in a log, a line every ``interval`` seconds (default 10)."""
+
+    active: ClassVar[RunProgress | None] = None
+
+    def __init__(self, passes: list[tuple[str, int | None]], stream: TextIO | None = sys.stderr,
+                 interval: float | None = None):
+        self.passes, self.stream = passes, stream
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self.interval = interval if interval is not None else 0.25 if self.tty else 10.0
+        self.done: dict[str, int] = {}        # frames of finished loops, per kind
+        self.spent: dict[str, float] = {}     # their seconds
+        self._current: dict = {}              # Progress -> (kind, began, done)
+        self._shown_at, self._open = 0.0, False
+
+    def __enter__(self) -> RunProgress:
+        RunProgress.active = self
+        return self
+
+    def __exit__(self, *exc) -> None:
+        RunProgress.active = None
+        if self._open:
+            print(file=self.stream, flush=True)
+
+    def report(self, loop: Progress, done: int) -> None:
+        kind = loop.label.split()[0]
+        self._current[loop] = (kind, loop.began, done)
+        now = time.perf_counter()
+        if self.stream is None or now - self._shown_at < self.interval:
+            return
+        self._shown_at = now
+        total = dict(self.passes).get(kind)
+        left = self.seconds_left()
+        line = (f"  run: {kind} {self.done.get(kind, 0) + done}{f'/{total}' if total else ''} frames"
+                + (f", {left:.0f} s left" if left is not None else ""))
+        if self.tty:
+            print(f"\r{line}\x1b[K", end="", file=self.stream, flush=True)
+            self._open = True
+        else:
+            print(line, file=self.stream, flush=True)
+
+    def finished(self, loop: Progress) -> None:
+        kind, began, done = self._current.pop(loop, (loop.label.split()[0], loop.began, 0))
+        self.done[kind] = self.done.get(kind, 0) + done
+        self.spent[kind] = self.spent.get(kind, 0.0) + time.perf_counter() - began
+
+    def seconds_left(self) -> float | None:
+        """The run's time left, or None while it cannot be told (no rate measured yet, or a
+        pass of unknown length)."""
+        done, spent = dict(self.done), dict(self.spent)
+        for kind, began, count in self._current.values():
+            done[kind] = done.get(kind, 0) + count
+            spent[kind] = spent.get(kind, 0.0) + time.perf_counter() - began
+        rate = {kind: spent[kind] / done[kind] for kind in done if done[kind] > 0}
+        left = 0.0
+        for kind, frames in self.passes:
+            per_frame = rate.get(kind, TRACKING_S_PER_FRAME if kind == "tracking" else rate.get("detecting"))
+            if frames is None or per_frame is None:
+                return None
+            left += max(frames - done.get(kind, 0), 0) * per_frame
+        return left
