@@ -56,10 +56,16 @@ def live_name(source: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in stem)
 
 
+# A network stream that stalls (a server that accepts but sends nothing) counts as a failed read
+# after this long, not a hang; then the reconnects begin.
+NETWORK_TIMEOUT_MS = 5000
+
+
 def _open_capture(source: str) -> cv2.VideoCapture:
     camera = _CAMERA.match(source)
     if camera is None:
-        return cv2.VideoCapture(source, cv2.CAP_FFMPEG)
+        return cv2.VideoCapture(source, cv2.CAP_FFMPEG, [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, NETWORK_TIMEOUT_MS,
+                                                         cv2.CAP_PROP_READ_TIMEOUT_MSEC, NETWORK_TIMEOUT_MS])
     if camera.group(1) is not None:
         return cv2.VideoCapture(int(camera.group(1)))
     return cv2.VideoCapture(source, cv2.CAP_V4L2)
