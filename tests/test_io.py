@@ -104,20 +104,21 @@ def test_one_progress_line_for_the_whole_run():
     from mptjax.io.progress import TRACKING_S_PER_FRAME, Progress, RunProgress
 
     stream = io.StringIO()
-    with RunProgress([("detecting", 10), ("tracking", 10)], stream, interval=0) as run:
-        detecting = Progress("detecting clip", 10, stream)
+    with RunProgress([("detecting", 20), ("tracking", 10)], stream, interval=0) as run:
+        detecting = Progress("detecting clip", 20, stream)
         time.sleep(0.05)
+        detecting.update(1)                  # under a tenth: no line in a log
         detecting.update(5)
-        left = run.seconds_left()            # 5 frames at detecting's rate, then 10 tracked
+        left = run.seconds_left()            # 15 frames at detecting's rate, then 10 tracked
         rate = (time.perf_counter() - detecting.began) / 5
-        assert 5 * rate * 0.8 + 10 * TRACKING_S_PER_FRAME < left < 5 * rate * 1.2 + 10 * TRACKING_S_PER_FRAME
-        detecting.update(10)
+        assert 15 * rate * 0.8 + 10 * TRACKING_S_PER_FRAME < left < 15 * rate * 1.2 + 10 * TRACKING_S_PER_FRAME
+        detecting.update(20)
         detecting.close()
         tracking = Progress("tracking", 10, stream, unit="frame")
         tracking.update(3)
         tracking.close()
     lines = stream.getvalue().splitlines()
-    assert lines[0].startswith("  run: detecting 5/10 frames, ") and lines[0].endswith(" s left")
+    assert lines[0].startswith("  run: detecting 5/20 frames, ") and lines[0].endswith(" s left")
     assert lines[-1].startswith("  run: tracking 3/10 frames")
     assert all(line.startswith("  run: ") for line in lines)     # the loops print no lines of their own
     alone = io.StringIO()

@@ -74,7 +74,8 @@ class RunProgress:
     the line gives the pass under way with its frames done / total and the run's time left --
     the rest of each pass at its own rate, or, not begun, at ``TRACKING_S_PER_FRAME`` (tracking)
     or detecting's rate (the other passes over the images). On a terminal the line is rewritten
-    at most 4 times a second; in a log, a line every ``interval`` seconds (default 10)."""
+    at most 4 times a second; in a log, a line as a pass passes each tenth of its frames, at most
+    one every ``interval`` seconds (default 10)."""
 
     active: ClassVar[RunProgress | None] = None
 
@@ -87,6 +88,7 @@ class RunProgress:
         self.spent: dict[str, float] = {}     # their seconds
         self._current: dict = {}              # Progress -> (kind, began, done)
         self._shown_at, self._open = 0.0, False
+        self._tenths: dict[str, int] = {}     # per pass, the tenths of it shown (a log's lines)
 
     def __enter__(self) -> RunProgress:
         RunProgress.active = self
@@ -101,12 +103,16 @@ class RunProgress:
         kind = loop.label.split()[0]
         self._current[loop] = (kind, loop.began, done)
         now = time.perf_counter()
-        if self.stream is None or now - self._shown_at < self.interval:
+        total = dict(self.passes).get(kind)
+        doing = self.done.get(kind, 0) + done
+        tenth = self.tty or not total or doing * 10 // total > self._tenths.get(kind, 0)
+        if self.stream is None or not tenth or now - self._shown_at < self.interval:
             return
         self._shown_at = now
-        total = dict(self.passes).get(kind)
+        if total:
+            self._tenths[kind] = doing * 10 // total
         left = self.seconds_left()
-        line = (f"  run: {kind} {self.done.get(kind, 0) + done}{f'/{total}' if total else ''} frames"
+        line = (f"  run: {kind} {doing}{f'/{total}' if total else ''} frames"
                 + (f", {left:.0f} s left" if left is not None else ""))
         if self.tty:
             print(f"\r{line}\x1b[K", end="", file=self.stream, flush=True)
