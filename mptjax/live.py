@@ -24,6 +24,7 @@ import numpy as np
 
 from mptjax import rows as row_ops
 from mptjax.config import Config
+from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
 from mptjax.io.atomic import write_json
 from mptjax.io.camera_motion import FrameMotion
@@ -148,9 +149,9 @@ def track_source(source: str | LiveSource, cfg: Config, detect: Detect | None = 
     """Track a live source (``io.live.is_live``: rtsp://, http(s)://, camera:N, /dev/videoN, or
     an open ``LiveSource``): yields (frame, rows [K, 7] final now) as ``track_frames`` does,
     until the stream ends. The first frame warms the programs up (``warm_up``) and is not
-    tracked. detect: default YOLOX-Nano (``mptjax weights import-yolox``)."""
+    tracked. detect: default YOLOX-Nano (``mptjax weights import-yolox``; ``frame_detector``)."""
     if detect is None:
-        detect = yolox_detect()
+        detect = frame_detector(DetectorSpec())
     reader = source if isinstance(source, LiveSource) else LiveSource(source)
     with reader:
         first = reader.newest()
@@ -165,38 +166,38 @@ def warm_up(detect: Detect, cfg: Config, image: np.ndarray) -> None:
     """Compile what the loop runs -- the detector on this frame's size, the tracker's steps over
     one and several frames with and without camera motion -- on a frame that is then dropped,
     so that the stream's first seconds are not lost to compilation (rows seconds late)."""
-    tlwh, scores = detect(image)
-    dets = prefilter(np.c_[np.asarray(tlwh, float).reshape(-1, 4), np.asarray(scores, float)], cfg.detections)[0]
-    samples = track_frames(((n, image) for n in (1, 2, 4)), lambda _: (dets[:, :4], dets[:, 4]), cfg,
-                           last_frame=lambda: 5)
-    for _ in samples:
+    found = detect(image)
+    for _ in track_frames(((n, image) for n in (1, 2, 4)), lambda _: found, cfg, last_frame=lambda: 5):
         pass
 
 
-def yolox_detect(name: str = "yolox", **options) -> Detect:
-    """A ``Detect`` for one frame at a time from ``detect.load_detector`` (batch 1: no waiting
-    for a batch to fill)."""
+def frame_detector(spec: DetectorSpec) -> Detect:
+    """A ``Detect`` for one frame at a time: ``spec``'s detector (``detect.load_detector``) at
+    batch 1, so that no frame waits for a batch to fill."""
     from mptjax.detect import load_detector
 
-    detector = load_detector(name, batch_size=1, **options)
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=1, weights=spec.weights,
+                             input_scale=spec.input_scale)
     return lambda image: detector([image]).tlwh(0)[:2]
 
 
-def live_run(source: str, cfg: Config, out_dir: Path, detector_options: dict, every: int = 1,
+def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
              progress: TextIO | None = sys.stderr, command: list[str] | None = None) -> dict:
     """``mptjax track SOURCE`` for a live source, into a claimed ``out_dir``: rows appended to
     OUT/<name>.txt as they become final (complete lines, flushed after every detected frame),
     then OUT/run.json, OUT/summary.json and OUT/config.yaml; returns the run record. Ctrl-C or
     SIGTERM ends it after the current frame (record: "interrupted"); a lost connection
-    (``io.live.ConnectionLost``) too, and is raised once the record is written."""
+    (``io.live.ConnectionLost``) too, and is raised once the record is written. spec: the
+    detector, and ``every``: the fewest frames between two detected ones."""
     if cfg.linking.enabled:
         warnings.warn("linking is offline (it rewrites finished rows): not applied to a live run", stacklevel=2)
-    detect = yolox_detect(**detector_options)
+    detect = frame_detector(spec)
     reader, stats = LiveSource(source), LiveStats()
     written, shown, began, lost = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
     with StopOnInterrupt() as stop, open(Path(out_dir) / f"{reader.name}.txt", "w") as results:
         try:
-            for _, rows in track_source(reader, cfg, detect, every, stats, should_stop=lambda: stop.requested):
+            for _, rows in track_source(reader, cfg, detect, spec.every, stats,
+                                        should_stop=lambda: stop.requested):
                 if len(rows):
                     results.write("".join(mot.result_lines(rows)))
                     results.flush()
@@ -206,7 +207,7 @@ def live_run(source: str, cfg: Config, out_dir: Path, detector_options: dict, ev
             lost = err
     shown.close()
     record = _run_record(source, cfg, reader, stats, written, time.perf_counter() - began,
-                         {"sources": [source], "live": True, "detector": detector_options, "detect_every": every})
+                         {"sources": [source], "live": True, "detector": dataclasses.asdict(spec)})
     if lost is not None:
         record["connection_lost"] = str(lost)
     write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record["live"]})

@@ -13,6 +13,7 @@ import pytest
 
 from mptjax import config, live
 from mptjax.cli import main
+from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError, is_live, live_name
 from mptjax.io.mjpeg_server import MjpegServer, jpeg_frames
@@ -110,7 +111,7 @@ def test_track_a_served_stream_from_the_command_line(yolox_cache, jpegs, tmp_pat
     import cv2
 
     # compiled once in this process first, so that the stream is not over before the first detection
-    live.warm_up(live.yolox_detect(), config.load(defaults=config.VIDEO_DEFAULTS),
+    live.warm_up(live.frame_detector(DetectorSpec()), config.load(defaults=config.VIDEO_DEFAULTS),
                  cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))
     out = tmp_path / "live"
     with MjpegServer(jpegs[:30], fps=5) as server:

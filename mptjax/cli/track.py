@@ -10,11 +10,11 @@ from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
 from mptjax.io import interrupt
 from mptjax.io.atomic import check_writable, write_json
-from mptjax.io.frames import frame_count, open_source
+from mptjax.io.frames import open_source
 from mptjax.io.live import ConnectionLost, is_live
 from mptjax.io.progress import RunProgress
 from mptjax.io.rundir import claim
-from mptjax.io.sequence import SequenceError
+from mptjax.io.sequence import SequenceError, frame_count
 from mptjax.records import phase_seconds, run_summary
 from mptjax.runtime import use_one_cpu_core
 from mptjax.target import TargetError, parse_target
@@ -99,15 +99,13 @@ def _track_live(args):
     source = args.seq_dirs[0]
     cfg = config.load(args.config, args.overrides, defaults=None if args.config else
                       config.video_defaults(args.detect_every))
-    name = args.detector or detector_for_weights(args.weights)
-    options = {"name": name, "tiles": args.tiles, "weights": str(args.weights) if args.weights else None}
-    if args.input_scale != 1.0:
-        options["input_scale"] = args.input_scale
+    spec = runs.DetectorSpec(args.detector or detector_for_weights(args.weights), args.tiles, args.detect_every,
+                             batch=1, weights=str(args.weights) if args.weights else None,
+                             input_scale=args.input_scale)
     print(f"tracking the live source {source} (Ctrl-C to stop)", file=sys.stderr)
     with claim(args.out, args.overwrite):
         try:
-            record = live_run(source, cfg, args.out, options, args.detect_every,
-                              progress=None if args.quiet else sys.stderr)
+            record = live_run(source, cfg, args.out, spec, progress=None if args.quiet else sys.stderr)
         except ConnectionLost as err:
             print(f"mptjax track: error: {err}; the rows so far are in {args.out}/", file=sys.stderr)
             return 1
@@ -126,8 +124,7 @@ def _passes(args, detector, cfg) -> list[tuple[str, int | None]]:
     before), for its one progress line (``io.progress.RunProgress``)."""
     from mptjax.appearance.prepass import from_frames
 
-    first, last = args.frames or (1, None)
-    frames = [frame_count(d, first, last, args.video) for d in args.seq_dirs]
+    frames = [frame_count(d, args.frames, args.video) for d in args.seq_dirs]
     total = None if None in frames else sum(frames)
     every = detector.every if detector is not None else 1
     passes = [("detecting", total)] if detector is not None else []

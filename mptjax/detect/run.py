@@ -18,7 +18,7 @@ import numpy as np
 from mptjax.detect.detector import Detector
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
-from mptjax.io.camera_motion import IDENTITY, CameraMotionParams, FrameMotion
+from mptjax.io.camera_motion import CameraMotionParams, FrameMotion
 from mptjax.io.frames import FrameSource, FrameSourceError, open_source
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
@@ -105,7 +105,7 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
         if following is not None:
             following.result()
     if motion is not None and timing.get("last_frame", 0) > previous[0] >= first:
-        motion.warps += [IDENTITY] * (timing["last_frame"] - previous[0])   # after the last detected: unknown
+        motion.pass_over(timing["last_frame"] - previous[0])
 
 
 class ReadAhead:

@@ -107,6 +107,11 @@ class FrameMotion:
         self.add_seconds += time.perf_counter() - start
         return warp
 
+    def pass_over(self, frames: int) -> None:
+        """Frames after the last one added whose motion is not estimated (after a sequence's
+        last detected frame): the identity for each."""
+        self.warps += [IDENTITY] * frames
+
     def result(self) -> CameraMotion:
         return CameraMotion(np.array(self.warps).reshape(-1, 2, 3), "frames", self.fallbacks,
                             self.shrink_seconds + self.add_seconds)

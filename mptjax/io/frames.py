@@ -147,16 +147,3 @@ def open_source(source: str | Path, video: str | Path | None = None) -> FrameSou
         raise FrameSourceError(f"{source}: no images ({', '.join(IMAGE_SUFFIXES)}) in the folder")
     return FrameSource(source.name, images=images)
 
-
-def frame_count(source: str | Path, first: int = 1, last: int | None = None, video=None) -> int | None:
-    """How many frames first..last of SOURCE holds (a sequence folder's seqinfo.ini, else the
-    images or the video's container), or None where it cannot be told; never an error (the
-    source's own reading reports those)."""
-    try:
-        ini = Path(source) / "seqinfo.ini"
-        length = read_seqinfo(ini).length if ini.is_file() else open_source(source, video=video).length()
-    except (OSError, ValueError):
-        return None
-    if length is None:
-        return None
-    return max(0, min(last or length, length) - first + 1)

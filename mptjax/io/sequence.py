@@ -57,6 +57,21 @@ def frame_span(frames: tuple[int, int | None] | None, length: int) -> tuple[int,
     return first, length if last is None else min(last, length)
 
 
+def frame_count(source, frames: tuple[int, int | None] | None = None, video=None) -> int | None:
+    """How many frames of SOURCE the range picks (``frame_span`` over its length: a sequence
+    folder's seqinfo.ini, else the images or the video's container), or None where that cannot
+    be told; never an error (reading the source reports those)."""
+    try:
+        ini = Path(source) / "seqinfo.ini"
+        length = mot.read_seqinfo(ini).length if ini.is_file() else open_source(source, video=video).length()
+    except (OSError, ValueError):
+        return None
+    if length is None:
+        return None
+    first, last = frame_span(frames, length)
+    return max(0, last - first + 1)
+
+
 def _warn_if_larger_than_the_frame(path, dets: mot.Detections, info: mot.SeqInfo) -> None:
     """One line for detections more than twice the frame's width or height (seqinfo.ini's
     imWidth / imHeight): valid input, but probably not what was meant; they are kept."""
