@@ -9,9 +9,6 @@ import jax.numpy as jnp
 from flax import struct
 from jax import Array
 
-# Slot status, kept by the host (``tracker.Lifecycle``) and handed to the device each frame.
-FREE, TENTATIVE, CONFIRMED = 0, 1, 2
-
 
 @struct.dataclass
 class TrackState:

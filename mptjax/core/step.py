@@ -1,12 +1,10 @@
-"""The two jitted halves of a tracker step, around the host's assignment.
+"""The two jitted halves of a tracker step, around the assignment.
 
 ``predict_and_cost``: Kalman-predict every live track and build the gated cost matrices.
 ``correct``: Kalman-update matched tracks, start new tracks, append features to galleries.
-``frame_costs``: ``predict_and_cost`` for the tracks of a frame's slot status.
-``advance``: the previous frame's ``correct`` and this frame's ``frame_costs`` in one call,
-on the few arrays the tracker hands over (its one device call per frame).
+(``tracker.frame.advance`` fuses the two into the tracker's one device call a frame.)
 
-Between the two the host turns cost matrices into pairs (``mptjax.assign``). All take padded
+Between the two the tracker turns cost matrices into pairs (``mptjax.assign``). All take padded
 arrays with a leading stream axis S, track slots T and detection slots D, and the association
 in two parts: its ``Switches`` (static: which gates, cues and terms are computed) and its
 numbers (traced: one value per stream, so the streams of a batch may each have their own
@@ -24,7 +22,6 @@ from jax import Array
 from jax.typing import ArrayLike
 
 from mptjax.core import costs, cues
-from mptjax.core import state as track_state
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
 from mptjax.core.motion import CONSTANT_VELOCITY
@@ -264,52 +261,6 @@ def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLik
     """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
     state = correct(state, matched_det, new_det, det_tlwh, features, values, switches)
     return state, xyah_to_tlwh(state.mean[..., :4])
-
-
-@partial(jax.jit, static_argnames="switches")
-def advance(state: TrackState, assignment: ArrayLike, prev_det_tlwh: ArrayLike, prev_features: ArrayLike | None,
-            status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike, features: ArrayLike | None,
-            values: AssociationParams, switches: Switches,
-            frames: ArrayLike | None = None, warps: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
-    """``correct`` for the previous frame fused with ``frame_costs`` for this one.
-
-    One device call per frame instead of two, on few arrays (each host array handed to a
-    jitted call costs a conversion): the same results as calling them in turn.
-    assignment [S, T, 2] int: the previous frame's (matched, new) detection per slot (-1: none);
-    prev_det_tlwh, det_tlwh [S, D, 4] px: the previous and this frame's padded detections;
-    prev_features, features [S, D, F + C], or None without features; values, switches, frames,
-    warps: as ``predict_and_cost``'s.
-    Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]).
-    """
-    state, boxes = correct_and_box(state, assignment[..., 0], assignment[..., 1],
-                                   prev_det_tlwh, prev_features, values, switches)
-    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, values, switches, frames, warps)
-    return state, boxes, costs
-
-
-@partial(jax.jit, static_argnames="switches")
-def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
-                features: ArrayLike | None, values: AssociationParams, switches: Switches,
-                frames: ArrayLike | None = None, warps: ArrayLike | None = None) -> tuple[TrackState, Array]:
-    """``predict_and_cost`` for a frame, given the slots' status [S, T] (``state.FREE`` /
-    ``TENTATIVE`` / ``CONFIRMED``) and num_dets [S] real detections (the rest is padding);
-    frames [S] int: frames since each stream's last step (None: 1 each); warps [S, 2, 3]:
-    the camera's motion since then (None: static).
-    Returns (predicted state, costs [2, S, T, D]: the cascade cost, over confirmed tracks
-    (all tracks, frames given), and the IoU-stage cost over all).
-    """
-    det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
-    confirmed = status == track_state.CONFIRMED
-    # The cascade is for confirmed tracks; detecting every n-th frame (frames given), tentative
-    # ones join it, gated by the Mahalanobis distance alone: a new track has no velocity yet,
-    # and n frames on its person has often left any IoU gate (a walker moves about a box width
-    # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
-    state, cascade, iou_stage = predict_and_cost(state, status != track_state.FREE, det_tlwh,
-                                                 det_mask, features, values, switches, frames,
-                                                 None if frames is None else confirmed, warps)
-    in_cascade = confirmed if frames is None else status != track_state.FREE
-    cascade = costs.gate(cascade, in_cascade[..., None])
-    return state, jnp.stack([cascade, iou_stage])
 
 
 @jax.jit

@@ -1,18 +1,20 @@
 """The tracker: one jitted device call per frame around a thin, vectorised host step.
 
-``Tracker`` runs S >= 1 streams in lock step. Per frame:
+``Tracker`` runs S >= 1 streams in lock step. Per frame (``frame.step``, the one sequence both
+loops run):
 
-1. device (``core.step.advance``): Kalman-correct the previous frame's matches and start its
+1. device (``frame.advance``): Kalman-correct the previous frame's matches and start its
    new tracks (nothing on the first frame), then predict every track and build the gated
    cascade (confirmed tracks only) and IoU-stage cost matrices [S, T, D] for this frame;
-2. host: the matching stages (``matching``, over ``assign``), the life cycle
-   (``lifecycle``) and the output rows (``output``), on NumPy arrays [S, T].
+2. host: the matching stages (``matching``, over ``assign``) and the life cycle
+   (``lifecycle``) on NumPy arrays [S, T]; then the rows (``output.RowWriter``).
 
 The correction of frame t runs inside frame t+1's call; ``finish()`` (or ``flush()``) runs
 the last one. The host never does filter arithmetic and keeps no Python object per track.
 """
 
 from collections.abc import Sequence
+from functools import partial
 from typing import TYPE_CHECKING
 
 import jax
@@ -20,12 +22,12 @@ import numpy as np
 
 from mptjax.core import state as track_state
 from mptjax.core import step
-from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
 from mptjax.core.step import AssociationParams
-from mptjax.rows import empty
-from mptjax.tracker import inputs, output
-from mptjax.tracker.lifecycle import Lifecycle
-from mptjax.tracker.matching import match
+from mptjax.tracker import frame as one_frame
+from mptjax.tracker import inputs, lifecycle
+from mptjax.tracker.frame import Carry, Deferred, FrameInputs
+from mptjax.tracker.matching import MatchPolicy
+from mptjax.tracker.output import Coasting, RowWriter, joined
 from mptjax.tracker.params import TrackerParams, shared
 
 __all__ = ["Tracker", "TrackerParams"]
@@ -83,22 +85,21 @@ class Tracker:
         self.params, self.high_confidence = shared(per_stream), high_confidence
         # The association's numbers live on the device, one array [S, P]; its switches are static.
         self.switches = step.shared_switches(associations)
-        self._advance = step.bind(step.advance, self.switches)
+        self._advance = step.bind(one_frame.advance, self.switches)
         self._correct_and_box = step.bind(step.correct_and_box, self.switches)
         self.num_streams, self.feature_dim, self.cue_dim = num_streams, feature_dim, cue_dim
         self.sharding = _stream_sharding(devices, num_streams)
         self.values = self._place(jax.device_put(step.stream_values(associations)))
-        self.byte_gate = np.array([a.byte_max_iou_distance for a in associations], np.float32)   # [S], host side
+        self.policy = MatchPolicy(self.params.matching == "cascade",     # BYTE's gate [S], host side
+                                  np.array([a.byte_max_iou_distance for a in associations], np.float32))
+        self.limits = lifecycle.Limits.of(per_stream)
         budget = self.params.budget if feature_dim else 0
-        self.state = self._place(track_state.empty_state(num_streams, capacity, budget,
-                                                         feature_dim, cue_dim))
-        self.life = Lifecycle.empty(capacity, per_stream)
-        self.frame = np.zeros(num_streams, np.int64)
-        # The last frame's correction, fused into the next frame's device call, and (with
-        # filtered output boxes) the output plan that waits for its corrected boxes.
-        self._deferred = None
-        self._unwritten = None
-        self._corrected_boxes = None
+        # deferred: the last frame's correction, fused into the next frame's device call (None:
+        # nothing to correct); the writer holds the rows that wait for it (filtered boxes).
+        self.carry = Carry(self._place(track_state.empty_state(num_streams, capacity, budget,
+                                                                     feature_dim, cue_dim)),
+                                 lifecycle.empty(num_streams, capacity), None)
+        self.writer = RowWriter(self.params, per_stream, capacity)
 
     @classmethod
     def from_config(cls, cfg: "Config", num_streams: int = 1, stream_configs: Sequence["Config"] | None = None,
@@ -119,7 +120,23 @@ class Tracker:
 
     @property
     def capacity(self) -> int:
-        return self.life.capacity
+        return self.carry.slots.capacity
+
+    @property
+    def state(self) -> track_state.TrackState:
+        """The device state (its last correction possibly still deferred: ``flush``)."""
+        return self.carry.state
+
+    @property
+    def frame(self) -> np.ndarray:
+        """[S] each stream's frame number (0 before its first step)."""
+        return self.writer.frame
+
+    def resume(self, carry: Carry) -> None:
+        """Continue from ``carry``, a frame's result computed elsewhere (the device loop's)."""
+        self.carry = Carry(self._place(carry.state), lifecycle.Slots(
+            np.asarray(carry.slots.status, np.int32), *(np.asarray(a, np.int64) for a in carry.slots[1:])),
+            carry.deferred)
 
     def _place(self, state):
         """Put the state's leaves on the stream sharding (no-op when unsharded)."""
@@ -129,12 +146,17 @@ class Tracker:
 
     def flush(self) -> track_state.TrackState:
         """Run the last frame's deferred correction now; returns the device ``TrackState``."""
-        if self._deferred is not None:
-            assignment, det_tlwh, features = self._deferred
-            self.state, self._corrected_boxes = self._correct_and_box(
-                self.state, assignment[..., 0], assignment[..., 1], det_tlwh, features, values=self.values)
-            self._deferred = None
-        return self.state
+        return self._flushed()[0]
+
+    def _flushed(self):
+        """The deferred correction run; -> (state, the corrected boxes [S, T, 4], or None)."""
+        state, deferred = self.carry.state, self.carry.deferred
+        if deferred is None:
+            return state, None
+        state, boxes = self._correct_and_box(state, deferred.assignment[..., 0], deferred.assignment[..., 1],
+                                             deferred.det_tlwh, deferred.features, values=self.values)
+        self.carry = self.carry._replace(state=state, deferred=None)
+        return state, boxes
 
     def step(self, detections: list, features: list | None = None, active: np.ndarray | None = None,
              frames: np.ndarray | None = None, warps: np.ndarray | None = None) -> list:
@@ -157,55 +179,20 @@ class Tracker:
         returned by the next step (or by ``finish``), once its correction has run.
         """
         stacked, packed = self.pack_inputs(detections, features)
-        elapsed, warps = self._elapsed(frames), self.checked_warps(warps)
-        life = self.life
-        status, live_counts = life.status, stacked.counts
-        if active is None:
-            active = slice(None)                                # every stream
-        else:
-            active = np.asarray(active, bool)
-            status = np.where(active[:, None], status, FREE)
-            live_counts = np.where(active, live_counts, 0)
-        tentative, confirmed = status == TENTATIVE, status == CONFIRMED
-
-        self.state, self._corrected_boxes, costs = self._advance(
-            self.state, *(self._deferred or self._no_correction()), status, packed.det_tlwh,
-            live_counts, packed.features, values=self.values, frames=elapsed, warps=warps)
-        outputs = self._write_previous()
-        if elapsed is not None and self.params.between_detections == "predict":
-            skipped = np.where(active, elapsed - 1, 0) if isinstance(active, np.ndarray) else elapsed - 1
-            outputs = _joined(outputs or self._no_rows(), self._coast(skipped, 1 - elapsed))
-        if elapsed is None:
-            self.frame[active] += 1
-            life.time_since_update += tentative | confirmed
-        else:
-            self.frame[active] += elapsed[active]
-            life.time_since_update += (tentative | confirmed) * elapsed[:, None]
-        cascade, iou_stage = np.asarray(costs)
-        det_mask = np.arange(packed.det_tlwh.shape[1]) < live_counts[:, None]
-        matched_det, unmatched = match(cascade, iou_stage, tentative, confirmed, det_mask,
-                                       life.time_since_update, self.params.matching == "cascade",
-                                       packed.low, self.byte_gate, elapsed)
-        # Frames missed before this match (for gap filling), read before the counter resets.
-        gaps = np.where(matched_det >= 0, life.time_since_update - 1, 0)
-        confirmed_now = life.update(matched_det, tentative, confirmed)
-        new_det = life.start(unmatched)
-        if self.capacity > matched_det.shape[1]:     # start() needed more slots
-            pad = ((0, 0), (0, self.capacity - matched_det.shape[1]))
-            matched_det = np.pad(matched_det, pad, constant_values=-1)
-            gaps, confirmed_now = np.pad(gaps, pad), np.pad(confirmed_now, pad)
-            self.state = self._place(track_state.grow(self.state, self.capacity))
-        # The correction runs fused into the next frame's device call: one call per frame.
-        assignment = np.empty((*matched_det.shape, 2), np.int32)
-        assignment[..., 0], assignment[..., 1] = matched_det, new_det
-        self._deferred = (assignment, packed.det_tlwh, packed.features)
-        planned = output.plan(life, self.frame, np.maximum(matched_det, new_det), gaps, confirmed_now,
-                              stacked.rows, stacked.first_row)     # a slot has at most one of them
-        if self.params.output_boxes == "filtered":
-            self._unwritten = planned     # boxes replaced once the correction has run
-            return outputs or self._no_rows()
-        written = output.write(planned, life, self.params, self.num_streams)
-        return written if outputs is None else _joined(outputs, written)
+        active = None if active is None else np.asarray(active, bool)
+        x = FrameInputs(packed.det_tlwh, stacked.counts, packed.low, packed.features, active,
+                              self._elapsed(frames), self.checked_warps(warps))
+        previous = self.carry if self.carry.deferred is not None else self.carry._replace(
+            deferred=self._no_correction())
+        self.carry, record, _ = one_frame.step(previous, x, partial(self._advance, values=self.values),
+                                           self.policy, self.limits)
+        if self.carry.state.shape[1] > previous.state.shape[1]:      # more slots: placed as before
+            self.carry = self.carry._replace(state=self._place(self.carry.state))
+        coasting = None
+        if x.elapsed is not None and self.params.between_detections == "predict":
+            skipped = x.elapsed - 1 if active is None else np.where(active, x.elapsed - 1, 0)
+            coasting = self._coasting(previous.slots, skipped, 1 - x.elapsed)
+        return self.writer.add(record, stacked, active, x.elapsed, coasting)
 
     def finish(self, frames_after: np.ndarray | None = None) -> list:
         """Rows still held back at the end of a run (filtered boxes of the last frame).
@@ -219,20 +206,20 @@ class Tracker:
             frames_after = np.asarray(frames_after)
             if frames_after.shape != (self.num_streams,) or (frames_after < 0).any():
                 raise ValueError(f"frames_after must be [{self.num_streams}] ints >= 0, got {frames_after.tolist()}")
-        self.flush()
-        outputs = self._write_previous() or self._no_rows()
+        _, boxes = self._flushed()
+        outputs = self.writer.release(boxes)
         if frames_after is not None and frames_after.max(initial=0) > 0:
-            outputs = _joined(outputs, self._coast(frames_after.astype(np.int64), 1))
+            counts = frames_after.astype(np.int64)
+            outputs = joined(outputs, self.writer.coast(self._coasting(self.carry.slots, counts, 1)))
         return outputs
 
-    def _coast(self, counts, first_offset):
+    def _coasting(self, slots, counts, first_offset) -> Coasting:
         """Rows for the next counts [S] frames after each stream's last step, of the tracks
-        matched there; first_offset [S] (or one int): where the first of those frames lies
-        from the time of the state's mean, in frames."""
+        ``slots`` had matched there; first_offset [S] (or one int): where the first of those
+        frames lies from the time of the state's mean, in frames."""
         offsets = np.arange(max(int(counts.max()), 1))[None, :] + np.reshape(first_offset, (-1, 1))
         offsets = np.broadcast_to(offsets, (self.num_streams, offsets.shape[1])).astype(np.float32)
-        boxes = np.asarray(step.coast_boxes(self.state.mean, offsets))
-        return output.coasting(self.life, self.frame, boxes, counts, self.num_streams)
+        return Coasting(slots, np.asarray(step.coast_boxes(self.state.mean, offsets)), counts)
 
     def pack_inputs(self, detections: list, features: list | None) -> tuple:
         """Check a frame's inputs (as ``step`` takes them) against this tracker;
@@ -270,25 +257,14 @@ class Tracker:
                              f"{warps.shape}" + ("" if finite else " with non-finite values"))
         return warps
 
-    def _no_correction(self):
+    def _no_correction(self) -> Deferred:
         """A deferred correction that changes nothing (the first frame has none), shaped
         like a frame without detections: the first frame runs the same compiled program."""
         width = self.feature_dim + self.cue_dim
         slots = inputs.MIN_DETECTION_SLOTS
-        return (np.full((self.num_streams, self.capacity, 2), -1, np.int32),
-                np.zeros((self.num_streams, slots, 4), np.float32),
-                np.zeros((self.num_streams, slots, width), np.float32) if width else None)
-
-    def _write_previous(self):
-        """Write the last frame's rows with their Kalman-corrected boxes (filtered mode)."""
-        if self._unwritten is None:
-            return None
-        planned, self._unwritten = self._unwritten, None
-        planned.rows[:, 2:6] = np.asarray(self._corrected_boxes)[planned.stream, planned.slot]
-        return output.write(planned, self.life, self.params, self.num_streams)
-
-    def _no_rows(self):
-        return [empty() for _ in range(self.num_streams)]
+        return Deferred(np.full((self.num_streams, self.capacity, 2), -1, np.int32),
+                              np.zeros((self.num_streams, slots, 4), np.float32),
+                              np.zeros((self.num_streams, slots, width), np.float32) if width else None)
 
 
 def _per_stream(params, num_streams: int, name: str) -> tuple:
@@ -297,8 +273,3 @@ def _per_stream(params, num_streams: int, name: str) -> tuple:
     if len(per_stream) != num_streams:
         raise ValueError(f"{name} for {len(per_stream)} streams, but num_streams is {num_streams}")
     return per_stream
-
-
-def _joined(first: list, second: list) -> list:
-    """Two per-stream lists of rows -> one, each stream's rows in order."""
-    return [a if not len(b) else b if not len(a) else np.concatenate([a, b]) for a, b in zip(first, second)]

@@ -7,6 +7,7 @@ the reference), and on JAX arrays inside the device-resident step with the JAX o
 """
 
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -26,28 +27,42 @@ def _worth_solving(*masks) -> bool:
     return not isinstance(masks[0], np.ndarray) or all(m.any() for m in masks)
 
 
-def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, confirmed: np.ndarray,
-          det_mask: np.ndarray, time_since_update: np.ndarray, cascade_levels: bool = True,
-          low: np.ndarray | None = None, byte_max_iou_distance: float | np.ndarray = 0.5,
+class Candidates(NamedTuple):
+    """Who takes part in a frame's matching: NumPy arrays on the host, JAX ones on the device."""
+
+    tentative: Any           # [S, T] bool
+    confirmed: Any           # [S, T] bool
+    time_since_update: Any   # [S, T] frames since each track's last match, this frame counted
+    det_mask: Any            # [S, D] bool: real detections (the rest is padding)
+    low: Any = None          # [S, D] bool: BYTE's low-score detections, or None (BYTE off)
+
+
+class MatchPolicy(NamedTuple):
+    """How a frame's stages match (the config's ``tracker.matching`` and BYTE's gate)."""
+
+    cascade_levels: bool = True              # Deep SORT's cascade by age, or one Hungarian
+    byte_max_iou_distance: Any = 0.5         # BYTE's stage: 1 - IoU at most this; one, or [S]
+
+
+def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: MatchPolicy = MatchPolicy(),
           frames: np.ndarray | None = None, solve: Callable = assign.solve_streams) -> tuple:
     """Match tracks to detections: the cascade (or one Hungarian, without
-    ``cascade_levels``) over the tracks the device gated ``cascade`` to (confirmed ones; all
-    when detecting every n-th frame), then the IoU stage for the tentative tracks and the
-    confirmed ones missed this frame only, both still unmatched, then --
-    with ``low`` [S, D], the low-score detections -- BYTE's stage: those confirmed tracks
-    still unmatched against the low-score detections, by IoU (1 - IoU at most
-    ``byte_max_iou_distance``: one value, or one per stream [S]).
+    ``policy.cascade_levels``) over the tracks the device gated ``cascade`` to (confirmed ones;
+    all when detecting every n-th frame), then the IoU stage for the tentative tracks and the
+    confirmed ones missed this frame only, both still unmatched, then -- with ``who.low``, the
+    low-score detections -- BYTE's stage: those confirmed tracks still unmatched against the
+    low-score detections, by IoU (1 - IoU at most ``policy.byte_max_iou_distance``).
 
-    cascade, iou_stage [S, T, D] costs; tentative, confirmed, time_since_update [S, T] (frames);
-    det_mask [S, D]; frames [S]: frames since each stream's previous step (None: 1), so that
-    "missed this frame only" means matched at the previous step.
+    cascade, iou_stage [S, T, D] costs; frames [S]: frames since each stream's previous step
+    (None: 1), so that "missed this frame only" means matched at the previous step.
     solve: the assignment solver (``assign.solve_streams``' contract); the arrays are NumPy
     ones for the host's, JAX ones for ``assign.augmenting.solve_streams``.
     Returns (matched_det [S, T] (-1: none), unmatched ordinary detections [S, D] bool: the
     new tracks).
     """
+    tentative, confirmed, time_since_update, det_mask, low = who
     xp = det_mask.__array_namespace__()
-    levels = time_since_update if cascade_levels else None
+    levels = time_since_update if policy.cascade_levels else None
     high = det_mask if low is None else det_mask & ~low
     first = solve(cascade, None, None if low is None else high, levels)
     free_dets = high & ~used(first, det_mask.shape)
@@ -60,7 +75,7 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, tentative: np.ndarray, con
     if low is not None and _worth_solving(low):
         candidates = seen_last & (matched < 0)
         if _worth_solving(candidates):
-            gate = xp.reshape(xp.asarray(byte_max_iou_distance), (-1, 1, 1))
+            gate = xp.reshape(xp.asarray(policy.byte_max_iou_distance), (-1, 1, 1))
             gated = xp.where(iou_stage <= gate, iou_stage, INFEASIBLE)
             matched = xp.maximum(matched, solve(gated, candidates, det_mask & low))
     return matched, free_dets

@@ -3,14 +3,11 @@ finished detection pass), every frame of every stream inside one jitted ``lax.sc
 chunk of frames.
 
 ``Tracker.step`` makes one device call a frame around the host's matching (scipy) and life
-cycle. ``run`` hands the device whole chunks: per frame the prediction and costs
-(``core.step.frame_costs``), the matching stages (``tracker.matching.match``, the same
-function the host runs) with the JAX solver (``assign.augmenting``), the life cycle
-(``tracker.lifecycle``'s functions, the host's too) and the Kalman correction, with nothing
-on the host in between. Each frame leaves a record per slot; the host turns the records into
-rows afterwards with ``tracker.output``, as the host loop writes them. The host loop stays
-the reference: the two agree wherever the assignments' optima are unique (the dev sequences:
-identical results, tested).
+cycle. ``run`` hands the device whole chunks: the scan's body is the same frame
+(``tracker.frame.step``) with the JAX solver (``assign.augmenting``) and nothing on the host in
+between. Each frame leaves its ``SlotRecord``; the host turns the records into rows afterwards
+with the tracker's own ``output.RowWriter``. The host loop stays the reference: the two agree
+wherever the assignments' optima are unique (the dev sequences: identical results, tested).
 
 The slots are fixed within a chunk: a chunk that needs more reruns with twice as many.
 """
@@ -26,81 +23,36 @@ import numpy as np
 from mptjax.assign import augmenting
 from mptjax.core import state as track_state
 from mptjax.core import step as core_step
-from mptjax.core.state import CONFIRMED, FREE, TENTATIVE
 from mptjax.rows import empty
-from mptjax.tracker import Tracker, output
+from mptjax.tracker import Tracker
+from mptjax.tracker import frame as tracker_frame
+from mptjax.tracker.frame import Carry, Deferred, FrameInputs
 from mptjax.tracker.inputs import Step
-from mptjax.tracker.lifecycle import Counts, after_matches, with_new_tracks
-from mptjax.tracker.matching import match
+from mptjax.tracker.lifecycle import Limits, Slots, grown
+from mptjax.tracker.matching import MatchPolicy
+from mptjax.tracker.output import SlotRecord
 
 # Frames per device call: larger chunks mean fewer calls, more memory for the records.
 CHUNK = 64
 _INT16_MAX = np.iinfo(np.int16).max
 
 
-class Frames(NamedTuple):
-    """A chunk's inputs, K frames of S streams padded to D detections."""
-
-    det_tlwh: np.ndarray          # [K, S, D, 4] float32 px
-    num_dets: np.ndarray          # [K, S] int32
-    low: np.ndarray | None        # [K, S, D] bool: BYTE's low-score detections, or None
-    features: np.ndarray | None   # [K, S, D, F + C] float32, or None
-    active: np.ndarray            # [K, S] bool: the stream has this frame
-    elapsed: np.ndarray           # [K, S] int32: frames since the stream's previous step
-    warps: np.ndarray | None      # [K, S, 2, 3] float32: the camera's motion since then, or None
-
-
-class SlotRecord(NamedTuple):
-    """What a frame leaves per slot for writing its rows, [S, T] (stacked over frames)."""
-
-    det_index: jax.Array      # int16: the detection matched or started with, -1
-    gaps: jax.Array           # int16: frames missed before this match
-    track_id: jax.Array       # int32
-    status: jax.Array         # int8, after the frame
-    confirmed_now: jax.Array  # bool
-    dead: jax.Array           # bool: the track died in this frame
-    boxes: jax.Array          # [S, T, 4] float32 tlwh: the previous frame's, Kalman-corrected
-
-
 class _Carry(NamedTuple):
-    state: track_state.TrackState
-    counts: Counts
-    # The frame's correction runs in the next frame's ``core_step.advance``, as on the host
-    # (one program for both: the same float results): (matched, new) detection per slot
-    # [S, T, 2], and that frame's detections [S, D, 4] and features.
-    assignment: jax.Array
-    det_tlwh: jax.Array
-    features: jax.Array | None
+    frame: Carry
     overflow: jax.Array       # [] bool: a frame had more new tracks than free slots
 
 
-def _frame(carry, x, limits, values, switches, cascade_levels, sparse):
-    """One frame of every stream: the previous frame's correction, then predict, cost,
-    match and the life cycle."""
-    det_tlwh, num_dets, low, features, active, elapsed, warps = x
-    counts = carry.counts
-    status = jnp.where(active[:, None], counts.status, FREE)
-    tentative, confirmed = status == TENTATIVE, status == CONFIRMED
-    frames = elapsed if sparse else None
-    state, boxes, (cascade, iou_stage) = _computed_once(partial(
-        core_step.advance, carry.state, carry.assignment, carry.det_tlwh, carry.features, status,
-        det_tlwh, num_dets, features, values, switches, frames, warps), num_dets)
-    since = counts.time_since_update + (tentative | confirmed) * elapsed[:, None]
-    counts = counts._replace(time_since_update=since)
-    det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
-    matched_det, unmatched = match(cascade, iou_stage, tentative, confirmed, det_mask, since,
-                                   cascade_levels, low, values.byte_max_iou_distance, frames,
-                                   solve=augmenting.solve_streams)
-    gaps = jnp.where(matched_det >= 0, since - 1, 0)
-    max_age, n_init = limits
-    counts, confirmed_now, dead = after_matches(counts, matched_det, tentative, confirmed, max_age, n_init)
-    short = ((counts.status == FREE).sum(axis=1) < unmatched.sum(axis=1)).any()
-    counts, new_det = with_new_tracks(counts, unmatched, n_init)
-    record = SlotRecord(jnp.maximum(matched_det, new_det).astype(jnp.int16),
-                        jnp.minimum(gaps, _INT16_MAX).astype(jnp.int16), counts.track_id.astype(jnp.int32),
-                        counts.status.astype(jnp.int8), confirmed_now, dead, boxes)
-    assignment = jnp.stack([matched_det, new_det], axis=-1).astype(jnp.int32)
-    return _Carry(state, counts, assignment, det_tlwh, features, carry.overflow | short), record
+def _frame(carry: _Carry, x: FrameInputs, limits: Limits, values, switches, cascade_levels, sparse):
+    """``tracker.frame.step`` traced, its record made compact (int16 indices, int8 status)."""
+    advance = lambda *args, **kwargs: _computed_once(partial(
+        tracker_frame.advance, *args, values=values, switches=switches, **kwargs), x.num_dets)
+    policy = MatchPolicy(cascade_levels, values.byte_max_iou_distance)
+    after, record, short = tracker_frame.step(carry.frame, x if sparse else x._replace(elapsed=None), advance,
+                                              policy, limits, solve=augmenting.solve_streams)
+    record = record._replace(det_index=record.det_index.astype(jnp.int16),
+                             gaps=jnp.minimum(record.gaps, _INT16_MAX).astype(jnp.int16),
+                             track_id=record.track_id.astype(jnp.int32), status=record.status.astype(jnp.int8))
+    return _Carry(after, carry.overflow | short), record
 
 
 def _computed_once(fn, counts):
@@ -114,9 +66,9 @@ def _computed_once(fn, counts):
 
 
 @partial(jax.jit, static_argnames=("switches", "cascade_levels", "sparse"))
-def run_chunk(carry: _Carry, frames: Frames, limits: tuple, values: jax.Array, switches: core_step.Switches,
+def run_chunk(carry: _Carry, frames: FrameInputs, limits: Limits, values: jax.Array, switches: core_step.Switches,
               cascade_levels: bool, sparse: bool) -> tuple[_Carry, SlotRecord]:
-    """K frames (``Frames``) from carry; limits: (max_age, n_init), each [S]; values [S, P],
+    """K frames (``FrameInputs`` [K, S, ...]) from carry; limits [S] each; values [S, P],
     switches: the tracker's association (``core.step.stream_values``). Returns
     the carry after them and the frames' ``SlotRecord`` [K, S, T]."""
     body = partial(_frame, limits=limits, values=core_step.unpacked(values, switches), switches=switches,
@@ -150,9 +102,9 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
     settings = dict(values=tracker.values, switches=tracker.switches,
                     cascade_levels=tracker.params.matching == "cascade",
                     sparse=any(int(p[3].max(initial=1)) > 1 for p in packed))
-    limits = (jnp.asarray(tracker.life.max_age, jnp.int32), jnp.asarray(tracker.life.n_init, jnp.int32))
+    limits = Limits(*(jnp.asarray(a, jnp.int32) for a in tracker.limits))
     carry = _first_carry(tracker, slots)
-    rows, done = _Rows(tracker), 0
+    rows, done = [[] for _ in range(tracker.num_streams)], 0
     for begin in range(0, len(packed), chunk):
         if should_stop is not None and should_stop():
             break
@@ -160,28 +112,35 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
         frames = _chunk_frames(part, chunk, slots, tracker)
         after, records = run_chunk(carry, frames, limits, **settings)
         while bool(after.overflow):                   # more tracks than slots: twice the slots
-            carry = _grown(carry, 2 * carry.state.shape[1])
+            carry = _grown(carry, 2 * carry.frame.slots.capacity)
             after, records = run_chunk(carry, frames, limits, **settings)
         carry = after
-        rows.add(part, jax.device_get(records))
+        records = jax.device_get(records)
+        for k, (stacked, _, on, elapsed, _) in enumerate(part):
+            _extend(rows, tracker.writer.add(jax.tree.map(lambda a, k=k: a[k], records), stacked, on, elapsed))
         done += len(part)
         if progress is not None:
             progress(done)
-    correct_and_box = core_step.bind(core_step.correct_and_box, tracker.switches)
-    tracker.state, boxes = correct_and_box(carry.state, carry.assignment[..., 0], carry.assignment[..., 1],
-                                           carry.det_tlwh, carry.features, values=tracker.values)
-    tracker.life.set_counts(jax.device_get(carry.counts))
-    return rows.finish(np.asarray(boxes)), done
+    tracker.resume(carry.frame)
+    _extend(rows, tracker.finish())
+    return [np.concatenate(r) if r else empty() for r in rows], done
 
 
 def _first_carry(tracker: Tracker, slots: int) -> _Carry:
     """The new tracker's state, and a previous frame with nothing to correct."""
     num_streams, width = tracker.num_streams, tracker.feature_dim + tracker.cue_dim
-    return _Carry(tracker.state, Counts(*(jnp.asarray(a, jnp.int32) for a in tracker.life.counts)),
-                  jnp.full((num_streams, tracker.capacity, 2), -1, jnp.int32),
-                  jnp.zeros((num_streams, slots, 4), jnp.float32),
-                  jnp.zeros((num_streams, slots, width), jnp.float32) if width else None,
-                  jnp.asarray(False))
+    nothing = Deferred(jnp.full((num_streams, tracker.capacity, 2), -1, jnp.int32),
+                       jnp.zeros((num_streams, slots, 4), jnp.float32),
+                       jnp.zeros((num_streams, slots, width), jnp.float32) if width else None)
+    life = Slots(*(jnp.asarray(a, jnp.int32) for a in tracker.carry.slots))
+    return _Carry(Carry(tracker.state, life, nothing), jnp.asarray(False))
+
+
+def _extend(rows: list, written: list) -> None:
+    """Each stream's list of row arrays, extended by a step's rows (S arrays)."""
+    for stream, r in enumerate(written):
+        if len(r):
+            rows[stream].append(r)
 
 
 def _active(active, num_streams):
@@ -199,8 +158,8 @@ def _warps(tracker, warps):
     return tracker.checked_warps(warps)
 
 
-def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracker) -> Frames:
-    """Up to ``chunk`` packed steps -> ``Frames`` of exactly ``chunk`` frames (the last
+def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracker) -> FrameInputs:
+    """Up to ``chunk`` packed steps -> ``FrameInputs`` [K, S, ...] of exactly K = ``chunk`` frames (the last
     chunk padded with frames no stream has), detections padded to ``slots``."""
     num_streams, width = tracker.num_streams, tracker.feature_dim + tracker.cue_dim
     det_tlwh = np.zeros((chunk, num_streams, slots, 4), np.float32)
@@ -222,57 +181,13 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
             features[k, :, :d] = inputs.features
         if warps is not None:
             warps[k] = warp
-    return Frames(det_tlwh, num_dets, low, features, active, elapsed, warps)
+    return FrameInputs(det_tlwh, num_dets, low, features, active, elapsed, warps)
 
 
 def _grown(carry: _Carry, capacity: int) -> _Carry:
     """The carry with ``capacity`` slots (new ones free)."""
-    pad = ((0, 0), (0, capacity - carry.state.shape[1]))
-    counts = carry.counts._replace(**{name: jnp.pad(getattr(carry.counts, name), pad)
-                                      for name in ("status", "track_id", "hits", "time_since_update")})
-    assignment = jnp.pad(carry.assignment, pad + ((0, 0),), constant_values=-1)
-    return carry._replace(state=track_state.grow(carry.state, capacity), counts=counts,
-                          assignment=assignment, overflow=jnp.asarray(False))
-
-
-class _Rows:
-    """The rows of the records, frame by frame, as the host loop writes them: a frame's
-    rows once its corrected boxes are known (with filtered boxes: in the next frame's record)."""
-
-    def __init__(self, tracker: Tracker):
-        self.tracker, self.unwritten = tracker, None
-        self.filtered = tracker.params.output_boxes == "filtered"
-        self.written = [[] for _ in range(tracker.num_streams)]
-
-    def add(self, part: Sequence[tuple], records: SlotRecord) -> None:
-        """A chunk's steps (packed) and their records [K, S, T]."""
-        tracker, life = self.tracker, self.tracker.life
-        if records.status.shape[2] > life.capacity:
-            life.grow(records.status.shape[2])
-        for k, (stacked, _, on, frames, _) in enumerate(part):
-            self._write_unwritten(records.boxes[k])
-            tracker.frame[on] += frames[on]
-            life.status, life.track_id = records.status[k].astype(np.int32), records.track_id[k].astype(np.int64)
-            life.num_held[records.dead[k]] = 0
-            planned = output.plan(life, tracker.frame, records.det_index[k].astype(np.int64),
-                                  records.gaps[k].astype(np.int64), records.confirmed_now[k],
-                                  stacked.rows, stacked.first_row)
-            self.unwritten = planned
-            if not self.filtered:
-                self._write_unwritten(None)
-
-    def finish(self, boxes: np.ndarray) -> list:
-        """The last frame's rows with its corrected boxes [S, T, 4]; -> each stream's rows."""
-        self._write_unwritten(boxes)
-        return [np.concatenate(r) if r else empty() for r in self.written]
-
-    def _write_unwritten(self, boxes):
-        if self.unwritten is None:
-            return
-        planned, self.unwritten = self.unwritten, None
-        if self.filtered:
-            planned.rows[:, 2:6] = boxes[planned.stream, planned.slot]
-        tracker = self.tracker
-        for stream, rows in enumerate(output.write(planned, tracker.life, tracker.params, tracker.num_streams)):
-            if len(rows):
-                self.written[stream].append(rows)
+    c = carry.frame
+    pad = ((0, 0), (0, capacity - c.slots.capacity), (0, 0))
+    deferred = c.deferred._replace(assignment=jnp.pad(c.deferred.assignment, pad, constant_values=-1))
+    return _Carry(Carry(track_state.grow(c.state, capacity), grown(c.slots, capacity), deferred),
+                  jnp.asarray(False))
