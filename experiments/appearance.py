@@ -22,6 +22,7 @@ from pathlib import Path
 from mptjax import config
 from mptjax.appearance.prepass import appearance_inputs
 from mptjax.core.cues import CUE_DIM
+from mptjax.core.step import Switches
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
@@ -43,7 +44,7 @@ def variant_config(name):
 def columns(cfg):
     """Which columns of the full [re-ID | cues] rows a config uses -> (slice, F, C)."""
     reid = cfg.association.weight_appearance > 0
-    cues = bool(cfg.association.cues.used())
+    cues = bool(Switches.of(cfg.association).cues)
     if reid and cues:
         return slice(0, 128 + CUE_DIM), 128, CUE_DIM
     if reid:

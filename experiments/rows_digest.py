@@ -52,7 +52,8 @@ def main():
     video = config.load(defaults=config.VIDEO_DEFAULTS)
     out["video defaults, yolox"] = digest(video, [VIDEO], (1, 60), detector=DetectorSpec("yolox"))
     sparse = config.load(defaults=config.VIDEO_SPARSE_DEFAULTS)
-    out["video sparse defaults, yolox every 3"] = digest(sparse, [VIDEO], (1, 60), detector=DetectorSpec("yolox", every=3))
+    out["video sparse defaults, yolox every 3"] = digest(sparse, [VIDEO], (1, 60),
+                                                         detector=DetectorSpec("yolox", every=3))
     print(json.dumps(out, indent=1, sort_keys=True))
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from mptjax import schema
 from mptjax.appearance.prepass import AppearanceParams
+from mptjax.core.cues import COST_NAMES
 from mptjax.core.step import AssociationParams, Switches
 from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.linking import LinkingParams
@@ -52,7 +53,7 @@ def _validate(cfg):
          "association.weight_* must be >= 0"),
         (a.kalman.min_height > 0, "association.kalman.min_height must be > 0"),
         (0.0 <= a.cues.momentum < 1.0, "association.cues.momentum must be in [0, 1)"),
-        (all(min(getattr(a.cues, n).weight, getattr(a.cues, n).gate) >= 0 for n in a.cues.used()),
+        (all(min(getattr(a.cues, n).weight, getattr(a.cues, n).gate) >= 0 for n in COST_NAMES),
          "association.cues.*.weight and .gate must be >= 0"),
         (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
         (0.0 <= cfg.detections.low_confidence < max(cfg.detections.min_confidence, 1e-12),

@@ -24,6 +24,7 @@ import numpy as np
 
 from mptjax import rows as row_ops
 from mptjax.config import Config
+from mptjax.core.step import Switches
 from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
 from mptjax.io.atomic import write_json
@@ -59,13 +60,13 @@ def _appearance(cfg: Config) -> tuple[dict | None, bool]:
     """(re-ID variables or None, whether cues are computed) for the config, from the frames."""
     from mptjax.appearance import describe
 
-    a = cfg.association
-    if a.weight_appearance > 0 and not cfg.appearance.reid_weights:
+    switches = Switches.of(cfg.association)
+    if switches.reid and not cfg.appearance.reid_weights:
         warnings.warn("association.weight_appearance > 0 with appearance.reid_weights empty asks for "
                       "features from detection files, which a live source has not: tracking without "
                       "re-ID features", stacklevel=3)
-    reid = a.weight_appearance > 0 and bool(cfg.appearance.reid_weights)
-    return (describe.reid_variables(cfg.appearance.reid_weights) if reid else None), bool(a.cues.used())
+    reid = switches.reid and bool(cfg.appearance.reid_weights)
+    return (describe.reid_variables(cfg.appearance.reid_weights) if reid else None), bool(switches.cues)
 
 
 def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: Config,

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mptjax.core.boxes import greedy_nms
+from mptjax.core.terms import on
 
 
 @dataclass(frozen=True)
@@ -21,12 +22,12 @@ class DetectionsParams:
     @property
     def lowest_kept(self) -> float:
         """The lowest score a kept detection may have (BYTE's low threshold when it is on)."""
-        return self.low_confidence if self.low_confidence > 0 else self.min_confidence
+        return self.low_confidence if on(self.low_confidence) else self.min_confidence
 
     @property
     def high_confidence(self) -> float | None:
         """With BYTE on, the score below which a detection is a low-score one; else None."""
-        return self.min_confidence if self.low_confidence > 0 else None
+        return self.min_confidence if on(self.low_confidence) else None
 
 
 def prefilter(dets: np.ndarray, params: DetectionsParams) -> tuple[np.ndarray, np.ndarray]:

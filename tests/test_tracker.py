@@ -358,7 +358,7 @@ def test_streams_with_their_own_association_numbers_equal_separate_runs():
         np.testing.assert_array_equal(a, b)
     assert len({a.tobytes() for a in alone}) == 4        # the settings do change the results
     # what switches a computation on or off must agree: here the cascade's IoU gate
-    with pytest.raises(ValueError, match="differ in: iou_gate"):
+    with pytest.raises(ValueError, match=r"differ in: gates \(iou\)"):
         Tracker(association=[base, dataclasses.replace(base, min_iou=0.0)], num_streams=2)
     with pytest.raises(ValueError, match="association for 3 streams"):
         Tracker(association=settings[:3], num_streams=2)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mptjax.core.step import Switches
 from mptjax.io.sequence import SequenceError
 
 
@@ -25,8 +26,8 @@ class AppearanceParams:
 def from_frames(cfg) -> bool:
     """Whether the config's association needs appearance computed from the frames (cues, or
     re-ID features by the net rather than from the detection files)."""
-    a = cfg.association
-    return bool(a.cues.used()) or (a.weight_appearance > 0 and cfg.appearance.reid_weights != "")
+    switches = Switches.of(cfg.association)
+    return bool(switches.cues) or (switches.reid and cfg.appearance.reid_weights != "")
 
 
 def appearance_inputs(sequences, cfg, progress=None):
@@ -38,10 +39,10 @@ def appearance_inputs(sequences, cfg, progress=None):
     from mptjax.appearance import describe
     from mptjax.core.cues import CUE_DIM
 
-    a = cfg.association
-    with_cues = bool(a.cues.used())
-    compute_reid = a.weight_appearance > 0 and cfg.appearance.reid_weights != ""
-    file_features = a.weight_appearance > 0 and not compute_reid
+    switches = Switches.of(cfg.association)
+    with_cues = bool(switches.cues)
+    compute_reid = switches.reid and cfg.appearance.reid_weights != ""
+    file_features = switches.reid and not compute_reid
     if file_features:
         missing = [s.name for s in sequences if s.detections.features is None]
         if missing:

@@ -36,8 +36,8 @@ def appearance_cost(gallery: ArrayLike, gallery_mask: ArrayLike, features: Array
     return jnp.where(jnp.isfinite(best), 1.0 - best, 1.0)
 
 
-def fuse(terms: list, weights: list) -> Array:
-    """Weighted sum of cost terms. terms, weights: dicts keyed by term name."""
+def fuse(terms: dict, weights: dict) -> Array:
+    """Weighted sum of cost terms, in ``terms``' order. terms, weights: dicts keyed by term name."""
     return sum(weights[name] * term for name, term in terms.items())
 
 

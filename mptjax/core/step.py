@@ -21,7 +21,7 @@ import numpy as np
 from jax import Array
 from jax.typing import ArrayLike
 
-from mptjax.core import costs, cues
+from mptjax.core import costs, terms
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
 from mptjax.core.motion import CONSTANT_VELOCITY
@@ -41,7 +41,7 @@ class CueTerm:
 
     @property
     def used(self) -> bool:
-        return self.weight > 0 or self.gate > 0
+        return terms.on(self.weight) or terms.on(self.gate)
 
 
 @dataclass(frozen=True)
@@ -55,10 +55,6 @@ class CueParams:
     area: CueTerm = field(default_factory=CueTerm)        # |log area ratio| to the running area
     neighbours: CueTerm = field(default_factory=CueTerm)  # distances to the nearest people, in heights
     momentum: float = 0.8   # running cue = momentum * running + (1 - momentum) * detection
-
-    def used(self) -> tuple[str, ...]:
-        """Names of the cues with a weight or a gate."""
-        return tuple(name for name in cues.COST_NAMES if getattr(self, name).used)
 
 
 @dataclass(frozen=True)
@@ -99,29 +95,43 @@ class Switches:
     number of ``AssociationParams`` may differ between them."""
 
     only_position: bool = False
-    iou_gate: bool = True                 # the cascade's IoU gate (min_iou > 0)
     iou_stage_appearance: bool = False
-    cues: tuple[str, ...] = ()            # the cues weighed or gated: their terms are computed
-    cue_gates: tuple[str, ...] = ()       # the cues gated
-    appearance: bool = False              # re-ID features asked for (weight_appearance > 0):
-                                          # what the tracker is fed, not read by the step
+    terms: tuple[str, ...] = ("motion", "iou")   # the cost terms computed (``core.terms.TERMS``)
+    gates: tuple[str, ...] = ("motion", "iou")   # those whose gate applies
 
     @classmethod
     def of(cls, params: AssociationParams) -> "Switches":
-        return cls(params.only_position, params.min_iou > 0, params.iou_stage_appearance, params.cues.used(),
-                   tuple(name for name in params.cues.used() if getattr(params.cues, name).gate > 0),
-                   params.weight_appearance > 0)
+        computed = tuple(t.name for t in terms.TERMS if t.computed(params))
+        return cls(params.only_position, params.iou_stage_appearance, computed,
+                   tuple(name for name in computed if terms.BY_NAME[name].gated(params)))
+
+    @property
+    def cues(self) -> tuple[str, ...]:
+        """The hand-made cues computed (``core.cues``): the tracker is fed them."""
+        return tuple(name for name in self.terms if terms.BY_NAME[name].needs == "cues")
+
+    @property
+    def reid(self) -> bool:
+        """Whether re-ID features are compared: the tracker is fed them."""
+        return "appearance" in self.terms
 
 
 def shared_switches(params: Sequence[AssociationParams]) -> Switches:
     """The ``Switches`` of every stream's params; ValueError naming them where they differ
-    (a number that turns a gate, cue or re-ID on or off: such streams cannot share a batch)."""
+    (a number that turns a term or its gate on or off: such streams cannot share a batch)."""
     switches = [Switches.of(p) for p in params]
-    differing = [f.name for f in fields(Switches) if len({getattr(s, f.name) for s in switches}) > 1]
+    differing = []
+    for f in fields(Switches):
+        values = {getattr(s, f.name) for s in switches}
+        if len(values) > 1:
+            named = set.union(*map(set, values)) - set.intersection(*map(set, values)) \
+                if isinstance(next(iter(values)), tuple) else ()
+            differing.append(f.name + (f" ({', '.join(sorted(named))})" if named else ""))
     if differing:
         raise ValueError("the streams of one batch must agree on what the association computes; "
-                         f"they differ in: {', '.join(differing)} (min_iou > 0 turns the IoU gate on, "
-                         "a cue's weight or gate > 0 the cue, weight_appearance > 0 re-ID)")
+                         f"they differ in: {'; '.join(differing)} (a weight or gate > 0 turns its term or "
+                         "gate on: min_iou the IoU gate, a cue's weight or gate the cue, weight_appearance "
+                         "re-ID)")
     return switches[0]
 
 
@@ -169,34 +179,19 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     if warps is not None:
         mean, cov = MOTION.warp(mean, cov, warps, valid)
     mean, cov = MOTION.predict(mean, cov, valid, frames, noise)
+    state = state.replace(mean=mean, cov=cov)
     det_xyah = tlwh_to_xyah(det_tlwh)
     d2 = MOTION.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
     iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
     pairs = costs.pair_mask(valid, det_mask)
-
-    terms = {"motion": costs.motion_cost(d2, p.gating_threshold), "iou": iou_cost}
-    weights = {"motion": p.weight_motion, "iou": p.weight_iou}
-    allowed = pairs & (d2 <= p.gating_threshold)
-    if switches.iou_gate:
-        near = iou_cost < 1.0 - p.min_iou
-        allowed &= near if iou_gated is None else near | ~iou_gated[..., None]
     embedding, det_cues = split_features(state, features, det_tlwh)
-    if state.has_gallery and embedding.shape[-1] > 0:
-        app = costs.appearance_cost(state.gallery, state.gallery_mask, embedding)
-        terms["appearance"], weights["appearance"] = app, p.weight_appearance
-        allowed &= app <= p.max_appearance_distance
-    if state.has_cues:
-        for name, term in cues.cue_costs(state.cues, det_cues, switches.cues).items():
-            setting = getattr(p.cues, name)
-            terms[name], weights[name] = term, setting.weight
-            if name in switches.cue_gates:
-                allowed &= term <= setting.gate
-    cascade = costs.gate(costs.fuse(terms, weights), allowed)
+    cascade, computed = terms.fused_and_gated(
+        terms.Pairs(state, det_tlwh, d2, iou_cost, embedding, det_cues, iou_gated), p,
+        switches.terms, switches.gates, pairs)
     iou_allowed = pairs & (iou_cost <= p.max_iou_distance)
-    if switches.iou_stage_appearance and "appearance" in terms:
-        iou_allowed &= terms["appearance"] <= p.max_appearance_distance
-    iou_stage = costs.gate(iou_cost, iou_allowed)
-    return state.replace(mean=mean, cov=cov), cascade, iou_stage
+    if switches.iou_stage_appearance and "appearance" in computed:
+        iou_allowed &= computed["appearance"] <= p.max_appearance_distance
+    return state, cascade, costs.gate(iou_cost, iou_allowed)
 
 
 def split_features(state: TrackState, features: ArrayLike | None, det_tlwh: ArrayLike) -> tuple[Array, Array]:

@@ -1,0 +1,100 @@
+"""The cascade's cost terms as a menu: each term one function with its weight and its gate.
+
+``core.step.predict_and_cost`` fuses the terms the association switches on (``TERMS``, in
+order: cost = sum of weight * term) and gates by those whose gate applies. A new term is a
+function ``(pairs, params) -> [S, T, D]`` and one ``Term`` in ``TERMS``; its numbers go in
+``core.step.AssociationParams``. Which terms are computed is static (``core.step.Switches``),
+decided by ``on``: a number of 0 switches its computation off.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+from jax import Array
+
+from mptjax.core import costs, cues
+from mptjax.core.state import TrackState
+
+
+def on(number: float) -> bool:
+    """The switch rule, everywhere: a weight, gate or threshold of 0 switches its computation off."""
+    return number > 0
+
+
+class Pairs(NamedTuple):
+    """What a term may look at: the predicted tracks [S, T] against the detections [S, D]."""
+
+    state: TrackState          # predicted (galleries, running cues)
+    det_tlwh: Array            # [S, D, 4] px
+    d2: Array                  # [S, T, D] squared Mahalanobis distance (the motion model's)
+    iou_cost: Array            # [S, T, D] 1 - IoU with the predicted box
+    embedding: Array           # [S, D, F] unit re-ID features (F may be 0)
+    det_cues: Array            # [S, D, C] hand-made cues (C may be 0)
+    iou_gated: Array | None    # [S, T] bool: the tracks the IoU gate applies to (None: all)
+
+
+@dataclass(frozen=True)
+class Term:
+    """One cost term: ``cost`` [S, T, D], its ``weight`` in the fused cost, the pairs its gate
+    ``allows`` (given the term), and, from the association's numbers, whether it is computed
+    and whether its gate applies (static). ``needs``: the state's part it reads ("gallery",
+    "cues"), without which it is skipped."""
+
+    name: str
+    cost: Callable[[Pairs, Any], Array]
+    weight: Callable[[Any], Any]
+    allows: Callable[[Array, Pairs, Any], Array]
+    computed: Callable[[Any], bool] = lambda p: True
+    gated: Callable[[Any], bool] = lambda p: True
+    needs: str | None = None
+
+    def available(self, pairs: Pairs) -> bool:
+        if self.needs == "gallery":
+            return pairs.state.has_gallery and pairs.embedding.shape[-1] > 0
+        return self.needs is None or pairs.state.has_cues
+
+
+def _iou_allows(term, pairs, p):
+    """IoU with the predicted box > min_iou, for the tracks the gate applies to."""
+    near = term < 1.0 - p.min_iou
+    return near if pairs.iou_gated is None else near | ~pairs.iou_gated[..., None]
+
+
+def _cue(name: str) -> Term:
+    """The hand-made cue ``name`` of ``core.cues``, with its ``CueTerm`` (weight, gate)."""
+    setting = lambda p: getattr(p.cues, name)
+    return Term(name, lambda pairs, p: cues.COSTS[name](pairs.state.cues, pairs.det_cues),
+                lambda p: setting(p).weight, lambda term, pairs, p: term <= setting(p).gate,
+                computed=lambda p: setting(p).used, gated=lambda p: on(setting(p).gate), needs="cues")
+
+
+TERMS: tuple[Term, ...] = (
+    # squared Mahalanobis distance, scaled so that its gate sits at 1
+    Term("motion", lambda pairs, p: costs.motion_cost(pairs.d2, p.gating_threshold), lambda p: p.weight_motion,
+         lambda term, pairs, p: pairs.d2 <= p.gating_threshold),
+    # 1 - IoU with the predicted box
+    Term("iou", lambda pairs, p: pairs.iou_cost, lambda p: p.weight_iou, _iou_allows,
+         gated=lambda p: on(p.min_iou)),
+    # smallest cosine distance to the track's gallery of re-ID features
+    Term("appearance", lambda pairs, p: costs.appearance_cost(pairs.state.gallery, pairs.state.gallery_mask,
+                                                              pairs.embedding),
+         lambda p: p.weight_appearance, lambda term, pairs, p: term <= p.max_appearance_distance,
+         computed=lambda p: on(p.weight_appearance), needs="gallery"),
+    *(_cue(name) for name in cues.COST_NAMES),
+)
+BY_NAME = {term.name: term for term in TERMS}
+
+
+def fused_and_gated(pairs: Pairs, p, computed: tuple[str, ...], gated: tuple[str, ...],
+                    allowed: Array) -> tuple[Array, dict]:
+    """The weighted sum of the ``computed`` terms, INFEASIBLE where ``allowed`` [S, T, D] or
+    a ``gated`` term's gate says no. Returns (cascade cost [S, T, D], {name: term})."""
+    terms, weights = {}, {}
+    for term in TERMS:
+        if term.name in computed and term.available(pairs):
+            terms[term.name], weights[term.name] = term.cost(pairs, p), term.weight(p)
+            if term.name in gated:
+                allowed = allowed & term.allows(terms[term.name], pairs, p)
+    return costs.gate(costs.fuse(terms, weights), allowed), terms
+
