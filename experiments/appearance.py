@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from mptjax import config
-from mptjax.appearance.prepass import appearance_inputs
+from mptjax.appearance.prepass import NO_APPEARANCE, AppearanceInputs, appearance_inputs
 from mptjax.core.cues import CUE_DIM
 from mptjax.core.step import Switches
 from mptjax.eval import score_tables
@@ -65,7 +65,7 @@ def score(seq, rows):
 def run(cfg, seq, full_rows, first, last):
     part = dataclasses.replace(seq, first_frame=first, last_frame=last)
     cols, f, c = columns(cfg)
-    appearance = (None, 0, 0) if cols is None else ([full_rows[:, cols]], f, c)
+    appearance = NO_APPEARANCE if cols is None else AppearanceInputs([full_rows[:, cols]], f, c)
     results, timing = track_sequences([part], cfg, progress=None, appearance=appearance)
     return score(part, results[part.name]), timing
 
@@ -83,7 +83,7 @@ def full_appearance(seq, reid_weights="builtin"):
                              + [f"association.cues.{n}.weight=1.0" for n in
                                 ("rgb", "hsv", "cbtf", "colour", "area", "neighbours")])
     start = time.perf_counter()
-    rows, _, _ = appearance_inputs([seq], everything)
+    rows = appearance_inputs([seq], everything).features
     d = seq.detections
     wanted = int(((d.scores >= everything.detections.min_confidence) & (d.frames <= seq.last_frame)).sum())
     return rows[0], time.perf_counter() - start, wanted

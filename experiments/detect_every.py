@@ -97,8 +97,8 @@ def main():
             appearance = appearance_inputs([seq], cfg)
         for every in args.every:
             sparse, keep = every_nth(seq, every)
-            features, feature_dim, cue_dim = appearance
-            picked = ([features[0][keep]] if features is not None else None, feature_dim, cue_dim)
+            picked = appearance._replace(features=None if appearance.features is None
+                                         else [appearance.features[0][keep]])
             rows, _ = track_sequences([sparse], cfg, progress=None, appearance=picked)
             metrics, written = score(seq, rows[seq.name], first, last)
             metrics["overlap_by_offset"] = overlap_by_offset(written, gt, every)

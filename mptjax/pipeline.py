@@ -13,7 +13,7 @@ from typing import TextIO
 import numpy as np
 
 from mptjax import rows as row_ops
-from mptjax.appearance.prepass import appearance_inputs, fragment_appearance
+from mptjax.appearance.prepass import AppearanceInputs, appearance_inputs, fragment_appearance
 from mptjax.config import Config
 from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, estimate
 from mptjax.io.interrupt import StopOnInterrupt
@@ -164,7 +164,7 @@ def _track_resident(tracker, inputs, acc, sequences, timing, progress):
 
 
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
-                    devices: list | None = None, appearance: tuple | None = None,
+                    devices: list | None = None, appearance: AppearanceInputs | None = None,
                     stream_configs: list[Config] | None = None) -> tuple[dict, Timing]:
     """Track sequences as one batch of streams. Returns ({name: rows [N, 7]}, Timing).
 
@@ -179,14 +179,14 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     settings: they may differ only there, ``config.shared_part``; the rest comes from cfg).
     """
     began = time.perf_counter()
-    features, feature_dim, cue_dim = appearance or appearance_inputs(sequences, cfg, progress)
-    timing = Timing(appearance_s=time.perf_counter() - began if features is not None else 0.0)
+    appearance = appearance or appearance_inputs(sequences, cfg, progress)
+    timing = Timing(appearance_s=time.perf_counter() - began if appearance.features is not None else 0.0)
     motions = camera_motions(sequences, cfg.camera_motion)
     timing.camera_motion = {s.name: m.record() for s, m in zip(sequences, motions) if m is not None}
-    tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs, feature_dim=feature_dim,
-                                  cue_dim=cue_dim, devices=devices)
+    tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs,
+                                  feature_dim=appearance.feature_dim, cue_dim=appearance.cue_dim, devices=devices)
     configs = stream_configs or [cfg] * len(sequences)
-    kept = _kept_detections(sequences, features, [c.detections for c in configs])
+    kept = _kept_detections(sequences, appearance.features, [c.detections for c in configs])
     detected = np.array([-(-s.num_frames // s.frame_step) for s in sequences])   # detected frames of each
     steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames

@@ -11,6 +11,8 @@ import numpy as np
 
 COLUMNS = ("frame", "id", "x", "y", "w", "h", "score")
 ROW_WIDTH = len(COLUMNS)
+# The columns by name: rows[:, FRAME], rows[:, BOX] (tlwh), ...
+FRAME, ID, BOX, SCORE = 0, 1, slice(2, 6), 6
 
 
 def empty(*leading):
@@ -25,14 +27,14 @@ def interpolate(before, after):
     after pair, each carrying ``after``'s id and the lower of the two scores.
     """
     before, after = np.atleast_2d(before, after)
-    gaps = (after[:, 0] - before[:, 0]).astype(np.int64) - 1
+    gaps = (after[:, FRAME] - before[:, FRAME]).astype(np.int64) - 1
     pair = np.arange(len(gaps)).repeat(gaps)
     steps = np.arange(1, len(pair) + 1) - (gaps.cumsum() - gaps).repeat(gaps)   # 1..gap
     w = (steps / (gaps[pair] + 1))[:, None]
     rows = (1 - w) * before[pair] + w * after[pair]
-    rows[:, 0] = before[pair, 0] + steps      # exact frame numbers, not interpolated floats
-    rows[:, 1] = after[pair, 1]
-    rows[:, 6] = np.minimum(before[pair, 6], after[pair, 6])
+    rows[:, FRAME] = before[pair, FRAME] + steps      # exact frame numbers, not interpolated floats
+    rows[:, ID] = after[pair, ID]
+    rows[:, SCORE] = np.minimum(before[pair, SCORE], after[pair, SCORE])
     return rows
 
 
@@ -41,11 +43,11 @@ def fill_between_steps(rows, step):
     `step` frames apart, linear in the frame: what a run detecting every `step`-th frame needs."""
     if step == 1 or len(rows) == 0:
         return rows
-    rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
-    same = (rows[1:, 1] == rows[:-1, 1]) & (rows[1:, 0] - rows[:-1, 0] == step)
+    rows = rows[np.lexsort((rows[:, FRAME], rows[:, ID]))]
+    same = (rows[1:, ID] == rows[:-1, ID]) & (rows[1:, FRAME] - rows[:-1, FRAME] == step)
     pairs = np.flatnonzero(same)
     out = np.concatenate([rows, interpolate(rows[pairs], rows[pairs + 1])])
-    return out[np.lexsort((out[:, 1], out[:, 0]))]
+    return out[np.lexsort((out[:, ID], out[:, FRAME]))]
 
 
 class StepFiller:
@@ -73,25 +75,25 @@ class StepFiller:
     def fill(self, rows):
         if not len(rows):
             return rows
-        rows = rows[np.lexsort((rows[:, 0], rows[:, 1]))]
+        rows = rows[np.lexsort((rows[:, FRAME], rows[:, ID]))]
         before, after = [], []
         for row in rows:
-            tid, frame = int(row[1]), int(row[0])
+            tid, frame = int(row[ID]), int(row[FRAME])
             at_steps, frames = self.at_steps.setdefault(tid, {}), self.frames.setdefault(tid, set())
             k = bisect.bisect_left(self.steps, frame)
             if k < len(self.steps) and self.steps[k] == frame:
                 previous = at_steps.get(self.steps[k - 1]) if k else None
-                if previous is not None and not frames.intersection(range(int(previous[0]) + 1, frame)):
+                if previous is not None and not frames.intersection(range(int(previous[FRAME]) + 1, frame)):
                     before.append(previous)
                     after.append(row)
-                    frames.update(range(int(previous[0]) + 1, frame))
+                    frames.update(range(int(previous[FRAME]) + 1, frame))
                 at_steps[frame] = row
             frames.add(frame)
         out = np.concatenate([rows, interpolate(np.array(before), np.array(after))]) if before else rows
-        return out[np.lexsort((out[:, 1], out[:, 0]))]
+        return out[np.lexsort((out[:, ID], out[:, FRAME]))]
 
 
 def to_frames(rows, first_frame):
     """Rows numbered by the tracker's frames (from 1) -> by the sequence's frames, in place."""
-    rows[:, 0] += first_frame - 1
+    rows[:, FRAME] += first_frame - 1
     return rows

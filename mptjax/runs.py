@@ -84,7 +84,7 @@ def load_sequences(spec: RunSpec, out_dir: Path | None, progress: TextIO | None 
                    camera_motion: CameraMotionParams | None = None) -> tuple[list[MotSequence], dict | None]:
     """The spec's sequences, read or detected (a detector's detections are kept in out_dir;
     camera_motion: the config's section, for the detection pass to estimate it as it decodes);
-    -> (sequences, detection timing or None)."""
+    -> (sequences, each one's ``detect.run.DetectionTiming`` by name, or None)."""
     if spec.detector is None:
         seqs, detection_timing = [load_sequence(d, spec.frames, video=spec.video) for d in spec.sources], None
     else:
@@ -201,7 +201,7 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
     write_json(out_dir / "summary.json", run_summary(record))
     if face_record is not None:
         record["faces"] = face_record
-    stopped_detecting = [n for n, t in (detection_timing or {}).items() if "interrupted_at_frame" in t]
+    stopped_detecting = [n for n, t in (detection_timing or {}).items() if t.interrupted]
     if timing.interrupted or stopped_detecting:
         # Partial results: valid files up to the last full step, never scored as complete.
         record["interrupted"] = {"after_steps": timing.steps, "detection_stopped": stopped_detecting}
@@ -221,9 +221,9 @@ def _timing_record(timing: Timing, wall: float, seqs, detection_timing) -> dict:
            "tracker_s": timing.tracker_s, "tracker_fps": timing.fps, "appearance_s": timing.appearance_s,
            "linking_s": timing.linking_s, "wall_s": wall, "camera_motion": timing.camera_motion}
     if detection_timing is not None:
-        out["detection"] = detection_timing
+        out["detection"] = {name: t.record() for name, t in detection_timing.items()}
         out["pipeline_fps"] = written / (
-            wall + sum(t["decode"] + t["detect"] for t in detection_timing.values()))
+            wall + sum(t.decode + t.detect for t in detection_timing.values()))
     return out
 
 
@@ -360,11 +360,10 @@ def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) 
     seqs, _ = load_sequences(spec, None, progress, cfgs[0].camera_motion)
     warn_if_nothing_to_track(seqs, min(cfgs, key=lambda c: c.detections.lowest_kept))
     start = time.perf_counter()
-    features, feature_dim, cue_dim = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting
+    appearance = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting
     appearance_s = time.perf_counter() - start
     streams = [dataclasses.replace(s, name=f"{k}/{s.name}") for k in range(len(cfgs)) for s in seqs]
-    tiled = (None if features is None else features * len(cfgs), feature_dim, cue_dim)
-    results, timing = track_sequences(streams, cfgs[0], progress, appearance=tiled,
+    results, timing = track_sequences(streams, cfgs[0], progress, appearance=appearance.repeated(len(cfgs)),
                                       stream_configs=[c for c in cfgs for _ in seqs])
     timing = dataclasses.replace(timing, appearance_s=appearance_s)
     wall = time.perf_counter() - start

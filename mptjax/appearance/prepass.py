@@ -3,6 +3,7 @@
 
 import warnings
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,8 +31,23 @@ def from_frames(cfg) -> bool:
     return bool(switches.cues) or (switches.reid and cfg.appearance.reid_weights != "")
 
 
-def appearance_inputs(sequences, cfg, progress=None):
-    """Per sequence the feature rows [N, F + C] the config asks for, or None; and (F, C).
+class AppearanceInputs(NamedTuple):
+    """What the tracker is fed beside the detections of a batch of sequences."""
+
+    features: list | None   # per sequence, a row [F + C] per detection (re-ID, then cues), or None
+    feature_dim: int        # F, the re-ID features' size (0: none)
+    cue_dim: int            # C, the hand-made cues' size (0: none)
+
+    def repeated(self, times: int) -> "AppearanceInputs":
+        """The same for the sequences repeated ``times`` over (a batch of settings)."""
+        return self._replace(features=None if self.features is None else self.features * times)
+
+
+NO_APPEARANCE = AppearanceInputs(None, 0, 0)
+
+
+def appearance_inputs(sequences, cfg, progress=None) -> AppearanceInputs:
+    """Per sequence the feature rows [N, F + C] the config asks for (``AppearanceInputs``).
 
     Re-ID features come from the det files, or from the frames with ``appearance.reid_weights``;
     cues always from the frames. A config that needs frames a sequence lacks is an error.
@@ -54,7 +70,7 @@ def appearance_inputs(sequences, cfg, progress=None):
         if len(dims) > 1:
             raise SequenceError(f"sequences carry features of different sizes: {sorted(dims)}")
     if not (with_cues or compute_reid or file_features):
-        return None, 0, 0
+        return NO_APPEARANCE
     if from_frames(cfg):
         no_frames = [s.name for s in sequences if s.images is None]
         if no_frames:
@@ -72,7 +88,7 @@ def appearance_inputs(sequences, cfg, progress=None):
                                                       s.last_frame, variables, with_cues, progress=progress))
         rows.append(np.concatenate(parts, axis=1).astype(np.float32))
     cue_dim = CUE_DIM if with_cues else 0
-    return rows, rows[0].shape[1] - cue_dim, cue_dim
+    return AppearanceInputs(rows, rows[0].shape[1] - cue_dim, cue_dim)
 
 
 def fragment_appearance(seq, rows, reid_weights, ends=3):

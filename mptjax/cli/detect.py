@@ -13,7 +13,7 @@ from mptjax.io.progress import Progress
 
 
 def cmd_detect(args):
-    from mptjax.detect.run import detect_frames, detection_count, write_det_file
+    from mptjax.detect.run import DetectionTiming, detect_frames, detection_count, write_det_file
 
     check_writable(args.out)              # before the first frame is decoded
     source = open_source(args.source, video=args.video)
@@ -21,18 +21,18 @@ def cmd_detect(args):
     detector = load_detector(args.detector or detector_for_weights(args.weights), tiles=args.tiles,
                              batch_size=args.batch, weights=args.weights, score_threshold=args.min_score,
                              input_scale=args.input_scale)
-    timing = {}
+    timing = DetectionTiming()
     rows = detect_frames(detector, source, first, last, batch_size=args.batch, timing=timing)
     if not args.quiet:
         rows = _with_progress(rows, Progress(f"detecting {source.name}", detection_count(source, first, last)))
     count = write_det_file(args.out, rows, min_score=args.min_score or 0.0)
-    frames = timing.get("frames", 0)
-    fps = frames / max(timing.get("detect", 0.0), 1e-9)
+    frames = timing.frames
+    fps = frames / max(timing.detect, 1e-9)
     print(f"{source.name}: {frames} frames, {count} detections -> {args.out} "
           f"({fps:.1f} frames/s detecting, JIT compilation included)")
-    if last is not None and timing.get("last_frame", last) < last:
-        print(f"frames {first}-{last} asked, but {source.name} ends at frame {timing['last_frame']}: "
-              f"detected {first}-{timing['last_frame']} ({frames} frames)", file=sys.stderr)
+    if last is not None and timing.last_frame is not None and timing.last_frame < last:
+        print(f"frames {first}-{last} asked, but {source.name} ends at frame {timing.last_frame}: "
+              f"detected {first}-{timing.last_frame} ({frames} frames)", file=sys.stderr)
     return 0
 
 

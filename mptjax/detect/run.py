@@ -52,8 +52,26 @@ class DetectionFailed(SequenceError):
         self.done = done
 
 
+@dataclasses.dataclass
+class DetectionTiming:
+    """Where a detection pass's time went, and how far it got."""
+
+    decode: float = 0.0              # seconds waiting for decoded frames
+    detect: float = 0.0              # seconds in the detector
+    frames: int = 0                  # frames detected
+    last_frame: int | None = None    # the last frame decoded (passed over ones included)
+    interrupted: bool = False        # Ctrl-C stopped the pass early
+
+    def record(self) -> dict:
+        """The run record's form: seconds and frames, and where an interrupted pass stopped."""
+        out = {"decode": self.decode, "detect": self.detect, "frames": self.frames}
+        if self.interrupted:
+            out["interrupted_at_frame"] = self.last_frame
+        return out
+
+
 def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last: int | None = None,
-                  batch_size: int = 8, timing: dict | None = None, every: int = 1,
+                  batch_size: int = 8, timing: DetectionTiming | None = None, every: int = 1,
                   motion: FrameMotion | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """Yields (frame number, tlwh [N, 4] px, scores [N]) for frames first, first + every, ...,
     detecting in batches.
@@ -63,10 +81,9 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
     people masked out (``FrameMotion.add``) on a second thread while the next batch is
     detected: the camera's motion from one detected frame to the next, with no second decode.
     Both threads only move work off the detector's path: the results are those of doing it in
-    turn. `timing`, if given, accumulates seconds under "decode" (waiting for frames) and
-    "detect", counts "frames" detected and records the "last_frame" decoded.
+    turn. `timing`, if given, accumulates the pass's ``DetectionTiming``.
     """
-    timing = {} if timing is None else timing
+    timing = DetectionTiming() if timing is None else timing
     previous = [first - every]                  # the last frame given to ``motion``
 
     def decoded():          # on the thread
@@ -75,7 +92,7 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
 
     def to_detect(items):   # here: the frames to detect, counting those passed over
         for number, image, small in items:
-            timing["last_frame"] = number
+            timing.last_frame = number
             if image is not None:
                 yield number, image, small
 
@@ -93,9 +110,9 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
             if not chunk:
                 break
             found = detector([image for _, image, _ in chunk])
-            timing["decode"] = timing.get("decode", 0.0) + decoded_at - start
-            timing["detect"] = timing.get("detect", 0.0) + time.perf_counter() - decoded_at
-            timing["frames"] = timing.get("frames", 0) + len(chunk)
+            timing.decode += decoded_at - start
+            timing.detect += time.perf_counter() - decoded_at
+            timing.frames += len(chunk)
             detected = {number: found.tlwh(b)[:2] for b, (number, _, _) in enumerate(chunk)}
             if motion is not None:
                 if following is not None:
@@ -104,8 +121,8 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
             yield from ((number, tlwh, scores) for number, (tlwh, scores) in detected.items())
         if following is not None:
             following.result()
-    if motion is not None and timing.get("last_frame", 0) > previous[0] >= first:
-        motion.pass_over(timing["last_frame"] - previous[0])
+    if motion is not None and (timing.last_frame or 0) > previous[0] >= first:
+        motion.pass_over(timing.last_frame - previous[0])
 
 
 class ReadAhead:
@@ -199,20 +216,20 @@ def write_detections(path: Path, dets: mot.Detections) -> None:
 
 
 def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, last: int | None = None,
-                      detect_every: int = 1, batch_size: int = 8, timing: dict | None = None,
+                      detect_every: int = 1, batch_size: int = 8, timing: DetectionTiming | None = None,
                       progress: TextIO | None = None,
                       camera_motion: CameraMotionParams | None = None) -> MotSequence:
     """A MotSequence whose detections come from `detector` on `source`'s frames first,
     first + detect_every, ... (the tracker then steps once per detected frame).
 
-    timing: optional dict, gets "decode" and "detect" seconds, the frames detected and, when
-    Ctrl-C stopped the detection early, "interrupted": the sequence then ends at the last
-    frame detected, so that what was done is still tracked and written.
+    timing: optional ``DetectionTiming`` to accumulate; when Ctrl-C stopped the detection early
+    it says so (``interrupted``): the sequence then ends at the last frame detected, so that
+    what was done is still tracked and written.
     progress: optional stream for a line every 25 detected frames with frames per second.
     camera_motion: estimate the camera's motion from the frames as they are decoded (the
     sequence's ``camera_motion``), unless None or its source is "none" or "file".
     """
-    timing = {} if timing is None else timing
+    timing = DetectionTiming() if timing is None else timing
     numbers, boxes, scores = [], [], []
     estimating = camera_motion is not None and camera_motion.source in ("auto", "frames")
     motion = FrameMotion(camera_motion, first) if estimating else None
@@ -230,11 +247,9 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
                 numbers.append(np.full(len(score), number, int))
                 boxes.append(tlwh.astype(float).reshape(-1, 4))
                 scores.append(score.astype(float))
-                done = timing.get("frames", 0)
                 shown.update(len(numbers))
-                if stop.requested and len(numbers) == done:   # a whole batch is in: stop here
-                    timing["interrupted"] = True
-                    timing["last_frame"] = number
+                if stop.requested and len(numbers) == timing.frames:   # a whole batch is in: stop here
+                    timing.interrupted, timing.last_frame = True, number
                     break
         except FrameSourceError as error:
             if not numbers:         # not a video at all: its own one-line error
@@ -248,7 +263,7 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
     shown.close()
     if not numbers:
         raise SequenceError(f"{source.name}: no frame in {first}-{last or 'the end'} could be read")
-    length = timing["last_frame"]
+    length = timing.last_frame
     info = mot.SeqInfo(source.name, source.frame_rate(), length)
     return MotSequence(source.name, info, so_far(), None, first, length, source, detect_every,
                        motion.result() if motion is not None else None)
@@ -257,8 +272,8 @@ def detected_sequence(source: FrameSource, detector: Detector, first: int = 1, l
 def detected_sequences(sources: list, frames: tuple[int, int | None] | None, video: str | None,
                        spec: DetectorSpec, out_dir: Path, progress: TextIO | None = None,
                        camera_motion: CameraMotionParams | None = None) -> tuple[list[MotSequence], dict]:
-    """Sequences from a detector run over each source's frames, and each one's detection
-    timing; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
+    """Sequences from a detector run over each source's frames, and each one's
+    ``DetectionTiming`` by name; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
     frames done, when the detector fails part-way). camera_motion: as ``detected_sequence``'s."""
     from mptjax.detect import load_detector
 
@@ -270,7 +285,7 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     first, last = frames or (1, None)
     seqs, timings = [], {}
     for src, source in zip(sources, opened, strict=True):
-        timing = {}
+        timing = DetectionTiming()
         try:
             seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress,
                                     camera_motion)
@@ -283,7 +298,5 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
         gt = Path(src) / "gt" / "gt.txt"
         seqs.append(dataclasses.replace(seq, gt_path=gt if gt.is_file() else None))
         write_detections(Path(out_dir) / f"{seq.name}.det.txt", seq.detections)
-        timings[seq.name] = {k: timing.get(k, 0.0) for k in ("decode", "detect", "frames")}
-        if timing.get("interrupted"):
-            timings[seq.name]["interrupted_at_frame"] = timing["last_frame"]
+        timings[seq.name] = timing
     return seqs, timings

@@ -84,8 +84,9 @@ def step(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPolicy, l
         status = xp.where(x.active[:, None], status, FREE)
         num_dets = xp.where(x.active, num_dets, 0)
     tentative, confirmed = status == TENTATIVE, status == CONFIRMED
-    state, boxes, costs = advance(carry.state, carry.deferred, status, x.det_tlwh, num_dets, x.features,
-                                  frames=x.elapsed, warps=x.warps)
+    # what the device half reads (each host array handed to a jitted call costs a conversion)
+    state, boxes, costs = advance(carry.state, carry.deferred, status,
+                                  x._replace(num_dets=num_dets, low=None, active=None))
     cascade, iou_stage = np.asarray(costs) if on_host else costs
     elapsed = 1 if x.elapsed is None else x.elapsed[:, None]
     slots = carry.slots._replace(time_since_update=carry.slots.time_since_update + (tentative | confirmed) * elapsed)
@@ -109,22 +110,21 @@ def step(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPolicy, l
 
 
 @partial(jax.jit, static_argnames="switches")
-def advance(state: TrackState, deferred: Deferred, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
-            features: ArrayLike | None, values: AssociationParams, switches: Switches,
-            frames: ArrayLike | None = None, warps: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
+def advance(state: TrackState, deferred: Deferred, status: ArrayLike, x: FrameInputs,
+            values: AssociationParams, switches: Switches) -> tuple[TrackState, Array, Array]:
     """The device half of a frame: ``core.step.correct`` for the previous frame (``deferred``)
-    fused with ``frame_costs`` for this one: one device call a frame instead of two, on few
-    arrays (each host array handed to a jitted call costs a conversion).
+    fused with ``frame_costs`` for this one (``x``: its detections, features, frames since the
+    last step and camera motion): one device call a frame instead of two.
 
-    status [S, T] (``FREE`` / ``TENTATIVE`` / ``CONFIRMED``); det_tlwh [S, D, 4] px; num_dets [S];
-    features [S, D, F + C] or None; values, switches, frames, warps: as
-    ``core.step.predict_and_cost``'s.
+    status [S, T] (``FREE`` / ``TENTATIVE`` / ``CONFIRMED``); values, switches: the association
+    (``core.step.predict_and_cost``'s).
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]).
     """
     assignment, prev_det_tlwh, prev_features = deferred
     state, boxes = core_step.correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                              prev_det_tlwh, prev_features, values, switches)
-    state, costs = frame_costs(state, status, det_tlwh, num_dets, features, values, switches, frames, warps)
+    state, costs = frame_costs(state, status, x.det_tlwh, x.num_dets, x.features, values, switches, x.elapsed,
+                               x.warps)
     return state, boxes, costs
 
 

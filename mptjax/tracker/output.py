@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mptjax.rows import ROW_WIDTH, empty, interpolate
+from mptjax.rows import BOX, FRAME, ID, ROW_WIDTH, SCORE, empty, interpolate
 from mptjax.tracker.inputs import StackedDetections
 from mptjax.tracker.lifecycle import CONFIRMED, Slots
 from mptjax.tracker.params import TrackerParams
@@ -114,7 +114,7 @@ class RowWriter:
         if self._pending is None:
             return [empty() for _ in range(self.num_streams)]
         planned, self._pending = self._pending, None
-        planned.rows[:, 2:6] = np.asarray(boxes)[planned.stream, planned.slot]
+        planned.rows[:, BOX] = np.asarray(boxes)[planned.stream, planned.slot]
         return write(planned, self.history, self.fill_gaps, self.params.emit_tentative, self.num_streams)
 
     def coast(self, c: Coasting) -> list:
@@ -127,9 +127,9 @@ def plan(record: SlotRecord, frame: np.ndarray, detections: StackedDetections) -
     det_index [S, T] indexes each stream's rows of ``detections``."""
     s, t = (record.det_index >= 0).nonzero()
     rows = np.empty((len(s), ROW_WIDTH))
-    rows[:, 0] = frame[s]
-    rows[:, 1] = record.track_id[s, t]
-    rows[:, 2:] = detections.rows[detections.first_row[s] + record.det_index[s, t]]
+    rows[:, FRAME] = frame[s]
+    rows[:, ID] = record.track_id[s, t]
+    rows[:, BOX.start:] = detections.rows[detections.first_row[s] + record.det_index[s, t]]
     return OutputPlan(s, t, rows, record.status[s, t] == CONFIRMED, record.confirmed_now[s, t], record.gaps[s, t])
 
 
@@ -151,7 +151,7 @@ def write(out: OutputPlan, history: History, fill_gaps: np.ndarray, emit_tentati
             # from the track's last row: its last match's, or a predicted one after it
             before = history.last_row[s[i], t[i]]
             parts.append(interpolate(before, rows[i]))
-            owners.append(s[i].repeat((rows[i, 0] - before[:, 0]).astype(np.int64) - 1))
+            owners.append(s[i].repeat((rows[i, FRAME] - before[:, FRAME]).astype(np.int64) - 1))
     history.last_row[s, t] = rows
     held = history.held.shape[2]                 # the largest n_init - 1 of the streams
     if emit_tentative and held:
@@ -183,10 +183,10 @@ def coasting(slots: Slots, history: History, frame: np.ndarray, boxes: np.ndarra
     count = counts[s]
     k = np.arange(count.sum()) - (count.cumsum() - count).repeat(count)     # 0..count-1 per track
     rows = np.empty((len(k), ROW_WIDTH))
-    rows[:, 0] = frame[s].repeat(count) + 1 + k
-    rows[:, 1] = slots.track_id[s, t].repeat(count)
-    rows[:, 2:6] = boxes[s.repeat(count), t.repeat(count), k]
-    rows[:, 6] = history.last_row[s, t, 6].repeat(count)
+    rows[:, FRAME] = frame[s].repeat(count) + 1 + k
+    rows[:, ID] = slots.track_id[s, t].repeat(count)
+    rows[:, BOX] = boxes[s.repeat(count), t.repeat(count), k]
+    rows[:, SCORE] = history.last_row[s, t, SCORE].repeat(count)
     if len(s):
         history.last_row[s, t] = rows[count.cumsum() - 1]
     return per_stream(rows, s.repeat(count), num_streams)
