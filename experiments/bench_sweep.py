@@ -31,7 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mptjax import config, records, runs
+from mptjax import config, records, runs, sweep
 from mptjax.runtime import use_synchronous_cpu_dispatch
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"
@@ -41,7 +41,7 @@ GRID = ["tracker.max_age=5,10,15,20,30,40,60,90", "tracker.n_init=1,2,3,4", "tra
 
 def tracker_seconds(folder, batches=None):
     """Tracker time of a sweep folder's runs: their sum, or with ``batches`` (lists of indices
-    of the grid's settings, ``runs._batches``) one run's per batch, which holds the whole
+    of the grid's settings, ``sweep.batches``) one run's per batch, which holds the whole
     batch's time, plus those of the settings in none."""
     times = [json.loads(p.read_text())["timing"]["tracker_s"] for p in sorted(Path(folder).glob("*/run.json"))]
     if batches is None:
@@ -52,8 +52,8 @@ def tracker_seconds(folder, batches=None):
 
 def one_by_one(spec, grid_items, out):
     """The sweep as it ran before batching: one track_run per setting."""
-    for k, combo in enumerate(runs.grid(grid_items)):
-        runs.track_run(spec, config.load(None, combo), Path(out) / runs.sweep_run_name(k, combo))
+    for k, combo in enumerate(sweep.grid(grid_items)):
+        runs.track_run(spec, config.load(None, combo), Path(out) / sweep.sweep_run_name(k, combo))
 
 
 def visiontrack_seconds(grid_items):
@@ -63,7 +63,7 @@ def visiontrack_seconds(grid_items):
 
     inputs = [[(_xyxy(d), d[:, 4].astype("float64")) for d in load_frames(DATA, name)[:397]]
               for name in SEQUENCES]
-    settings = [config.load(None, combo).tracker for combo in runs.grid(grid_items)]
+    settings = [config.load(None, combo).tracker for combo in sweep.grid(grid_items)]
     start = time.perf_counter()
     for params in settings:
         for frames in inputs:
@@ -82,18 +82,18 @@ def main():
     args = parser.parse_args()
     use_synchronous_cpu_dispatch()      # as the command line runs (mptjax sweep)
     spec = runs.RunSpec(tuple(str(DATA / name) for name in SEQUENCES), (1, 397), score=True)   # PETS: its gt
-    report = {"grid": args.grid, "settings": len(runs.grid(args.grid)), "sequences": SEQUENCES,
+    report = {"grid": args.grid, "settings": len(sweep.grid(args.grid)), "sequences": SEQUENCES,
               "environment": records.environment(), "loop": args.loop}
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        runs.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched")
+        sweep.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched")
         report["batched_wall_s"] = time.perf_counter() - start
-        batches = runs._batches(spec, [config.load(None, [f"tracker.loop={args.loop}", *combo])
-                                       for combo in runs.grid(args.grid)])
+        batches = sweep.batches(spec, [config.load(None, [f"tracker.loop={args.loop}", *combo])
+                                       for combo in sweep.grid(args.grid)])
         report["batches"] = [len(batch) for batch in batches]
         report["batched_tracker_s"] = tracker_seconds(Path(tmp) / "batched", batches)
         # Again, compiled already: how much of the first batched run was JIT compilation.
-        runs.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched_again")
+        sweep.sweep(spec, None, [f"tracker.loop={args.loop}"], args.grid, Path(tmp) / "batched_again")
         report["batched_compiled_tracker_s"] = tracker_seconds(Path(tmp) / "batched_again", batches)
         print("batched", report, file=sys.stderr)
         start = time.perf_counter()

@@ -15,7 +15,7 @@ import time
 
 from bench_sweep import DATA, GRID, SEQUENCES  # beside this script
 
-from mptjax import config, records, runs
+from mptjax import config, records, sweep
 from mptjax.io.sequence import load_sequence
 from mptjax.pipeline import track_sequences
 from mptjax.runtime import use_synchronous_cpu_dispatch
@@ -24,7 +24,7 @@ from mptjax.runtime import use_synchronous_cpu_dispatch
 def main():
     use_synchronous_cpu_dispatch()
     seqs = [load_sequence(DATA / name, (1, 397)) for name in SEQUENCES]
-    cfgs = [config.load(None, combo) for combo in runs.grid(GRID)]
+    cfgs = [config.load(None, combo) for combo in sweep.grid(GRID)]
     streams = [dataclasses.replace(s, name=f"{k}/{s.name}") for k in range(len(cfgs)) for s in seqs]
     passes = []
     for _ in range(3):

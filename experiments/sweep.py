@@ -16,7 +16,7 @@ from pathlib import Path
 
 from common import SPLITS, run_split
 
-from mptjax import config, runs
+from mptjax import config, sweep
 
 FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 
@@ -29,7 +29,7 @@ def main():
     parser.add_argument("--splits", nargs="+", default=["tud", "pets-tune"], choices=SPLITS)
     parser.add_argument("--jsonl", type=Path)
     args = parser.parse_args()
-    combos = runs.grid(args.grid)
+    combos = sweep.grid(args.grid)
     keys = [item.partition("=")[0] for item in args.grid]
     head = " ".join(f"{k.split('.')[-1]:>14}" for k in keys)
     cols = " | ".join(" ".join(f"{f:>6}" for f in FIELDS) for _ in args.splits)

@@ -4,19 +4,15 @@
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import sys
 import time
 import warnings
 from pathlib import Path
 from typing import TextIO
 
-import yaml
-
-from mptjax import config
+from mptjax import config, sinks
 from mptjax.appearance.faces import restore_sequences
-from mptjax.appearance.prepass import appearance_inputs, from_frames
-from mptjax.config import Config, ConfigError
+from mptjax.config import Config
 from mptjax.detect.run import DetectorSpec, detected_sequences
 from mptjax.distributed import track_groups
 from mptjax.eval import score_tables
@@ -35,7 +31,6 @@ from mptjax.records import (
     track_summary,
     write_run_record,
 )
-from mptjax.schema import override_value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,10 +46,14 @@ class RunSpec:
     ray_address: str | None = None           # run the groups on this Ray cluster
     shard: bool = False                      # shard the streams over all local JAX devices
     score: bool = False                      # score where ground truth exists (metrics.json)
+    exports: tuple[str, ...] = ()            # formats beside the MOT files (``sinks.FORMATS``)
 
     def __post_init__(self):
         if self.video is not None and len(self.sources) != 1:
             raise SequenceError(f"--video names the frames of one sequence; {len(self.sources)} were given")
+        unknown = [name for name in self.exports if name not in sinks.FORMATS]
+        if unknown:
+            raise SequenceError(f"--export {unknown[0]}: no such format; choose from {', '.join(sinks.FORMATS)}")
 
     def to_record(self) -> dict:
         """JSON-ready, with sources and video as absolute paths (a rerun may start elsewhere)."""
@@ -65,19 +64,12 @@ class RunSpec:
 
     @classmethod
     def from_record(cls, record: dict) -> RunSpec:
-        """The spec of a run.json (records written before "spec" existed included)."""
-        spec = record.get("spec")
-        if spec is None:     # older records: the spec's fields at the top level
-            videos = [v.get("video") for v in record["sequences"].values()]
-            spec = {"sources": [v["dir"] for v in record["sequences"].values()],
-                    "frames": record.get("frames"), "video": videos[0] if len(videos) == 1 else None,
-                    "detector": record.get("detector"), "faces": "faces" in record,
-                    "group_size": record.get("group_size"), "ray_address": record.get("ray_address"),
-                    "score": "metrics" in record}
-        frames = spec.get("frames")
-        detector = spec.get("detector")
+        """The spec of a run.json."""
+        spec = record["spec"]
+        frames, detector = spec.get("frames"), spec.get("detector")
         return cls(**dict(spec, sources=tuple(spec["sources"]), frames=tuple(frames) if frames else None,
-                          detector=DetectorSpec.from_record(detector) if detector else None))
+                          detector=DetectorSpec.from_record(detector) if detector else None,
+                          exports=tuple(spec.get("exports", ()))))
 
 
 def load_sequences(spec: RunSpec, out_dir: Path | None, progress: TextIO | None = None,
@@ -153,7 +145,7 @@ def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO 
 def _remove_run_files(out_dir: Path) -> int:
     """Remove what a run writes after tracking (results, summary, metrics, record) from out_dir,
     which holds this run's files only (``claim``); -> how many. Kept: OUT/<name>.det.txt."""
-    names = {"summary.json", METRICS, "config.yaml", "run.json"}
+    names = {"summary.json", METRICS, "config.yaml", "run.json", *sinks.EXPORT_FILES}
     doomed = [p for p in out_dir.iterdir() if p.is_file() and (p.name in names or (
         p.suffix == ".txt" and not p.name.endswith(".det.txt")))]
     for path in doomed:
@@ -186,14 +178,15 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
     face_record = restore_sequences(seqs, results) if spec.faces else None
     wall += time.perf_counter() - start
     start = time.perf_counter()
-    for seq in seqs:
-        mot.write_results(out_dir / f"{seq.name}.txt", results[seq.name])
+    run = sinks.RunResults(out_dir, {s.name: results[s.name] for s in seqs},
+                           {s.name: (s.first_frame, s.last_frame) for s in seqs})
+    outputs = sinks.write_all([sinks.MotFiles(), *(sinks.FORMATS[name]() for name in spec.exports)], run)
     write_s = time.perf_counter() - start
     record = {"spec": spec.to_record(),
               "sequences": {s.name: {"dir": str(Path(d).resolve()), "frames": [s.first_frame, s.last_frame],
                                      "video": str(Path(spec.video).resolve()) if spec.video else None}
                             for s, d in zip(seqs, spec.sources)},
-              "output_boxes": cfg.tracker.output_boxes,
+              "output_boxes": cfg.tracker.output_boxes, "outputs": outputs,
               "timing": {**_timing_record(timing, wall, seqs, detection_timing), "write_s": write_s}}
     if tracked is not None:
         record["timing"]["batch_streams"] = tracked.batch_streams
@@ -259,7 +252,7 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     if old.get("spec", {}).get("live"):
         raise SequenceError(f"{run_dir}: a live run ({old['spec']['sources'][0]}) cannot be rerun: its frames "
                             "were not kept (record the stream to a file and track that)")
-    cfg = _run_config(Path(run_dir) / "config.yaml")
+    cfg = config.load(Path(run_dir) / "config.yaml")
     spec = RunSpec.from_record(old)
     old_metrics = read_metrics(run_dir, old)
     new = track_run(dataclasses.replace(spec, score=spec.score or old_metrics is not None), cfg, out_dir,
@@ -267,105 +260,3 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     return Rerun(old_metrics, new.get("metrics"), differing_results(run_dir, out_dir, old))
 
 
-# What a run directory's config.yaml lacks, it ran without: a config written before the
-# camera_motion section existed tracked with no camera motion (today's default, auto, would make
-# its rerun differ). A config.yaml with the section sets it, as it does every other key.
-RUN_CONFIG_DEFAULTS = {"camera_motion": {"source": "none"}}
-
-
-def _run_config(path: Path) -> Config:
-    """A run directory's resolved config (``RUN_CONFIG_DEFAULTS`` under what it says)."""
-    return config.load(path, defaults=RUN_CONFIG_DEFAULTS)
-
-
-def grid(items: list[str]) -> list[list[str]]:
-    """['key=v1,v2', ...] -> list of override lists, one per combination (values as YAML)."""
-    keys, values = [], []
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not raw:
-            raise ConfigError(f"--grid {item!r}: expected KEY=V1,V2,...")
-        if key.strip() in keys:
-            raise ConfigError(f"--grid {key.strip()} is given twice: give its values once, "
-                              f"e.g. --grid {key.strip()}=V1,V2,V3")
-        keys.append(key.strip())
-        values.append([override_value(item, v) for v in raw.split(",")])
-    return [[f"{k}={_yaml_scalar(v)}" for k, v in zip(keys, combo)]
-            for combo in itertools.product(*values)]
-
-
-def _yaml_scalar(value):
-    """A value as YAML text that ``--set`` parses back to it (e.g. .inf, true, 'a b')."""
-    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
-
-
-def sweep_run_name(k: int, overrides: list[str]) -> str:
-    """The run directory of the k-th grid setting: `003_max_age-15_n_init-2` (safe characters)."""
-    name = f"{k:03d}_" + "_".join(key.rsplit(".", 1)[-1] + "-" + value
-                                  for key, _, value in (o.partition("=") for o in overrides))
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
-
-
-def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_items: list[str],
-          out_dir: Path | str, progress: TextIO | None = None, overwrite: bool = False) -> list[dict]:
-    """Track and score ``spec`` once per combination of ``grid_items`` (on top of the config
-    file and overrides), into OUT/<k>_<values>/; writes OUT/sweep.json and returns its rows:
-    [{"overrides", "metrics" (combined), "tracker_fps"}]."""
-    spec = dataclasses.replace(spec, score=True)
-    combos, rows = grid(grid_items), []
-    cfgs = [config.load(config_path, overrides + combo) for combo in combos]   # every one valid first
-    tracked = [None] * len(cfgs)                                 # None: tracked as a run of its own
-    for batch in _batches(spec, cfgs):
-        for k, done in zip(batch, _track_settings(spec, [cfgs[k] for k in batch], progress), strict=True):
-            tracked[k] = done
-    for k, (combo, cfg) in enumerate(zip(combos, cfgs)):
-        record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite,
-                           tracked=tracked[k])
-        if "metrics" not in record:
-            raise SequenceError("sweep needs ground truth (SEQ_DIR/gt/gt.txt) to score")
-        rows.append({"overrides": combo, "metrics": record["metrics"]["COMBINED"],
-                     "tracker_fps": record["timing"]["tracker_fps"]})
-        if progress is not None:
-            print(f"[{k + 1}/{len(combos)}] {' '.join(combo)}", file=progress)
-    write_json(Path(out_dir) / "sweep.json", rows)
-    return rows
-
-
-# A sweep's batch holds at most this many streams (settings x sequences); a larger grid runs as
-# several batches. Near S = 1024 the 2-core CPU reaches its best throughput, and the process
-# needs ~1.3 GB there (docs/performance.md, "Batched streams").
-SWEEP_BATCH_STREAMS = 1024
-
-
-def _batches(spec: RunSpec, cfgs: list[Config]) -> list[list[int]]:
-    """The sweep's batches, as lists of indices into cfgs: settings that can share one batch
-    (``config.shared_part``: they differ only in detections, life-cycle limits, association
-    numbers, linking; with appearance from the frames their detections sections agree too, as
-    appearance is computed once per batch), at most ``SWEEP_BATCH_STREAMS`` streams each. A
-    setting in no batch runs on its own: one alone, or every one where sequences come from a
-    detector (each run directory keeps its detections) or the spec runs in several processes."""
-    if spec.detector is not None or spec.group_size is not None or spec.ray_address or spec.shard:
-        return []
-    groups = {}
-    for k, c in enumerate(cfgs):
-        groups.setdefault((config.shared_part(c), c.detections if from_frames(c) else None), []).append(k)
-    size = max(SWEEP_BATCH_STREAMS // max(len(spec.sources), 1), 1)
-    batches = [group[i:i + size] for group in groups.values() for i in range(0, len(group), size)]
-    return [batch for batch in batches if len(batch) > 1]
-
-
-def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:
-    """Every (setting, sequence) pair as one stream of one batch; each setting's ``Tracked``
-    (its results equal a run of that setting alone; the timing is the whole batch's)."""
-    seqs, _ = load_sequences(spec, None, progress, cfgs[0].camera_motion)
-    warn_if_nothing_to_track(seqs, min(cfgs, key=lambda c: c.detections.lowest_kept))
-    start = time.perf_counter()
-    appearance = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting
-    appearance_s = time.perf_counter() - start
-    streams = [dataclasses.replace(s, name=f"{k}/{s.name}") for k in range(len(cfgs)) for s in seqs]
-    results, timing = track_sequences(streams, cfgs[0], progress, appearance=appearance.repeated(len(cfgs)),
-                                      stream_configs=[c for c in cfgs for _ in seqs])
-    timing = dataclasses.replace(timing, appearance_s=appearance_s)
-    wall = time.perf_counter() - start
-    return [Tracked(seqs, {s.name: results[f"{k}/{s.name}"] for s in seqs}, timing, wall, len(streams))
-            for k in range(len(cfgs))]

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mptjax import config, runs, schema
+from mptjax import config, schema, sweep
 from mptjax.config import ConfigError
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -76,22 +76,10 @@ def test_a_key_given_twice_in_a_file_is_an_error_naming_its_lines(tmp_path):
 
 
 def test_a_grid_key_given_twice_is_an_error():
-    assert runs.grid(["tracker.max_age=15,30", "tracker.n_init=2"]) == [
+    assert sweep.grid(["tracker.max_age=15,30", "tracker.n_init=2"]) == [
         ["tracker.max_age=15", "tracker.n_init=2"], ["tracker.max_age=30", "tracker.n_init=2"]]
     with pytest.raises(ConfigError, match="--grid tracker.max_age is given twice"):
-        runs.grid(["tracker.max_age=15", "tracker.max_age=30"])
-
-
-def test_a_run_config_from_before_camera_motion_reads_as_none(tmp_path):
-    """A run directory's config.yaml without the camera_motion section was made by a version
-    that tracked without camera motion: its rerun must too."""
-    path = tmp_path / "config.yaml"
-    data = config.to_dict(config.Config())
-    path.write_text(yaml.safe_dump(data))
-    assert runs._run_config(path).camera_motion.source == "auto"
-    del data["camera_motion"]
-    path.write_text(yaml.safe_dump(data))
-    assert runs._run_config(path).camera_motion.source == "none"
+        sweep.grid(["tracker.max_age=15", "tracker.max_age=30"])
 
 
 def test_sort_config_has_no_gate():

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from mptjax import config, runs
+from mptjax import config, runs, sweep
 from mptjax.cli import main
 from mptjax.config import ConfigError
 
@@ -50,10 +50,10 @@ def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_
     # BYTE on (low_confidence 0.5) and off in one batch too
     grid_items = ["tracker.max_age=5,30", "tracker.n_init=1,3", "detections.low_confidence=0,0.5",
                   "association.gating_threshold=4,9.4877"]
-    rows = runs.sweep(spec, None, [], grid_items, tmp_path / "sweep")
+    rows = sweep.sweep(spec, None, [], grid_items, tmp_path / "sweep")
     assert len(rows) == 16 and len({r["metrics"]["HOTA"] for r in rows}) > 1
-    for k, combo in enumerate(runs.grid(grid_items)):
-        batched = tmp_path / "sweep" / runs.sweep_run_name(k, combo)
+    for k, combo in enumerate(sweep.grid(grid_items)):
+        batched = tmp_path / "sweep" / sweep.sweep_run_name(k, combo)
         assert json.loads((batched / "run.json").read_text())["timing"]["batch_streams"] == 32
         alone = tmp_path / f"alone{k}"
         runs.track_run(dataclasses.replace(spec, score=True), config.load(None, combo), alone)
@@ -62,7 +62,7 @@ def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_
     # settings that change the batch's computation (here: the IoU gate on or off) go to batches
     # of their own; with appearance from the frames (computed once per batch) so do settings
     # that differ in their detection thresholds; a batch holds at most SWEEP_BATCH_STREAMS
-    batches = lambda items, base=(): runs._batches(spec, [config.load(None, [*base, *c]) for c in runs.grid(items)])
+    batches = lambda items, base=(): sweep.batches(spec, [config.load(None, [*base, *c]) for c in sweep.grid(items)])
     assert batches(["association.min_iou=0,0.05"]) == []
     assert batches(["association.min_iou=0,0.05", "tracker.max_age=5,30"]) == [[0, 1], [2, 3]]
     cues = ["association.cues.area.gate=0.5"]
@@ -79,9 +79,9 @@ def test_report_and_rerun_reject_non_run_dirs(tmp_path, capsys):
 
 
 def test_grid_expansion_and_errors():
-    assert runs.grid(["a.b=1,2", "c=x"]) == [["a.b=1", "c=x"], ["a.b=2", "c=x"]]
+    assert sweep.grid(["a.b=1,2", "c=x"]) == [["a.b=1", "c=x"], ["a.b=2", "c=x"]]
     with pytest.raises(ConfigError, match="expected KEY=V1,V2"):
-        runs.grid(["a.b"])
+        sweep.grid(["a.b"])
 
 
 def test_killed_run_leaves_no_half_written_files(tmp_path, mot15):

@@ -3,6 +3,7 @@
 import argparse
 from pathlib import Path
 
+from mptjax import sinks
 from mptjax.io.live import is_live
 from mptjax.io.sequence import SequenceError, parse_frame_range
 
@@ -87,6 +88,9 @@ def add_run(p, videos=False):
     add_overwrite(p)
     add_config(p)
     p.add_argument("--frames", type=frames, help="track only frames FIRST-LAST (e.g. 1-397)")
+    p.add_argument("--export", nargs="+", default=[], choices=sinks.FORMATS, metavar="FORMAT",
+                   help="also write the whole run as OUT/results.csv (csv: sequence, frame, id, box, score) "
+                   "and/or OUT/results.json (json: tracks with their rows)")
 
 
 def add_source(p):

@@ -4,7 +4,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from mptjax import records, runs
+from mptjax import records, runs, sweep
 from mptjax.cli import args as common
 from mptjax.eval import format_table
 from mptjax.eval.evaluate import format_report
@@ -43,8 +43,8 @@ def cmd_report(args):
 
 
 def cmd_sweep(args):
-    spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames)
-    rows = runs.sweep(spec, args.config, args.overrides, args.grid, args.out, progress=sys.stderr,
+    spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames, exports=tuple(args.export))
+    rows = sweep.sweep(spec, args.config, args.overrides, args.grid, args.out, progress=sys.stderr,
                       overwrite=args.overwrite)
     print(format_report([(" ".join(r["overrides"]), r["metrics"], r["tracker_fps"]) for r in rows]))
     return 0

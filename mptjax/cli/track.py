@@ -1,10 +1,9 @@
 """`mptjax track` (one batch of streams, here) and `mptjax batch` (in groups, or on Ray)."""
 
 import sys
-import time
 from pathlib import Path
 
-from mptjax import config, runs
+from mptjax import config, runs, sinks
 from mptjax.cli import args as common
 from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
@@ -58,7 +57,7 @@ def cmd_track(args):
                       defaults=video_defaults)
     spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames,
                         str(args.video) if args.video else None, detector, args.faces,
-                        shard=args.shard, score=args.eval)
+                        shard=args.shard, score=args.eval, exports=tuple(args.export))
     names = ", ".join(Path(d).name for d in args.seq_dirs)
     print(f"tracking {len(args.seq_dirs)} sequence(s) as one batch: {names}", file=sys.stderr)
     with RunProgress(_passes(args, detector, cfg), None if args.quiet else sys.stderr):
@@ -135,31 +134,23 @@ def _passes(args, detector, cfg) -> list[tuple[str, int | None]]:
 
 
 def _target_and_video(args, record):
-    """--target: keep the clicked person's trajectory; --video-out: draw the results."""
-    from mptjax import target as target_mode
-    from mptjax import viz
-
-    name, entry = next(iter(record["sequences"].items()))
+    """--target: keep the clicked person's trajectory; --video-out: draw the results (the
+    target's alone with --target). Both are sinks on the written run (``sinks``)."""
+    run = sinks.RunResults.read(args.out, record)
+    only = None
     if args.target:
-        first, last = entry["frames"]
-        frame = parse_target(args.target)[2]
         try:
-            if not first <= frame <= last:
-                raise TargetError(f"--target {args.target}: frame {frame} is outside the frames tracked, "
-                                  f"{first}-{last}")
-            found = target_mode.export_target(args.out, name, args.target)
+            found = sinks.TargetFiles(args.target).write(run)
         except TargetError as err:     # known only now: the run's results stay
             raise TargetError(f"{err}; the run's results are written to {args.out}/") from None
-        print(f"target: track {found.track_id}, {len(found.rows)} frames -> {found.csv_path}", file=sys.stderr)
+        only = found["track_id"]
+        print(f"target: track {only}, {found['frames']} frames -> {args.out / found['files'][0]}", file=sys.stderr)
     if args.video_out:
-        rows = found.rows if args.target else target_mode.result_rows(args.out, name)
-        first, last = entry["frames"]
-        start = time.perf_counter()
-        count = viz.write_annotated_video(args.video_out, open_source(args.seq_dirs[0], video=args.video),
-                                          rows, first, last, progress=None if args.quiet else sys.stderr)
-        record["timing"]["video_s"] = time.perf_counter() - start
+        video = sinks.AnnotatedVideo(args.video_out, open_source(args.seq_dirs[0], video=args.video), only,
+                                     None if args.quiet else sys.stderr).write(run)
+        record["timing"]["video_s"] = video["seconds"]
         write_json(args.out / "summary.json", run_summary(record))      # with the video's time
-        print(f"annotated video: {count} frames -> {args.video_out} ({record['timing']['video_s']:.1f} s)",
+        print(f"annotated video: {video['frames']} frames -> {args.video_out} ({video['seconds']:.1f} s)",
               file=sys.stderr)
 
 
@@ -175,7 +166,7 @@ def cmd_batch(args):
     print(f"tracking {len(args.seq_dirs)} sequence(s) in groups of {args.group_size or 'all'} "
           f"{where}", file=sys.stderr)
     spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames, group_size=args.group_size,
-                        ray_address=args.ray, score=args.eval)
+                        ray_address=args.ray, score=args.eval, exports=tuple(args.export))
     record = runs.track_run(spec, cfg, args.out, overwrite=args.overwrite)
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/", file=sys.stderr)
     if "metrics" in record:

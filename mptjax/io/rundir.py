@@ -13,7 +13,7 @@ from mptjax.io.atomic import stale_temporaries
 LOCK = ".mptjax.lock"
 RECORD = "run.json"
 # What a run writes besides its per-sequence files (<name>.txt, <name>.det.txt, ...).
-RUN_FILES = ("run.json", "config.yaml", "summary.json", "metrics.json")
+RUN_FILES = ("run.json", "config.yaml", "summary.json", "metrics.json", "results.csv", "results.json")
 SEQUENCE_SUFFIXES = (".txt", ".det.txt", ".partial.det.txt", ".target.csv", ".target.json")
 
 
