@@ -20,6 +20,7 @@ tracker:
   loop: host               # host: a device call a frame, matching on the host (the reference);
                            # device: whole chunks of frames in one jitted loop (same results)
 association:
+  motion: constant_velocity    # how tracks move (core.motion.MODELS): Deep SORT's Kalman filter
   kalman:
     std_weight_position: 0.05      # Deep SORT: 1/20 of the box height
     std_weight_velocity: 0.00625   # Deep SORT: 1/160 of the box height

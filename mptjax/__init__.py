@@ -1,11 +1,14 @@
 """mptjax: multi-person tracking in JAX.
 
-The package is split the way the data flows:
+The package is split the way the data flows (DESIGN.md maps every module):
 
-* ``mptjax.core``: pure, jitted functions over padded ``[S, T, ...]`` arrays (boxes, Kalman
-  filter, gated costs). No Python object per track.
-* ``mptjax.assign`` and ``mptjax.tracker``: the thin host loop (Hungarian assignment, track
-  life cycle, IDs).
+* ``mptjax.core``: pure, jitted functions over padded ``[S, T, ...]`` arrays: boxes, the Kalman
+  filter, the cost terms (``core.terms``) and the step. No Python object per track.
+* ``mptjax.assign`` and ``mptjax.tracker``: the thin host loop (Hungarian assignment, the frame
+  written once for both loops, life cycle, IDs, output rows) and the device-resident loop.
+* ``mptjax.detect`` and ``mptjax.appearance``: the detectors (a registry by name) and re-ID.
+* ``mptjax.pipeline``, ``mptjax.runs``, ``mptjax.sweep``, ``mptjax.live``, ``mptjax.sinks``: a
+  batch of sequences tracked, run directories, grid searches, live sources, what a run writes.
 * ``mptjax.io``, ``mptjax.eval``, ``mptjax.config``, ``mptjax.cli``: files, scoring,
   configuration and the command line.
 """

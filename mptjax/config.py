@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from mptjax import schema
 from mptjax.appearance.prepass import AppearanceParams
 from mptjax.core.cues import COST_NAMES
+from mptjax.core.motion import MODELS
 from mptjax.core.step import AssociationParams, Switches
 from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.linking import LinkingParams
@@ -47,6 +48,7 @@ def _validate(cfg):
         (t.budget >= 0, "tracker.budget must be >= 0"),
         (t.fill_gaps >= 0, "tracker.fill_gaps must be >= 0"),
         (a.gating_threshold > 0, "association.gating_threshold must be > 0"),
+        (a.motion in MODELS, f"association.motion: {a.motion!r} is not one of {', '.join(MODELS)}"),
         (0.0 <= a.max_iou_distance <= 1.0, "association.max_iou_distance must be in [0, 1]"),
         (0.0 <= a.min_iou < 1.0, "association.min_iou must be in [0, 1)"),
         (min(a.weight_motion, a.weight_iou, a.weight_appearance) >= 0,

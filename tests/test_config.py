@@ -97,6 +97,7 @@ def test_unknown_key_is_named(tmp_path):
 @pytest.mark.parametrize("override, message", [
     ("tracker.max_age=abc", "tracker.max_age: expected an integer"),
     ("tracker.matching=fancy", "tracker.matching: 'fancy' is not one of"),
+    ("association.motion=linear", "association.motion: 'linear' is not one of constant_velocity"),
     ("tracker.max_age=0", "tracker.max_age must be >= 1"),
     ("nothing.here=1", "'nothing' is not a config section"),
     ("tracker", "expected key=value"),

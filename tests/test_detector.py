@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import cache_at
 
 from mptjax.cli import main
 from mptjax.detect import (
@@ -45,8 +46,9 @@ def golden_frames(golden, pets_video):
 
 
 @pytest.fixture(scope="module")
-def detector(ssdlite_cache):
-    return load_detector("ssdlite")
+def detector(weights_cache):
+    with cache_at(weights_cache):
+        return load_detector("ssdlite")
 
 
 def test_flax_port_matches_tensorflow_per_anchor(golden, golden_frames, detector):

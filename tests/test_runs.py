@@ -84,30 +84,52 @@ def test_grid_expansion_and_errors():
         sweep.grid(["a.b"])
 
 
+def _killed_when(command, out, happened, timeout=300):
+    """Start ``command``, SIGKILL it once ``happened(out)``; -> whether it was still running then."""
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and not happened(out) and time.monotonic() < deadline:
+        time.sleep(0.0005)
+    running = proc.poll() is None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    return running
+
+
+def _results(out):
+    return [p for p in out.iterdir() if p.suffix == ".txt"] if out.exists() else []
+
+
+@pytest.mark.slow
 def test_killed_run_leaves_no_half_written_files(tmp_path, mot15):
-    """Kill `mptjax track` at several moments; every visible file it leaves is complete."""
+    """Kill `mptjax track` while it tracks and the moment its first result file appears;
+    every visible file it leaves is complete, and the kills did land mid-run."""
     seqs = [str(mot15 / name) for name in ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")]
     command = [sys.executable, "-m", "mptjax.cli", "track", *seqs, "--quiet"]
     reference = tmp_path / "reference"
     subprocess.run(command + ["--out", str(reference)], check=True, timeout=600,
                    capture_output=True)
     expected = {p.name: p.read_bytes() for p in reference.iterdir() if p.suffix == ".txt"}
-    for k, delay in enumerate((0.5, 2.0, 3.0, 3.5, 4.0, 5.0)):
+    moments = [("tracking", lambda out: (out / ".mptjax.lock").exists())] + \
+        [("writing", lambda out: bool(_results(out)))] * 3
+    unfinished = {"tracking": 0, "writing": 0}
+    for k, (moment, happened) in enumerate(moments):
         out = tmp_path / f"killed{k}"
-        proc = subprocess.Popen(command + ["--out", str(out)], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=60)
+        assert _killed_when(command + ["--out", str(out)], out, happened), f"{moment}: the run had ended"
+        unfinished[moment] += not (out / "run.json").exists()
+        if moment == "writing":
+            assert _results(out)
         for path in (out.iterdir() if out.exists() else []):
             if path.name.startswith("."):
-                continue                    # an unfinished temporary file, never a result
+                continue                    # the lock, or an unfinished temporary file: never a result
             if path.suffix == ".txt":
                 assert path.read_bytes() == expected[path.name], path
             elif path.suffix == ".json":
                 json.loads(path.read_text())
             else:
                 assert path.name == "config.yaml" and config.load(path)
+    # killed while tracking (seconds of it), and at least once between the first result and the record
+    assert unfinished["tracking"] == 1 and unfinished["writing"] >= 1, unfinished
 
 
 def test_ctrl_c_writes_valid_partial_results(tmp_path, mot15):

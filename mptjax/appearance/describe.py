@@ -18,7 +18,7 @@ import numpy as np
 from mptjax.appearance.crops import extract_crops
 from mptjax.appearance.train import _embed_apply, load_reid_weights
 from mptjax.core import cues
-from mptjax.core.state import padded_size
+from mptjax.core.arrays import padded_size
 from mptjax.io.frames import FrameSource
 from mptjax.io.progress import Progress
 

@@ -1,5 +1,6 @@
 """Array steps written once for NumPy (the host loop) and JAX (the device-resident loop):
-each takes either kind and answers in the same kind (``__array_namespace__``)."""
+each takes either kind and answers in the same kind (``__array_namespace__``); and the padded
+sizes that keep jitted shapes few."""
 
 
 def row_scatter(width: int, columns, values, fill=0):
@@ -16,3 +17,8 @@ def row_scatter(width: int, columns, values, fill=0):
     else:
         out[streams, columns] = values
     return out[:, :width]
+
+
+def padded_size(n: int, minimum: int = 1) -> int:
+    """Smallest power of two >= n (and >= minimum): padded sizes that rarely recompile."""
+    return max(minimum, 1 << max(int(n) - 1, 0).bit_length())

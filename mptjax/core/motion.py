@@ -3,7 +3,8 @@
 A ``MotionModel`` bundles the functions the step calls on track moments, with the shapes of
 ``core.kalman`` (means [S, T, 8], covariances [S, T, 3, 4], measurements (cx, cy, a, h)). A new
 model (another state, another filter) is a new ``MotionModel``; the step's costs, gates and
-life cycle do not change. ``CONSTANT_VELOCITY`` is Deep SORT's Kalman filter.
+life cycle do not change. ``CONSTANT_VELOCITY`` is Deep SORT's Kalman filter. ``MODELS`` names
+them for the config (``association.motion``): a new model is its functions and one entry there.
 """
 
 from collections.abc import Callable
@@ -25,3 +26,5 @@ class MotionModel(NamedTuple):
 
 CONSTANT_VELOCITY = MotionModel(kalman.initiate, kalman.predict_frames, kalman.warp, kalman.update,
                                 kalman.gating_distance, kalman.extrapolate)
+
+MODELS = {"constant_velocity": CONSTANT_VELOCITY}

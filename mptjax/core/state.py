@@ -45,11 +45,6 @@ class TrackState:
         return jnp.arange(budget) < self.gallery_len[..., None]
 
 
-def padded_size(n: int, minimum: int = 1) -> int:
-    """Smallest power of two >= n (and >= minimum): padded sizes that rarely recompile."""
-    return max(minimum, 1 << max(int(n) - 1, 0).bit_length())
-
-
 def empty_state(num_streams: int, capacity: int, budget: int = 0, feature_dim: int = 0,
                 cue_dim: int = 0) -> "TrackState":
     """All slots free. Covariances are identities so that padding is always well-posed."""

@@ -24,11 +24,8 @@ from jax.typing import ArrayLike
 from mptjax.core import costs, terms
 from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
-from mptjax.core.motion import CONSTANT_VELOCITY
+from mptjax.core.motion import MODELS
 from mptjax.core.state import TrackState
-
-# How tracks move: every filter call of the step goes through it (``core.motion``).
-MOTION = CONSTANT_VELOCITY
 
 
 @dataclass(frozen=True)
@@ -64,6 +61,7 @@ class AssociationParams:
     at all is their ``Switches``, its static part."""
 
     kalman: KalmanParams = field(default_factory=KalmanParams)
+    motion: str = "constant_velocity"               # how tracks move (``core.motion.MODELS``)
     gating_threshold: float = CHI2INV95[4]   # squared Mahalanobis gate
     only_position: bool = False                     # gate on (cx, cy) alone
     weight_motion: float = 1.0                      # fused cascade cost = sum of weight * term
@@ -85,7 +83,7 @@ def _register(cls, meta=()):
 
 _register(CueTerm)
 _register(CueParams)
-_register(AssociationParams, meta=("only_position", "iou_stage_appearance"))
+_register(AssociationParams, meta=("motion", "only_position", "iou_stage_appearance"))
 
 
 @dataclass(frozen=True)
@@ -94,6 +92,7 @@ class Switches:
     part of the jitted step (a compile-cache key). The streams of one batch share it; every
     number of ``AssociationParams`` may differ between them."""
 
+    motion: str = "constant_velocity"            # the motion model (``core.motion.MODELS``)
     only_position: bool = False
     iou_stage_appearance: bool = False
     terms: tuple[str, ...] = ("motion", "iou")   # the cost terms computed (``core.terms.TERMS``)
@@ -102,7 +101,7 @@ class Switches:
     @classmethod
     def of(cls, params: AssociationParams) -> "Switches":
         computed = tuple(t.name for t in terms.TERMS if t.computed(params))
-        return cls(params.only_position, params.iou_stage_appearance, computed,
+        return cls(params.motion, params.only_position, params.iou_stage_appearance, computed,
                    tuple(name for name in computed if terms.BY_NAME[name].gated(params)))
 
     @property
@@ -144,7 +143,7 @@ def stream_values(params: Sequence[AssociationParams]) -> np.ndarray:
 
 def unpacked(values: ArrayLike, switches: Switches) -> AssociationParams:
     """``stream_values``' array [S, P] -> ``AssociationParams`` whose leaves are [S]."""
-    like = AssociationParams(only_position=switches.only_position,
+    like = AssociationParams(motion=switches.motion, only_position=switches.only_position,
                              iou_stage_appearance=switches.iou_stage_appearance)
     return jax.tree.unflatten(jax.tree.structure(like), [values[:, i] for i in range(values.shape[1])])
 
@@ -175,13 +174,13 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     pairs are ``costs.INFEASIBLE``.
     """
     noise, p = _lifted(values.kalman, 2), _lifted(values, 3)     # against [S, T] and [S, T, D]
-    mean, cov = state.mean, state.cov
+    mean, cov, motion = state.mean, state.cov, MODELS[switches.motion]
     if warps is not None:
-        mean, cov = MOTION.warp(mean, cov, warps, valid)
-    mean, cov = MOTION.predict(mean, cov, valid, frames, noise)
+        mean, cov = motion.warp(mean, cov, warps, valid)
+    mean, cov = motion.predict(mean, cov, valid, frames, noise)
     state = state.replace(mean=mean, cov=cov)
     det_xyah = tlwh_to_xyah(det_tlwh)
-    d2 = MOTION.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
+    d2 = motion.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
     iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
     pairs = costs.pair_mask(valid, det_mask)
     embedding, det_cues = split_features(state, features, det_tlwh)
@@ -219,8 +218,9 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     det_xyah = tlwh_to_xyah(det_tlwh)
     matched, started = matched_det >= 0, new_det >= 0
 
-    mean, cov = MOTION.update(state.mean, state.cov, gather(det_xyah, matched_det), matched, noise)
-    init_mean, init_cov = MOTION.initiate(gather(det_xyah, new_det), noise)
+    motion = MODELS[switches.motion]
+    mean, cov = motion.update(state.mean, state.cov, gather(det_xyah, matched_det), matched, noise)
+    init_mean, init_cov = motion.initiate(gather(det_xyah, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
@@ -258,11 +258,11 @@ def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLik
     return state, xyah_to_tlwh(state.mean[..., :4])
 
 
-@jax.jit
-def coast_boxes(mean: ArrayLike, offsets: ArrayLike) -> Array:
+@partial(jax.jit, static_argnames="motion")
+def coast_boxes(mean: ArrayLike, offsets: ArrayLike, motion: str = "constant_velocity") -> Array:
     """Boxes tlwh [S, T, J, 4] of every track ``offsets`` [S, J] frames from its mean's time:
     the rows of frames without detections (the motion model's ``extrapolate``)."""
-    return xyah_to_tlwh(MOTION.extrapolate(mean, offsets))
+    return xyah_to_tlwh(MODELS[motion].extrapolate(mean, offsets))
 
 
 @cache

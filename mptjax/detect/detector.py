@@ -1,4 +1,5 @@
-"""The detector interface every detector implements, and the SSDLite pedestrian detector.
+"""The detector interface every detector implements, and the detectors behind it: YOLOX (the
+default), SSDLite and the chapter's Faster R-CNN, each running padded power-of-two batches.
 
 A detector takes a batch of images (uint8, `[B, H, W, 3]` or a list of `[H, W, 3]` of any
 sizes, BGR as OpenCV decodes them or RGB) and returns `FrameDetections`: boxes in pixels of
@@ -18,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mptjax import schema
-from mptjax.core.state import padded_size
+from mptjax.core.arrays import padded_size
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
 from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normalise

@@ -219,7 +219,7 @@ class Tracker:
         frames lies from the time of the state's mean, in frames."""
         offsets = np.arange(max(int(counts.max()), 1))[None, :] + np.reshape(first_offset, (-1, 1))
         offsets = np.broadcast_to(offsets, (self.num_streams, offsets.shape[1])).astype(np.float32)
-        return Coasting(slots, np.asarray(step.coast_boxes(self.state.mean, offsets)), counts)
+        return Coasting(slots, np.asarray(step.coast_boxes(self.state.mean, offsets, self.switches.motion)), counts)
 
     def pack_inputs(self, detections: list, features: list | None) -> tuple:
         """Check a frame's inputs (as ``step`` takes them) against this tracker;

@@ -4,7 +4,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mptjax.core import state as track_state
+from mptjax.core.arrays import padded_size
 
 # Detections are padded to a power of two at least this big (few shapes, few compilations).
 MIN_DETECTION_SLOTS = 8
@@ -84,7 +84,7 @@ def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cu
     value, or one per stream [S] (-inf: none is)."""
     dets, counts, first_row = stacked
     num_streams = len(counts)
-    size = track_state.padded_size(counts.max(), minimum=MIN_DETECTION_SLOTS)
+    size = padded_size(counts.max(), minimum=MIN_DETECTION_SLOTS)
     # Stacked row i of stream s goes to padded row s * size + (i - first row of s).
     target = np.arange(len(dets))
     if num_streams > 1:
