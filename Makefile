@@ -1,7 +1,7 @@
 # The two set-up-and-run commands of the README. Both install what they need first.
 PYTHON ?= python3
 
-.PHONY: install install-test demo test
+.PHONY: install install-test demo test test-fast test-min
 
 install:
 	$(PYTHON) -m pip install -q -e .
@@ -31,3 +31,17 @@ demo: install
 test: install-test
 	$(PYTHON) -m ruff check mptjax tests experiments
 	$(PYTHON) -m pytest -q
+
+# While developing: the unit and property tests, without the slow and external ones (markers in
+# pyproject.toml; under 2 minutes on 2 cores). `make test` stays everything, and is what CI runs.
+test-fast:
+	$(PYTHON) -m pytest -q -m "not slow and not external"
+
+# The declared lowest versions of mptjax's dependencies (constraints-min.txt: the floors of
+# pyproject.toml) in a fresh virtual environment, then the fast tier: the floors are true.
+MIN_VENV ?= .venv-min
+test-min:
+	$(PYTHON) -m venv $(MIN_VENV)
+	$(MIN_VENV)/bin/python -m pip install -q -c constraints-min.txt -e . "pytest>=8,<10"
+	$(MIN_VENV)/bin/python -m pytest -q -p no:cacheprovider -m "not slow and not external"
+

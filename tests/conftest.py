@@ -1,4 +1,5 @@
-"""Shared fixtures: the read-only MOT15 / MOT17 data beside the repository."""
+"""Shared fixtures: the read-only MOT15 / MOT17 data beside the repository, the weights cache;
+and the `external` mark on every test that uses them (the test tiers: pyproject.toml)."""
 
 import os
 from contextlib import contextmanager
@@ -7,6 +8,20 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+# Fixtures that reach outside the repository: the shared data, weights imported from it, and
+# TrackEval's scorer (tests/test_eval.py).
+EXTERNAL_FIXTURES = {"mot15", "mot17", "pets_video", "weights_cache", "ssdlite_cache", "yolox_cache",
+                     "trackeval_reference"}
+
+
+def pytest_collection_modifyitems(items):
+    """A test that uses an ``EXTERNAL_FIXTURES`` fixture is `external`: `make test-fast` leaves
+    it out (with the `slow` ones); `make test` runs everything."""
+    for item in items:
+        if EXTERNAL_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.external)
 
 
 def _data_root():

@@ -25,6 +25,7 @@ from mptjax.core.costs import INFEASIBLE
 from mptjax.core.step import AssociationParams, CueParams, CueTerm, Switches
 
 
+@pytest.mark.slow
 def test_reid_net_follows_table_1():
     net = ReIDNet()
     x = jnp.zeros((2, 128, 64, 3))
@@ -44,6 +45,7 @@ def test_reid_net_follows_table_1():
     assert "bn_dense" in variables["batch_stats"]
 
 
+@pytest.mark.slow
 def test_features_are_unit_norm():
     net = ReIDNet()
     crops = jax.random.uniform(jax.random.key(1), (5, 128, 64, 3))
@@ -71,6 +73,7 @@ def _cue_vectors(crops):
     return cues.describe(crops, tlwh, jnp.ones(len(crops), bool))
 
 
+@pytest.mark.slow
 def test_histogram_and_colour_cues_tell_colours_apart():
     rng = np.random.default_rng(0)
     noise = lambda: jnp.asarray(rng.normal(0, 0.03, (1, 128, 64, 3)), jnp.float32)
@@ -86,6 +89,7 @@ def test_histogram_and_colour_cues_tell_colours_apart():
     assert [names[i] for i in np.asarray(cues.nearest_named_colour(dominant))] == ["red", "blue"]
 
 
+@pytest.mark.slow
 def test_cbtf_makes_a_darkened_copy_match_its_original():
     ramp = jnp.linspace(0.2, 0.9, 128)[None, :, None, None] * jnp.asarray([1.0, 0.7, 0.4])
     original = jnp.broadcast_to(ramp, (1, 128, 64, 3))
@@ -99,6 +103,7 @@ def test_cbtf_makes_a_darkened_copy_match_its_original():
     assert float(cues.cbtf_cost(track, other)[0, 0]) > 2 * transferred
 
 
+@pytest.mark.slow
 def test_area_and_neighbour_cues():
     boxes = jnp.asarray([[0, 0, 20, 40], [30, 0, 20, 40], [300, 0, 20, 40]], jnp.float32)
     pattern = cues.neighbour_pattern(boxes, jnp.ones(3, bool))
@@ -113,6 +118,7 @@ def test_area_and_neighbour_cues():
     np.testing.assert_allclose(area[:2], [0.0, np.log(4.0)], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_fused_cost_is_the_weighted_sum_of_its_terms():
     rng = np.random.default_rng(3)
     s, t, d = 1, 3, 2
@@ -152,6 +158,7 @@ def _toy_identities(n_ids=4, per_id=6):
     return IdentityCrops(crops.reshape(-1, 128, 64, 3).astype(np.uint8), labels, frames)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loss", ["cosine_softmax", "triplet"])
 def test_training_lowers_the_loss_and_is_deterministic(tmp_path, loss):
     data = _toy_identities()
@@ -166,6 +173,7 @@ def test_training_lowers_the_loss_and_is_deterministic(tmp_path, loss):
     assert all(jax.tree.leaves(same))
 
 
+@pytest.mark.slow
 def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatch):
     from mptjax.appearance import train as train_module
 
@@ -183,6 +191,7 @@ def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatc
     assert steps == [1, 2, 3, 4]
 
 
+@pytest.mark.slow
 def test_weights_round_trip_in_half_precision(tmp_path):
     net = ReIDNet()
     crops = jax.random.uniform(jax.random.key(1), (3, 128, 64, 3))

@@ -33,6 +33,7 @@ def _total(cost, matched):
 @pytest.mark.parametrize("shape, density, low, size", [((300, 32, 16), 0.005, 0.0, (1, 4)),
                                                        ((200, 16, 12), 0.04, -1.0, (5, 8)),
                                                        ((40, 64, 64), 0.9, -1.0, (9, 64))])
+@pytest.mark.slow
 @pytest.mark.parametrize("cascade", [False, True])
 def test_same_matches_as_the_reference_where_the_optimum_is_unique(shape, density, low, size, cascade):
     cost, rows, cols, levels = _problems(0, shape, density, low=low)

@@ -264,6 +264,7 @@ def test_sigterm_while_detecting_stops_cleanly_and_keeps_what_was_detected(tmp_p
     assert not [p.name for p in out.iterdir() if p.name.endswith((".tmp", ".lock"))]
 
 
+@pytest.mark.slow
 def test_a_closed_stderr_does_not_take_the_run_down(tmp_path, seq):
     """`mptjax track ... 2>&1 | head -2`: the reader goes away; the run still writes everything."""
     out = tmp_path / "run"
@@ -274,6 +275,7 @@ def test_a_closed_stderr_does_not_take_the_run_down(tmp_path, seq):
     assert {"SEQ.txt", "run.json", "metrics.json"} <= {p.name for p in out.iterdir()}
 
 
+@pytest.mark.slow
 def test_a_closed_stdout_ends_quietly(tmp_path, seq):
     """`mptjax eval ... | head -1` once the reader has gone: no traceback, the SIGPIPE status."""
     out = tmp_path / "run"
@@ -314,6 +316,7 @@ def test_seqinfo_that_is_not_utf8_is_one_line(tmp_path, seq, capsys):
         assert "seqinfo.ini: not UTF-8 text" in _error(capsys)
 
 
+@pytest.mark.slow
 def test_a_platform_the_machine_lacks_is_one_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "mptjax.cli", "demo"], capture_output=True, text=True,
                           env={**os.environ, "JAX_PLATFORMS": "tpu"}, timeout=120)
@@ -389,6 +392,7 @@ def _file_size_limit(limit):
     return apply
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit, broken", [(1500, "SEQ.txt"), (3000, "run.json")])   # SEQ.txt: 2.5 kB
 def test_running_out_of_room_is_one_line_exit_1_and_leaves_no_run_that_looks_complete(tmp_path, seq, limit, broken):
     """A file size limit (as a full disk) while writing a result file, or the run record after

@@ -185,6 +185,7 @@ def test_the_pipeline_composes_the_motion_of_skipped_frames(frame_step):
     assert len(set(without["walker"][:, 1])) > 1
 
 
+@pytest.mark.slow
 def test_host_and_device_loops_agree_with_camera_motion():
     rng = np.random.default_rng(5)
     streams = 3

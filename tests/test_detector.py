@@ -159,6 +159,7 @@ def test_bad_sources_are_user_errors(tmp_path, capsys, yolox_cache, mot15):
         open_source(tmp_path)
 
 
+@pytest.mark.external
 def test_weights_cli_converts_into_the_cache_and_refuses_foreign_graphs(tmp_path, monkeypatch, capsys):
     from mptjax.detect.weights import installed_ssdlite_pb, load_weights
 

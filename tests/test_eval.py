@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from trackeval_reference import run_trackeval
 
 from mptjax import config
 from mptjax.cli import main
@@ -16,6 +15,14 @@ from mptjax.io.sequence import load_sequence
 from mptjax.pipeline import track_sequences
 
 DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture
+def trackeval_reference():
+    """TrackEval's own scorer (a test-only package, `make install-test`), imported on request."""
+    import trackeval_reference
+
+    return trackeval_reference
 
 # TrackEval field name for each of ours (HOTA-family values are means over alphas there).
 FIELD_MAP = {"HOTA": "HOTA", "DetA": "DetA", "AssA": "AssA", "LocA": "LocA", "DetRe": "DetRe",
@@ -74,20 +81,20 @@ def test_empty_results_and_empty_gt():
     assert m["FP"] == len(res)
 
 
-def test_hand_case_matches_trackeval(tmp_path):
+def test_hand_case_matches_trackeval(tmp_path, trackeval_reference):
     gt, res = hand_case()
     ours = evaluate_sequences([SequenceInput("hand", gt, res, 4)], benchmark="MOT15")
-    assert_same_as_trackeval(ours, run_trackeval(tmp_path, [("hand", gt, res, 4)]))
+    assert_same_as_trackeval(ours, trackeval_reference.run_trackeval(tmp_path, [("hand", gt, res, 4)]))
 
 
-def test_fixed_result_file_matches_trackeval(tmp_path, mot15):
+def test_fixed_result_file_matches_trackeval(tmp_path, mot15, trackeval_reference):
     gt = mot.read_ground_truth(mot15 / "TUD-Campus" / "gt" / "gt.txt")
     res = mot.read_results(DATA / "TUD-Campus.mptjax-default.txt")
     ours = evaluate_sequences([SequenceInput("TUD-Campus", gt, res, 71)], benchmark="MOT15")
-    assert_same_as_trackeval(ours, run_trackeval(tmp_path, [("TUD-Campus", gt, res, 71)]))
+    assert_same_as_trackeval(ours, trackeval_reference.run_trackeval(tmp_path, [("TUD-Campus", gt, res, 71)]))
 
 
-def test_multi_sequence_combination_matches_trackeval(tmp_path, mot15):
+def test_multi_sequence_combination_matches_trackeval(tmp_path, mot15, trackeval_reference):
     cfg = config.load(None, ["tracker.output_boxes=detection"])
     seqs = [load_sequence(mot15 / "TUD-Stadtmitte"), load_sequence(mot15 / "PETS09-S2L1",
                                                                    (1, 397))]
@@ -98,7 +105,7 @@ def test_multi_sequence_combination_matches_trackeval(tmp_path, mot15):
         inputs.append((s.name, crop_frames(gt, 1, s.last_frame),
                        crop_frames(results[s.name], 1, s.last_frame), s.num_frames))
     ours = evaluate_sequences([SequenceInput(*x) for x in inputs], benchmark="MOT15")
-    assert_same_as_trackeval(ours, run_trackeval(tmp_path, inputs))
+    assert_same_as_trackeval(ours, trackeval_reference.run_trackeval(tmp_path, inputs))
 
 
 def mot17_case():
@@ -115,14 +122,14 @@ def mot17_case():
     return tables(gt), tables(res)
 
 
-def test_mot17_distractor_removal_matches_trackeval(tmp_path):
+def test_mot17_distractor_removal_matches_trackeval(tmp_path, trackeval_reference):
     gt, res = mot17_case()
     ours = evaluate_sequences([SequenceInput("MOT17-XX", gt, res, 5)], benchmark="auto")
     assert ours["MOT17-XX"]["benchmark"] == "MOT17"
     # Boxes on the distractor and the static person are dropped; the one on the
     # zero-marked pedestrian stays and counts as a false positive.
     assert (ours["MOT17-XX"]["TP"], ours["MOT17-XX"]["FP"]) == (5, 5)
-    assert_same_as_trackeval(ours, run_trackeval(tmp_path, [("MOT17-XX", gt, res, 5)],
+    assert_same_as_trackeval(ours, trackeval_reference.run_trackeval(tmp_path, [("MOT17-XX", gt, res, 5)],
                                                  benchmark="MOT17", do_preproc=True))
 
 
@@ -135,7 +142,7 @@ def test_duplicate_ids_and_frames_past_the_end_are_errors():
         evaluate_sequences([SequenceInput("d", gt, res, 3)], "MOT15")
 
 
-def test_sort_output_scores_its_published_tud_campus_row(tmp_path, mot15):
+def test_sort_output_scores_its_published_tud_campus_row(tmp_path, mot15, trackeval_reference):
     # SORT (simple-online-realtime-tracking, defaults) on the public detections, saved once
     # by experiments/compare.py's run_sort. Bewley et al. publish MOTA 62.7, MOTP 73.7,
     # FP 15, FN 113, ID switches 6, fragmentations 9 for TUD-Campus.
@@ -145,10 +152,10 @@ def test_sort_output_scores_its_published_tud_campus_row(tmp_path, mot15):
     m = ours["TUD-Campus"]
     assert round(100 * m["MOTA"], 1) == 62.7 and round(100 * m["MOTP"], 1) == 73.7
     assert (m["FP"], m["FN"], m["IDSW"], m["Frag"]) == (15, 113, 6, 9)
-    assert_same_as_trackeval(ours, run_trackeval(tmp_path, [("TUD-Campus", gt, res, 71)]))
+    assert_same_as_trackeval(ours, trackeval_reference.run_trackeval(tmp_path, [("TUD-Campus", gt, res, 71)]))
 
 
-def test_mot17_first_halves_score_as_trackeval_through_the_cli(tmp_path, mot17, capsys):
+def test_mot17_first_halves_score_as_trackeval_through_the_cli(tmp_path, mot17, capsys, trackeval_reference):
     """`mptjax track` on MOT17 sequences (whole, with their gmc.txt) then `mptjax eval --benchmark
     MOT17`: frames after the gt's last (the held-out second halves) are not scored, said in one
     line each, and the numbers are TrackEval's on the first halves, digit for digit."""
@@ -167,7 +174,8 @@ def test_mot17_first_halves_score_as_trackeval_through_the_cli(tmp_path, mot17, 
         half = mot.read_seqinfo(mot17 / name / "seqinfo.ini").length // 2 + 1
         inputs.append((name, mot.read_ground_truth(mot17 / name / "gt" / "gt.txt"),
                        crop_frames(mot.read_results(out / f"{name}.txt"), 1, half), half))
-    assert_same_as_trackeval(ours, run_trackeval(tmp_path / "te", inputs, benchmark="MOT17", do_preproc=True))
+    assert_same_as_trackeval(ours, trackeval_reference.run_trackeval(tmp_path / "te", inputs, benchmark="MOT17",
+                                                                     do_preproc=True))
     assert ours["MOT17-05"]["benchmark"] == "MOT17" and ours["COMBINED"]["HOTA"] > 0.4
     with pytest.warns(UserWarning, match="frames 420-837 are not scored"):
         assert main(["eval", str(out), "--gt", str(mot17), "--benchmark", "MOT17"]) == 0

@@ -28,6 +28,7 @@ def _face(finder, image):
     return finder.find(image, (0, 0, w, h / finder.head_fraction))   # the whole image is "the head region"
 
 
+@pytest.mark.external
 def test_faces_are_found_and_told_apart(samples):
     messi, megamind = samples
     finder = FaceFinder(min_neighbors=4)

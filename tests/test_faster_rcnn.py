@@ -55,6 +55,7 @@ def test_rpn_anchors_sit_at_cell_centres_with_the_asked_scale_and_ratio():
     assert spec.anchors().shape == (27 * 36 * 9, 4)  # 9 anchors a position on the stride-16 map
 
 
+@pytest.mark.slow
 def test_anchor_labels_follow_the_iou_rules():
     gt = jnp.asarray([[0.0, 0.0, 10.0, 10.0], [50.0, 50.0, 60.0, 60.0], [0.0, 0.0, 0.0, 0.0]])
     valid = jnp.asarray([True, True, False])
@@ -71,6 +72,7 @@ def test_anchor_labels_follow_the_iou_rules():
     np.testing.assert_allclose(corner_iou(anchors[:1], gt[:1]), [[0.9]], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_sampling_caps_positives_and_fills_with_background():
     labels = jnp.asarray([1] * 10 + [0] * 100 + [IGNORE] * 5)
     out = sample_labels(jax.random.key(0), labels, size=16, positive_fraction=0.25)
@@ -81,6 +83,7 @@ def test_sampling_caps_positives_and_fills_with_background():
     np.testing.assert_array_equal(few, [1, 0, 0, IGNORE])
 
 
+@pytest.mark.slow
 def test_roi_targets_take_the_gt_boxes_as_foreground():
     gt = jnp.asarray([[10.0, 10.0, 50.0, 30.0], [0.0, 0.0, 0.0, 0.0]])
     rois, classes, codes, weight = roi_targets(
@@ -138,6 +141,7 @@ def test_roi_align_matches_a_numpy_reference():
         np.testing.assert_allclose(pooled[k], _roi_align_reference(features, roi, 16, 7, 2), atol=1e-5)
 
 
+@pytest.mark.slow
 def test_resnet30_has_the_documented_layers_and_output_stride():
     model = ResNet(30, width=0.25, output_stride=16)
     variables = model.init(jax.random.key(0), jnp.zeros((1, 64, 96, 3)))
@@ -176,6 +180,7 @@ def _tiny_config(**optim):
     return DetectorTrainConfig(model=TINY, train=dataclasses.replace(TINY_OPTIM, **optim))
 
 
+@pytest.mark.slow
 def test_training_on_a_tiny_scene_lowers_the_loss_and_is_deterministic(tmp_path):
     data = _synthetic_scene()
     cfg = _tiny_config()
@@ -188,6 +193,7 @@ def test_training_on_a_tiny_scene_lowers_the_loss_and_is_deterministic(tmp_path)
     assert all(jax.tree.leaves(same))
 
 
+@pytest.mark.slow
 def test_a_resumed_detector_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatch):
     from mptjax.detect import train as train_module
 
@@ -219,6 +225,7 @@ def _saved_tiny_weights(path):
     return path
 
 
+@pytest.mark.slow
 def test_detector_interface_maps_boxes_to_frame_pixels_and_filters_classes(tmp_path):
     weights = _saved_tiny_weights(tmp_path / "tiny.msgpack")
     every = load_detector("faster_rcnn", weights=weights, score_threshold=0.0)
@@ -293,6 +300,7 @@ def test_crowdhuman_records_map_head_and_full_boxes(tmp_path):
         ds.from_crowdhuman(tmp_path / "bad.odgt", tmp_path, (100, 100))
 
 
+@pytest.mark.slow
 def test_cli_trains_from_a_csv_folder_and_detects_with_the_weights(tmp_path, capsys):
     from mptjax.cli import main
 

@@ -110,6 +110,7 @@ def test_masked_slots_are_untouched():
     assert not np.allclose(um[0, 0], pm[0, 0])
 
 
+@pytest.mark.slow
 def test_batched_equals_per_stream():
     z = jnp.asarray(random_measurements(np.random.default_rng(3), (3, 4)), jnp.float32)
     mean, cov = predict(*initiate(z), jnp.ones((3, 4), bool))

@@ -13,9 +13,10 @@ LAYERS = (
     ("tracker", "linking", "eval"),
     ("detect", "appearance", "training", "sim", "target", "viz", "viewer"),
     ("config",),
-    ("pipeline",),
+    ("pipeline", "sinks"),
     ("distributed", "records"),
     ("runs", "live"),
+    ("sweep",),
     ("runtime", "cli"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

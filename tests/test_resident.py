@@ -83,12 +83,14 @@ def test_the_dev_sequences_give_identical_rows(mot15):
     dict(matching="global", output_boxes="detection", emit_tentative=False),
     dict(n_init=1, fill_gaps=0, max_age=5),
 ])
+@pytest.mark.slow
 def test_hand_made_scenes_give_identical_rows(settings):
     scenes = [_scene(seed, frames=30 + 7 * seed) for seed in range(3)]
     params = TrackerParams(**settings)
     _assert_same(lambda: Tracker(params, num_streams=3), _batched(scenes), chunk=16)
 
 
+@pytest.mark.slow
 def test_byte_appearance_and_per_stream_settings_give_identical_rows():
     scenes = [_scene(seed, features=8) for seed in range(4)]
     params = [TrackerParams(max_age=a, n_init=n) for a, n in ((30, 3), (3, 2), (10, 1), (30, 3))]
@@ -101,17 +103,20 @@ def test_byte_appearance_and_per_stream_settings_give_identical_rows():
                  _batched(scenes, with_features=True))
 
 
+@pytest.mark.slow
 def test_detecting_every_third_frame_gives_identical_rows():
     scenes = [_scene(seed, frames=20) for seed in range(2)]
     steps = [(d, None, a, None if k == 0 else np.array([3, 2])) for k, (d, _, a, _) in enumerate(_batched(scenes))]
     _assert_same(lambda: Tracker(num_streams=2), steps)
 
 
+@pytest.mark.slow
 def test_too_few_slots_are_doubled_and_change_nothing():
     tracker = _assert_same(lambda: Tracker(capacity=8), _batched([_scene(7, frames=12, people=12)]), chunk=5)
     assert tracker.capacity == 16
 
 
+@pytest.mark.slow
 def test_a_stop_request_ends_the_run_at_a_chunk_with_the_rows_so_far():
     steps = _batched([_scene(3, frames=30)])
     asked = []

@@ -68,7 +68,7 @@ def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_
     cues = ["association.cues.area.gate=0.5"]
     assert batches(["tracker.max_age=5,30"], cues) == [[0, 1]]
     assert batches(["detections.min_confidence=0.5,0.8"], cues) == []
-    monkeypatch.setattr(runs, "SWEEP_BATCH_STREAMS", 4)     # 2 settings x 2 sequences
+    monkeypatch.setattr(sweep, "SWEEP_BATCH_STREAMS", 4)     # 2 settings x 2 sequences
     assert batches(["tracker.max_age=5,10,15,20,30"]) == [[0, 1], [2, 3]]
 
 
@@ -210,13 +210,7 @@ def test_rerun_reruns_a_sharded_run_sharded(tmp_path, mot15):
     assert record["spec"]["shard"] and len(record["environment"]["devices"]) == 2
 
 
-def test_run_spec_reads_records_written_before_it_existed(tmp_path):
-    legacy = {"sequences": {"A": {"dir": "/data/A", "frames": [1, 9], "video": "/v/a.avi"}},
-              "frames": [1, 9], "group_size": 2, "ray_address": None,
-              "detector": {"name": "yolox", "tiles": [2, 2], "every": 3, "batch": 8, "weights": None,
-                           "input_scale": 1.0},
-              "faces": {"A": {}}, "metrics": {}}
-    spec = runs.RunSpec.from_record(legacy)
-    assert spec == runs.RunSpec(("/data/A",), (1, 9), "/v/a.avi", runs.DetectorSpec("yolox", (2, 2), 3),
-                                faces=True, group_size=2, score=True)
-    assert runs.RunSpec.from_record({"spec": spec.to_record()}) == spec
+def test_run_spec_round_trips_through_its_record():
+    spec = runs.RunSpec(("/data/A",), (1, 9), "/v/a.avi", runs.DetectorSpec("yolox", (2, 2), 3),
+                        faces=True, group_size=2, score=True, exports=("csv",))
+    assert runs.RunSpec.from_record(json.loads(json.dumps({"spec": spec.to_record()}))) == spec

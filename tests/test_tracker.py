@@ -120,6 +120,7 @@ def test_batched_streams_equal_single_stream_runs():
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_capacity_grows_beyond_initial_slots():
     frames = [[box(20 * i, 10 * (i % 3) + 3 * k, 10, 30) for i in range(40)] for k in range(5)]
     t = Tracker(capacity=8)

@@ -125,6 +125,8 @@ def _official_model(size, num_classes, seed):
     return model
 
 
+@pytest.mark.external
+@pytest.mark.slow
 @pytest.mark.parametrize("size", list(SIZES))
 def test_checkpoint_import_equals_official_pytorch_code(size, tmp_path):
     import jax
@@ -182,6 +184,7 @@ def bad_files(tmp_path_factory):
     ("text.onnx", "not a readable ONNX model"),
     ("missing.onnx", "no such file"),
 ])
+@pytest.mark.external
 def test_bad_weight_files_are_one_line_errors_and_leave_no_cache(name, message, bad_files, tmp_path, monkeypatch,
                                                                  capsys):
     monkeypatch.setenv("MPTJAX_CACHE", str(tmp_path / "cache"))
@@ -207,6 +210,7 @@ class _Release(http.server.SimpleHTTPRequestHandler):
         pass
 
 
+@pytest.mark.external
 def test_download_release_from_a_local_server(tmp_path, monkeypatch, capsys):
     import torch
 
