@@ -1,12 +1,15 @@
 """The command line, end to end on the shared data and on bad input."""
 
-import contextlib
 import json
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from mptjax import config
+from mptjax.appearance.prepass import from_frames
 from mptjax.cli import main
 from mptjax.io import mot
 
@@ -113,13 +116,21 @@ def test_appended_features_are_used_when_configured(tmp_path):
     assert first[100] == last[300] and first[300] == last[100]   # IDs follow the features
 
 
-def test_every_shipped_config_tracks_and_scores(tmp_path, mot15):
-    for name in ("default", "sort", "deepsort"):
-        out = tmp_path / name
-        # deepsort.yaml wants appearance features, which these detections lack: it warns.
-        expect = pytest.warns(UserWarning) if name == "deepsort" else contextlib.nullcontext()
-        with expect:
-            assert main(["track", str(mot15 / "TUD-Campus"), "--config",
-                         f"configs/{name}.yaml", "--out", str(out), "--eval", "--quiet"]) == 0
-        metrics = json.loads((out / "metrics.json").read_text())["COMBINED"]
-        assert 0.3 < metrics["MOTA"] <= 1.0 and 0.3 < metrics["HOTA"] <= 1.0
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+TRACKING_CONFIGS = sorted(p for p in CONFIGS.rglob("*.yaml") if p.name not in ("reid.yaml", "detector.yaml"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", TRACKING_CONFIGS, ids=lambda p: str(p.relative_to(CONFIGS)))
+def test_every_shipped_config_tracks_and_scores(tmp_path, mot15, pets_video, path):
+    """Every tracking config in configs/ runs `mptjax track` and scores sensibly: on PETS09-S2L1's
+    first 40 frames, from its video where the config computes appearance from frames."""
+    out = tmp_path / "run"
+    frames = ["--video", str(pets_video)] if from_frames(config.load(path)) else []
+    with warnings.catch_warnings():
+        # deepsort.yaml wants appearance features, which these detections lack: it says so
+        warnings.simplefilter("ignore")
+        assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "1-40", *frames, "--config", str(path),
+                     "--out", str(out), "--eval", "--quiet"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())["COMBINED"]
+    assert 0.3 < metrics["MOTA"] <= 1.0 and 0.3 < metrics["HOTA"] <= 1.0, metrics
