@@ -29,8 +29,9 @@ class TrackerParams:
     loop: Literal["host", "device"] = "host"
 
 
-# The life-cycle limits that may differ between the streams of one batch (``Lifecycle`` keeps
-# them as [S] arrays); every other setting changes what the batch computes, so it is shared.
+# The life-cycle limits that may differ between the streams of one batch (``lifecycle.Limits`` and
+# ``output.RowWriter`` keep them as [S] arrays); every other setting changes what the batch
+# computes, so it is shared.
 PER_STREAM = ("max_age", "n_init", "fill_gaps")
 
 
@@ -41,7 +42,8 @@ def without_limits(params: TrackerParams) -> TrackerParams:
 
 def shared(params: Sequence[TrackerParams]) -> TrackerParams:
     """The settings the streams share (``without_limits``: the limits live per stream in
-    ``Lifecycle``); ValueError when the streams' params differ in any other field."""
+    ``lifecycle.Limits`` and ``output.RowWriter``); ValueError when the streams' params differ in
+    any other field."""
     settings = {without_limits(p) for p in params}
     if len(settings) != 1:
         raise ValueError(f"the streams of one batch may differ only in {', '.join(PER_STREAM)}; "
