@@ -130,12 +130,13 @@ class TargetFiles:
 @dataclass(frozen=True)
 class AnnotatedVideo:
     """`--video-out PATH.avi`: the frames with the results drawn on them (``viz``); one
-    sequence. only: draw this track alone (the target's)."""
+    sequence. only: draw this track alone (the target's); legend: list the IDs on each frame."""
 
     path: Path
     source: object            # an ``io.frames.FrameSource``
     only: int | None = None
     progress: TextIO | None = None
+    legend: bool = False
     name = "video"
 
     def write(self, run: RunResults) -> dict:
@@ -146,7 +147,8 @@ class AnnotatedVideo:
         if self.only is not None:
             rows = rows[rows[:, ID] == self.only]
         start = time.perf_counter()
-        count = viz.write_annotated_video(self.path, self.source, rows, first, last, progress=self.progress)
+        count = viz.write_annotated_video(self.path, self.source, rows, first, last, progress=self.progress,
+                                          legend=self.legend)
         return {"path": str(self.path), "frames": count, "seconds": time.perf_counter() - start}
 
 

@@ -26,20 +26,61 @@ def colour_of(track_id: int) -> tuple[int, int, int]:
     return int(bgr[0]), int(bgr[1]), int(bgr[2])
 
 
-def draw_frame(image: np.ndarray, rows: np.ndarray, history: np.ndarray, number: int) -> np.ndarray:
+# Labels are sized for a 480-pixel-high frame and scaled with the frame's height, so that they
+# read the same at 1080p as at PAL; each sits on a dark plate.
+BASE_HEIGHT = 480
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def label_scale(height: int) -> float:
+    """How much larger than at ``BASE_HEIGHT`` a frame of ``height`` pixels draws its labels."""
+    return max(1.0, height / BASE_HEIGHT)
+
+
+def _label(out, text, origin, colour, size, scale):
+    """``text`` at ``origin`` (its bottom left, px) on a dark plate, in ``colour``."""
+    font, thick = size * scale, max(1, round(2 * scale))
+    (w, h), base = cv2.getTextSize(text, FONT, font, thick)
+    x, y = int(origin[0]), int(max(origin[1], h + base + 2))
+    pad = max(1, round(2 * scale))
+    cv2.rectangle(out, (x - pad, y - h - base - pad), (x + w + pad, y + pad), (0, 0, 0), -1)
+    cv2.putText(out, text, (x, y - base // 2), FONT, font, colour, thick, cv2.LINE_AA)
+    return y + pad
+
+
+def _legend(out, track_ids, scale):
+    """A swatch and the ID of each track on the frame, top right, a line each."""
+    line = round(22 * scale)
+    right = out.shape[1] - round(8 * scale)
+    for k, track_id in enumerate(track_ids):
+        text = f"ID {track_id}"
+        (w, _), _ = cv2.getTextSize(text, FONT, 0.5 * scale, max(1, round(2 * scale)))
+        y = round(8 * scale) + (k + 1) * line
+        swatch = round(14 * scale)
+        x = right - w - swatch - round(6 * scale)
+        cv2.rectangle(out, (x, y - swatch), (x + swatch, y), colour_of(track_id), -1)
+        _label(out, text, (x + swatch + round(4 * scale), y), colour_of(track_id), 0.5, scale)
+
+
+def draw_frame(image: np.ndarray, rows: np.ndarray, history: np.ndarray, number: int,
+               legend: bool = False) -> np.ndarray:
     """Draws this frame's rows [K, 7] (boxes + IDs) and trails of `history` rows (bottom centres
-    of earlier frames) onto a copy of the BGR image."""
+    of earlier frames) onto a copy of the BGR image; with `legend`, the IDs on the frame with
+    their colours, top right. Lines and labels scale with the frame's height."""
     out = image.copy()
+    scale = label_scale(image.shape[0])
+    width = max(2, round(2 * scale))
     for track_id in np.unique(history[:, 1]).astype(int):
         trail = history[history[:, 1] == track_id]
         points = np.c_[trail[:, 2] + trail[:, 4] / 2, trail[:, 3] + trail[:, 5]].astype(np.int32)
-        cv2.polylines(out, [points], False, colour_of(track_id), 2, cv2.LINE_AA)
+        cv2.polylines(out, [points], False, colour_of(track_id), width, cv2.LINE_AA)
     for _, track_id, x, y, w, h, _score in rows:
         colour = colour_of(int(track_id))
-        cv2.rectangle(out, (int(x), int(y)), (int(x + w), int(y + h)), colour, 2)
-        cv2.putText(out, str(int(track_id)), (int(x), max(int(y) - 4, 10)), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                    colour, 2, cv2.LINE_AA)
-    cv2.putText(out, f"frame {number}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
+        cv2.rectangle(out, (int(x), int(y)), (int(x + w), int(y + h)), colour, width)
+        _label(out, str(int(track_id)), (x, y - 4 * scale), colour, 0.5, scale)
+    _label(out, f"frame {number}", (8 * scale, 24 * scale), (255, 255, 255), 0.6, scale)
+    if legend:
+        _legend(out, sorted(int(t) for t in np.unique(rows[:, 1])), scale)
     return out
 
 
@@ -55,8 +96,9 @@ def _check_complete(tmp: str, path: Path, written: int) -> None:
 
 
 def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, first: int, last: int,
-                          trail_seconds: float = 2.0, progress: TextIO | None = None) -> int:
-    """Writes frames first..last with `rows` drawn on them as an MJPG AVI; returns frames written."""
+                          trail_seconds: float = 2.0, progress: TextIO | None = None, legend: bool = False) -> int:
+    """Writes frames first..last with `rows` drawn on them as an MJPG AVI (with `legend`, the IDs
+    on each frame listed with their colours); returns frames written."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fps = source.frame_rate()
@@ -74,7 +116,7 @@ def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, fir
                     raise FrameSourceError(f"{path}: OpenCV cannot write an MJPG video here")
             now = rows[rows[:, 0] == number]
             past = rows[(rows[:, 0] <= number) & (rows[:, 0] > number - trail)]
-            writer.write(draw_frame(image, now, past, number))
+            writer.write(draw_frame(image, now, past, number, legend))
             written += 1
             shown.update(written)
         shown.close()

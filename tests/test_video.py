@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from mptjax import viz
 from mptjax.cli import main
 from mptjax.io import mot
 from mptjax.io.frames import open_source
@@ -182,3 +183,30 @@ def test_a_crash_while_detecting_keeps_the_frames_done(tmp_path, pets_video, mon
     kept = mot.read_detections(out / "PETS09-S2L1.partial.det.txt")
     assert sorted(set(kept.frames.tolist())) == list(range(1, 17))
     assert not (out / "PETS09-S2L1.txt").exists()   # no result pretending to be complete
+
+
+def _text_height(drawn, blank, rows, cols):
+    """The height in px of what was drawn in the region [rows, cols] (changed pixels)."""
+    changed = np.abs(drawn[rows, cols].astype(int) - blank[rows, cols]).max(axis=2) > 0
+    found = np.flatnonzero(changed.any(axis=1))
+    return int(found[-1] - found[0] + 1) if len(found) else 0
+
+
+def test_labels_scale_with_the_frame_and_the_legend_lists_the_ids():
+    """'frame N' and the IDs read as large at 1080p as at 480p, relative to the frame; the
+    legend shows each ID on the frame in its colour, top right."""
+    rows = np.array([[7, 3, 100, 300, 60, 150, 1.0], [7, 12, 400, 320, 60, 150, 1.0]])
+    heights = {}
+    for height in (480, 1080):
+        blank = np.full((height, height * 16 // 9, 3), 90, np.uint8)
+        drawn = viz.draw_frame(blank, rows * [1, 1, height / 480, height / 480, height / 480, height / 480, 1],
+                               rows[:0], 7)
+        heights[height] = _text_height(drawn, blank, slice(0, height // 10), slice(0, height // 3))
+    assert heights[480] >= 12 and abs(heights[1080] / heights[480] - 1080 / 480) < 0.35, heights
+    blank = np.full((1080, 1920, 3), 90, np.uint8)
+    plain = viz.draw_frame(blank, rows, rows[:0], 7)
+    legend = viz.draw_frame(blank, rows, rows[:0], 7, legend=True)
+    corner = legend[:200, -400:]
+    assert (plain[:200, -400:] == 90).all() and not (corner == 90).all()
+    for track_id in (3, 12):
+        assert (corner == viz.colour_of(track_id)).all(axis=2).sum() > 400    # its swatch

@@ -45,6 +45,8 @@ def cmd_track(args):
         if args.frames and not args.frames[0] <= frame <= (args.frames[1] or frame):
             raise TargetError(f"--target {args.target}: frame {frame} is outside --frames "
                               f"{args.frames[0]}-{args.frames[1] or ''}")
+    if args.video_legend and not args.video_out:
+        raise SequenceError("--video-legend draws on the annotated video: give --video-out FILE.avi too")
     if args.video_out:
         if args.video_out.suffix.lower() != ".avi":
             raise SequenceError(f"--video-out {args.video_out}: the annotated video is an MJPG AVI; "
@@ -89,9 +91,10 @@ def _track_live(args):
 
     if len(args.seq_dirs) != 1:
         raise SequenceError("a live source is tracked alone: give one SOURCE")
-    unsupported = [flag for flag, given in (("--target", args.target), ("--video-out", args.video_out),
-                                            ("--faces", args.faces), ("--eval", args.eval), ("--frames", args.frames),
-                                            ("--video", args.video), ("--shard", args.shard)) if given]
+    unsupported = [flag for flag, given in (
+        ("--target", args.target), ("--video-out", args.video_out), ("--video-legend", args.video_legend),
+        ("--faces", args.faces), ("--eval", args.eval), ("--frames", args.frames), ("--video", args.video),
+        ("--shard", args.shard)) if given]
     if unsupported:
         raise SequenceError(f"{', '.join(unsupported)}: not for a live source ({args.seq_dirs[0]}); "
                             "record it to a file and track that")
@@ -147,7 +150,7 @@ def _target_and_video(args, record):
         print(f"target: track {only}, {found['frames']} frames -> {args.out / found['files'][0]}", file=sys.stderr)
     if args.video_out:
         video = sinks.AnnotatedVideo(args.video_out, open_source(args.seq_dirs[0], video=args.video), only,
-                                     None if args.quiet else sys.stderr).write(run)
+                                     None if args.quiet else sys.stderr, args.video_legend).write(run)
         record["timing"]["video_s"] = video["seconds"]
         write_json(args.out / "summary.json", run_summary(record))      # with the video's time
         print(f"annotated video: {video['frames']} frames -> {args.video_out} ({video['seconds']:.1f} s)",
@@ -205,7 +208,10 @@ def register(sub):
     p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "
                    "whose face (OpenCV Haar cascade, LBP descriptor) matches a track that ended shortly before")
     p.add_argument("--video-out", type=Path, metavar="FILE.avi",
-                   help="also write the frames with boxes, IDs and 2-second trails (MJPG AVI)")
+                   help="also write the frames with boxes, IDs and 2-second trails (MJPG AVI; labels "
+                   "scale with the frame's height)")
+    p.add_argument("--video-legend", action="store_true",
+                   help="with --video-out: list the IDs on each frame with their colours, top right")
     p.add_argument("--target", metavar="X,Y@FRAME",
                    help="follow the person at pixel (X, Y) in FRAME: writes OUT/<name>.target.csv/.json "
                    "(and draws only them with --video-out)")
