@@ -237,9 +237,11 @@ class Rerun:
 
     @property
     def same(self) -> bool:
-        """Identical metrics where both runs have them, else identical result files."""
+        """Identical metrics where both runs have them (every metric the old run has, as a newer
+        scorer may add some), else identical result files."""
         if self.scored:
-            return self.old_metrics == self.new_metrics
+            return all(name in self.new_metrics and all(self.new_metrics[name].get(k) == v for k, v in m.items())
+                       for name, m in self.old_metrics.items())
         return not self.differing_results
 
 

@@ -40,6 +40,8 @@ def assert_same_as_trackeval(ours, theirs):
             value = ref[ref_field]
             value = float(np.mean(value)) if np.ndim(value) else float(value)
             assert metrics[field] == pytest.approx(value, rel=1e-12, abs=1e-12), (seq, field)
+        for curve in ("HOTA", "DetA", "AssA"):       # per alpha (the report's plot), 19 values
+            np.testing.assert_allclose(metrics[f"{curve}_alpha"], ref[curve], rtol=1e-12, atol=1e-12)
 
 
 def tables(rows):

@@ -16,7 +16,7 @@ LAYERS = (
     ("pipeline", "sinks"),
     ("distributed", "records"),
     ("runs", "live"),
-    ("sweep",),
+    ("sweep", "report"),
     ("runtime", "cli"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

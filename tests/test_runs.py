@@ -214,3 +214,10 @@ def test_run_spec_round_trips_through_its_record():
     spec = runs.RunSpec(("/data/A",), (1, 9), "/v/a.avi", runs.DetectorSpec("yolox", (2, 2), 3),
                         faces=True, group_size=2, score=True, exports=("csv",))
     assert runs.RunSpec.from_record(json.loads(json.dumps({"spec": spec.to_record()}))) == spec
+
+
+def test_a_rerun_compares_the_metrics_the_old_run_has():
+    old = {"COMBINED": {"HOTA": 0.5, "IDSW": 3}}
+    assert runs.Rerun(old, {"COMBINED": {"HOTA": 0.5, "IDSW": 3, "HOTA_alpha": [0.6] * 19}}, []).same
+    assert not runs.Rerun(old, {"COMBINED": {"HOTA": 0.5, "IDSW": 4}}, []).same
+    assert not runs.Rerun(old, {"SEQ": {"HOTA": 0.5, "IDSW": 3}}, []).same

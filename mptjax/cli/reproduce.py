@@ -1,14 +1,13 @@
 """`mptjax rerun`, `report` and `sweep`: reproduce, compare and grid-search run directories."""
 
 import sys
-import warnings
 from pathlib import Path
 
-from mptjax import records, runs, sweep
+from mptjax import runs, sweep
 from mptjax.cli import args as common
 from mptjax.eval import format_table
 from mptjax.eval.evaluate import format_report
-from mptjax.io.sequence import SequenceError
+from mptjax.io.atomic import check_writable
 
 
 def cmd_rerun(args):
@@ -27,18 +26,15 @@ def cmd_rerun(args):
 
 
 def cmd_report(args):
-    rows = []
-    for run_dir in args.run_dirs:
-        record = records.read_run(run_dir)
-        metrics = records.read_metrics(run_dir, record)
-        if not metrics:
-            warnings.warn(f"{run_dir}: no metrics, left out (track with --eval, or `mptjax eval {run_dir} "
-                          f"--gt ROOT --json {run_dir}/metrics.json`)", stacklevel=2)
-            continue
-        rows.append((str(run_dir), metrics["COMBINED"], record["timing"]["tracker_fps"]))
-    if not rows:
-        raise SequenceError("no run has metrics to report (track with --eval)")
-    print(format_report(rows))
+    from mptjax import report
+
+    if args.html is not None:
+        check_writable(args.html, "--html")       # before reading the runs
+    found = report.read_runs(args.run_dirs)
+    print(format_report([(str(r.path), r.metrics["COMBINED"], r.tracker_fps) for r in found]))
+    if args.html is not None:
+        report.write_page(args.html, found)
+        print(f"report page: {len(found)} runs -> {args.html}", file=sys.stderr)
     return 0
 
 
@@ -66,6 +62,10 @@ def register(sub):
                        "combined metrics and tracker frames/s (which include JIT compilation; "
                        "experiments/bench_tracker.py measures steady-state speed).")
     p.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR")
+    p.add_argument("--html", type=Path, metavar="PAGE.html",
+                   help="also write one self-contained page (inline SVG, opens from disk): the table, "
+                   "per-sequence bars, HOTA / DetA / AssA over alpha and, for a sweep's runs, HOTA over "
+                   "its grid with the best setting marked")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("sweep", help="grid search over config keys, one run directory each",

@@ -11,6 +11,7 @@ from scipy.optimize import linear_sum_assignment
 from mptjax.eval.data import EPS
 
 ALPHAS = np.arange(0.05, 0.99, 0.05)   # the same 19 floats as TrackEval's array_labels
+CURVES = ("HOTA", "DetA", "AssA")       # kept per alpha too, as <name>_alpha
 COUNTS = ("TP", "FN", "FP")
 RATIOS = ("AssA", "AssRe", "AssPr", "LocA")
 
@@ -89,4 +90,6 @@ def finalise(c):
                  "OWTA": np.sqrt(det_re * ass_a)}
     out = {name: float(np.mean(v)) for name, v in per_alpha.items()}
     out["HOTA(0)"], out["LocA(0)"] = float(hota[0]), float(loc_a[0])
+    for name in CURVES:                   # over the localisation threshold (``ALPHAS``): the report's plot
+        out[f"{name}_alpha"] = [float(v) for v in per_alpha[name]]
     return out

@@ -96,9 +96,8 @@ class Tracker:
         budget = self.params.budget if feature_dim else 0
         # deferred: the last frame's correction, fused into the next frame's device call (None:
         # nothing to correct); the writer holds the rows that wait for it (filtered boxes).
-        self.carry = Carry(self._place(track_state.empty_state(num_streams, capacity, budget,
-                                                                     feature_dim, cue_dim)),
-                                 lifecycle.empty(num_streams, capacity), None)
+        self.carry = Carry(self._place(track_state.empty_state(num_streams, capacity, budget, feature_dim, cue_dim)),
+                           lifecycle.empty(num_streams, capacity), None)
         self.writer = RowWriter(self.params, per_stream, capacity)
 
     @classmethod
@@ -181,11 +180,11 @@ class Tracker:
         stacked, packed = self.pack_inputs(detections, features)
         active = None if active is None else np.asarray(active, bool)
         x = FrameInputs(packed.det_tlwh, stacked.counts, packed.low, packed.features, active,
-                              self._elapsed(frames), self.checked_warps(warps))
+                        self._elapsed(frames), self.checked_warps(warps))
         previous = self.carry if self.carry.deferred is not None else self.carry._replace(
             deferred=self._no_correction())
         self.carry, record, _ = one_frame.step(previous, x, partial(self._advance, values=self.values),
-                                           self.policy, self.limits)
+                                               self.policy, self.limits)
         if self.carry.state.shape[1] > previous.state.shape[1]:      # more slots: placed as before
             self.carry = self.carry._replace(state=self._place(self.carry.state))
         coasting = None

@@ -19,9 +19,9 @@ from jax import Array
 from jax.typing import ArrayLike
 
 from mptjax import assign
-from mptjax.core import costs as cost_terms
 from mptjax.core import state as track_state
 from mptjax.core import step as core_step
+from mptjax.core.costs import gate
 from mptjax.core.state import TrackState
 from mptjax.core.step import AssociationParams, Switches
 from mptjax.tracker.lifecycle import (
@@ -146,5 +146,5 @@ def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_d
                                                            values, switches, frames,
                                                            None if frames is None else confirmed, warps)
     in_cascade = confirmed if frames is None else status != FREE
-    cascade = cost_terms.gate(cascade, in_cascade[..., None])
+    cascade = gate(cascade, in_cascade[..., None])
     return state, jnp.stack([cascade, iou_stage])
