@@ -182,3 +182,17 @@ def test_mot17_first_halves_score_as_trackeval_through_the_cli(tmp_path, mot17, 
     with pytest.warns(UserWarning, match="frames 420-837 are not scored"):
         assert main(["eval", str(out), "--gt", str(mot17), "--benchmark", "MOT17"]) == 0
     assert "COMBINED" in capsys.readouterr().out
+
+
+def test_frame_errors_are_the_clear_counts_frame_by_frame():
+    """The viewer's errors: CLEAR's misses, false positives and ID switches, where they are."""
+    from mptjax.eval.evaluate import frame_errors
+
+    gt, res = hand_case()
+    errors, totals = frame_errors(gt, res, 1, 4)
+    ours = evaluate_sequences([SequenceInput("hand", gt, res, 4)])["hand"]
+    assert totals == {k: ours[k] for k in ("FN", "FP", "IDSW")}
+    assert errors[3]["miss"] == [[100.0, 50.0, 10.0, 20.0]]          # person 2 missed in frame 3
+    assert errors[3]["idsw"] == [[2.0, 30.0, 0.0, 10.0, 20.0]]       # person 1 taken over by track 2
+    assert errors[4]["fp"] == [[4.0, 300.0, 300.0, 10.0, 20.0]]
+    assert sum(len(e["miss"]) for e in errors.values()) == totals["FN"]

@@ -1,5 +1,6 @@
-"""Target mode in the browser: `mptjax view`'s page in headless Chromium -- click a person,
-see the selection, export their trajectory. `make test` installs Chromium and Playwright."""
+"""`mptjax view`'s page in headless Chromium: click a person, see the selection, export their
+trajectory; the timeline, its error markers and the track list. `make test` installs Chromium and
+Playwright."""
 
 import json
 import shutil
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mptjax.cli import main
 from mptjax.io import mot
 from mptjax.io.frames import open_source
 from mptjax.viewer.server import Viewer
@@ -116,3 +118,65 @@ def test_results_not_of_the_video_are_said_and_exports_keep_to_the_track(tmp_pat
 
     assert frames_to_show(rows[:6], None) == (3, 8) and frames_to_show(rows, (1, 5)) == (1, 5)
     assert frames_to_show(rows[:0], None) == (1, None)
+
+
+def test_the_timeline_seeks_and_its_error_markers_are_the_scorers(tmp_path, mot15, pets_video, capsys):
+    """With ground truth (found beside a run directory's sequence), the timeline marks every
+    miss, false positive and ID switch that CLEAR counts; clicking it seeks there, n and i go to
+    the next error and ID switch, the track list has a row (and a thumbnail) per track."""
+    import warnings
+
+    from playwright.sync_api import sync_playwright
+
+    from mptjax.cli.view import ground_truth
+    from mptjax.eval.evaluate import frame_errors, score_tables
+
+    out = tmp_path / "run"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "1-120", "--out", str(out), "--quiet"]) == 0
+    results = out / "PETS09-S2L1.txt"
+    rows, gt = mot.read_results(results), ground_truth(results, None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scored = score_tables([("PETS09-S2L1", gt, rows, 1, 120)])["PETS09-S2L1"]
+    errors, totals = frame_errors(gt, rows, 1, 120)
+    assert totals == {k: scored[k] for k in ("FN", "FP", "IDSW")} and scored["IDSW"] > 0
+    viewer = Viewer(open_source(pets_video), rows, 1, 120, gt=gt)
+    url = viewer.serve(0)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+            page = browser.new_page(viewport={"width": 1200, "height": 950})
+            page.goto(url)
+            page.wait_for_selector("body[data-ready='1']")
+            counts = {k: page.locator(f"#timeline rect.err-{k}").count() for k in ("miss", "fp", "idsw")}
+            assert counts == {"miss": scored["FN"], "fp": scored["FP"], "idsw": scored["IDSW"]}
+            assert page.locator("#tracklist tr").count() == 1 + len(np.unique(rows[:, 1]))
+            frame = lambda: int(page.get_attribute("#view", "data-frame"))
+            after_first = min(f for f in errors if f > 1)         # the page opens on frame 1
+            page.keyboard.press("n")
+            page.wait_for_function(f"document.getElementById('view').dataset.frame == '{after_first}'")
+            first_switch = min(f for f, e in errors.items() if e["idsw"] and f > after_first)
+            page.keyboard.press("i")
+            page.wait_for_function(f"document.getElementById('view').dataset.frame == '{first_switch}'")
+            box = page.locator("#timeline").bounding_box()
+            page.mouse.click(box["x"] + 40 + 0.5 * (box["width"] - 46), box["y"] + 5)   # the middle: frame ~60
+            page.wait_for_function("Math.abs(Number(document.getElementById('view').dataset.frame) - 60) <= 1")
+            assert abs(frame() - 60) <= 1
+            browser.close()
+        first_id = int(rows[0, 1])
+        thumb = urllib.request.urlopen(f"{url}thumb/{first_id}.jpg").read()
+        assert thumb[:2] == b"\xff\xd8"
+    finally:
+        viewer.close()
+
+
+def test_ground_truth_is_taken_from_gt_root_or_the_run_and_a_missing_one_said(tmp_path, mot15):
+    from mptjax.cli.view import ground_truth
+    from mptjax.io.sequence import SequenceError
+
+    results = tmp_path / "PETS09-S2L1.txt"
+    results.write_text("1,1,10,10,20,40,1,-1,-1,-1\n")
+    assert ground_truth(results, None) is None                      # no run.json beside it, no --gt
+    assert len(ground_truth(results, mot15)) > 1000
+    with pytest.raises(SequenceError, match=r"--gt .*: no ground truth for PETS09-S2L1 \("):
+        ground_truth(results, tmp_path)

@@ -1,4 +1,7 @@
-"""CLEAR MOT (MOTA, MOTP, MT/PT/ML, ID switches, fragmentations), as TrackEval computes it."""
+"""CLEAR MOT (MOTA, MOTP, MT/PT/ML, ID switches, fragmentations), as TrackEval computes it;
+and, on request, the errors behind the counts, frame by frame (the viewer shows them)."""
+
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -8,27 +11,46 @@ from mptjax.eval.data import EPS
 COUNTS = ("TP", "FN", "FP", "IDSW", "MT", "PT", "ML", "Frag", "MOTP_sum", "Frames")
 
 
-def sequence(data, threshold=0.5):
-    """SequenceData -> additive counts (dict of the fields in COUNTS)."""
+class FrameErrors(NamedTuple):
+    """One frame's CLEAR errors, as positions in that frame's scored gt and result boxes."""
+
+    frame: int               # 0-based, within the scored frames
+    missed: np.ndarray       # gt positions unmatched (FN)
+    false: np.ndarray        # result positions unmatched (FP)
+    switched: np.ndarray     # result positions matched to a gt object last matched to another id (IDSW)
+
+
+def _record(errors, t, missed, false, switched=()):
+    if errors is not None and (len(missed) or len(false) or len(switched)):
+        errors.append(FrameErrors(t, np.asarray(missed, int), np.asarray(false, int), np.asarray(switched, int)))
+
+
+def sequence(data, threshold=0.5, errors: list | None = None):
+    """SequenceData -> additive counts (dict of the fields in COUNTS). errors: a list that gets
+    each frame's ``FrameErrors`` (frames without any left out): the FN, FP and IDSW counted."""
     res = dict.fromkeys(COUNTS, 0)
     res["Frames"] = data.num_frames
-    if data.num_tracker_dets == 0:
-        res.update(FN=data.num_gt_dets, ML=data.num_gt_ids)
-        return res
-    if data.num_gt_dets == 0:
-        res.update(FP=data.num_tracker_dets)
+    if data.num_tracker_dets == 0 or data.num_gt_dets == 0:
+        for t, (g, k) in enumerate(zip(data.gt_ids, data.tracker_ids)):
+            _record(errors, t, np.arange(len(g)), np.arange(len(k)))
+        if data.num_tracker_dets == 0:
+            res.update(FN=data.num_gt_dets, ML=data.num_gt_ids)
+        else:
+            res.update(FP=data.num_tracker_dets)
         return res
     n = data.num_gt_ids
     seen, tracked, frags = np.zeros(n), np.zeros(n), np.zeros(n)
     last_id = np.full(n, np.nan)        # last tracker id each gt object was matched to
     prev_frame_id = np.full(n, np.nan)  # tracker id matched in the previous frame
-    for gt_ids, tr_ids, sim in zip(data.gt_ids, data.tracker_ids, data.similarity):
+    for t, (gt_ids, tr_ids, sim) in enumerate(zip(data.gt_ids, data.tracker_ids, data.similarity)):
         if len(gt_ids) == 0:
             res["FP"] += len(tr_ids)
+            _record(errors, t, (), np.arange(len(tr_ids)))
             continue
         if len(tr_ids) == 0:
             res["FN"] += len(gt_ids)
             seen[gt_ids] += 1
+            _record(errors, t, np.arange(len(gt_ids)), ())
             continue
         # Keep last frame's pairs where still valid (the big bonus), then best IoU.
         score = 1000 * (tr_ids[None, :] == prev_frame_id[gt_ids][:, None]) + sim
@@ -38,7 +60,10 @@ def sequence(data, threshold=0.5):
         rows, cols = rows[ok], cols[ok]
         m_gt, m_tr = gt_ids[rows], tr_ids[cols]
         before = last_id[m_gt]
-        res["IDSW"] += int(np.sum(~np.isnan(before) & (m_tr != before)))
+        switched = ~np.isnan(before) & (m_tr != before)
+        res["IDSW"] += int(np.sum(switched))
+        _record(errors, t, np.setdiff1d(np.arange(len(gt_ids)), rows), np.setdiff1d(np.arange(len(tr_ids)), cols),
+                cols[switched])
         seen[gt_ids] += 1
         tracked[m_gt] += 1
         was_untracked = np.isnan(prev_frame_id)

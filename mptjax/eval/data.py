@@ -32,6 +32,9 @@ class SequenceData:
     num_gt_dets: int
     num_tracker_dets: int
     num_frames: int
+    # What the ids and similarities stand for, per frame, for showing errors (``clear.sequence``'s):
+    gt_boxes: list = None          # [G_t, 4] tlwh of the gt boxes scored
+    tracker_rows: list = None      # [K_t, 5] (track id as given, tlwh) of the result boxes scored
 
 
 def box_iou(gt_tlwh, tr_tlwh):
@@ -104,7 +107,7 @@ def prepare(gt, tracker, num_frames, benchmark="MOT15", do_preproc=True,
         raise EvalInputError(f"{gt_name}: {benchmark} scoring needs a class column (8th)")
     gt_frames = _split_by_frame(gt, num_frames, gt_name)
     tr_frames = _split_by_frame(tracker, num_frames, tracker_name)
-    gt_ids, tr_ids, sims = [], [], []
+    gt_ids, tr_ids, sims, gt_boxes, tr_rows = [], [], [], [], []
     for t, (g, k) in enumerate(zip(gt_frames, tr_frames)):
         _check_unique(g[:, 1], t + 1, gt_name)
         _check_unique(k[:, 1], t + 1, tracker_name)
@@ -134,7 +137,9 @@ def prepare(gt, tracker, num_frames, benchmark="MOT15", do_preproc=True,
         gt_ids.append(g[keep, 1].astype(np.int64))
         tr_ids.append(k[:, 1].astype(np.int64))
         sims.append(sim[keep])
+        gt_boxes.append(g[keep, 2:6])
+        tr_rows.append(k[:, 1:6])
     gt_ids, num_gt_ids = _relabel(gt_ids)
     tr_ids, num_tr_ids = _relabel(tr_ids)
     return SequenceData(gt_ids, tr_ids, sims, num_gt_ids, num_tr_ids,
-                        sum(map(len, gt_ids)), sum(map(len, tr_ids)), num_frames)
+                        sum(map(len, gt_ids)), sum(map(len, tr_ids)), num_frames, gt_boxes, tr_rows)

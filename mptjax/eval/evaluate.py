@@ -105,6 +105,24 @@ def score_tables(tables, benchmark="auto", to_gt_end=True):
     return evaluate_sequences(inputs, benchmark=benchmark)
 
 
+def frame_errors(gt, results, first, last, benchmark="auto"):
+    """CLEAR's errors on frames first..last, as scoring counts them (``clear.sequence``):
+    ({frame: {"miss": [[x, y, w, h], ...] (gt boxes), "fp": [[id, x, y, w, h], ...],
+    "idsw": [[id, x, y, w, h], ...] (the result box that took over)}}, {"FN", "FP", "IDSW": totals}).
+    Frames without an error are left out."""
+    bench = detect_benchmark(gt) if benchmark == "auto" else benchmark
+    data = prepare(crop_frames(gt, first, last), crop_frames(results, first, last), last - first + 1, bench)
+    found = []
+    counts = clear.sequence(data, errors=found)
+    out = {}
+    for e in found:
+        boxes, rows = data.gt_boxes[e.frame], data.tracker_rows[e.frame]
+        as_lists = lambda a: np.round(a, 1).tolist()
+        out[first + e.frame] = {"miss": as_lists(boxes[e.missed]), "fp": as_lists(rows[e.false]),
+                                "idsw": as_lists(rows[e.switched])}
+    return out, {k: counts[k] for k in ("FN", "FP", "IDSW")}
+
+
 def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmark="auto", tracked=None):
     """Score RESULTS_DIR/<seq>.txt (every *.txt but the detections a run keeps beside its
     results, <seq>.det.txt; or those of ``names``) against GT_ROOT/<seq>/gt/gt.txt, on

@@ -3,7 +3,10 @@
   GET /                      the page (page.html)
   GET /meta.json             first/last frame, frame size, frame rate
   GET /tracks.json           {frame: [[id, x, y, w, h], ...]}
+  GET /list.json             [{id, first, last, frames}, ...]: every track, by id
+  GET /errors.json           with ground truth: CLEAR's errors per frame and their totals, {} without
   GET /frame/<n>.jpg         frame n as JPEG (decoded once at start)
+  GET /thumb/<id>.jpg        a crop of track id at its middle row
   GET /export?id=K&format=   csv | json | avi: track K's trajectory, or the video highlighting it
 """
 
@@ -22,6 +25,7 @@ import cv2
 import numpy as np
 
 from mptjax import viz
+from mptjax.eval.evaluate import frame_errors
 from mptjax.io.frames import FrameSource, FrameSourceError
 from mptjax.rows import ROW_WIDTH
 from mptjax.target import trajectory, trajectory_csv, trajectory_json
@@ -49,9 +53,11 @@ def _warn_if_not_of(rows: np.ndarray, name: str, first: int, last: int, size: tu
 
 
 class Viewer:
-    """Frames (as JPEG) and result rows [N, 7] of one sequence, served on 127.0.0.1:port."""
+    """Frames (as JPEG) and result rows [N, 7] of one sequence, served on 127.0.0.1:port; with
+    ``gt`` (its gt.txt table) also the errors of CLEAR's matching on the frames shown."""
 
-    def __init__(self, source: FrameSource, rows: np.ndarray, first: int = 1, last: int | None = None):
+    def __init__(self, source: FrameSource, rows: np.ndarray, first: int = 1, last: int | None = None,
+                 gt: np.ndarray | None = None):
         self.source, self.rows = source, rows[:, :ROW_WIDTH]
         self.jpegs: dict[int, bytes] = {}
         for number, image in source.frames(first, last):
@@ -65,7 +71,31 @@ class Viewer:
         for f, i, x, y, w, h, _ in self.rows:
             by_frame.setdefault(str(int(f)), []).append([int(i), round(x, 1), round(y, 1), round(w, 1), round(h, 1)])
         self.tracks = by_frame
+        self.track_list = [{"id": int(i), "first": int(own[:, 0].min()), "last": int(own[:, 0].max()),
+                            "frames": len(own)} for i in np.unique(self.rows[:, 1])
+                           for own in [self.rows[self.rows[:, 1] == i]]]
+        self.errors = {}
+        if gt is not None:
+            frames, totals = frame_errors(gt, self.rows, self.first, self.last)
+            self.errors = {"frames": {str(f): e for f, e in frames.items()}, "totals": totals}
         self.httpd: ThreadingHTTPServer | None = None
+
+    def thumbnail(self, track_id: int) -> bytes | None:
+        """A JPEG crop of the track at its middle row (None: no such track, or its frame is not shown)."""
+        own = trajectory(self.rows, track_id)
+        if not len(own):
+            return None
+        f, _, x, y, w, h, _ = own[len(own) // 2]
+        jpeg = self.jpegs.get(int(f))
+        if jpeg is None:
+            return None
+        image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        x0, y0 = max(int(x), 0), max(int(y), 0)
+        crop = image[y0:max(int(y + h), y0 + 1), x0:max(int(x + w), x0 + 1)]
+        if not crop.size:
+            return None
+        crop = cv2.resize(crop, (max(1, round(48 * crop.shape[1] / crop.shape[0])), 48))
+        return cv2.imencode(".jpg", crop)[1].tobytes()
 
     def export(self, track_id: int, kind: str) -> tuple[bytes, str]:
         rows = trajectory(self.rows, track_id)
@@ -111,6 +141,14 @@ class Viewer:
                     return self._send(json.dumps(meta).encode(), "application/json")
                 if url.path == "/tracks.json":
                     return self._send(json.dumps(viewer.tracks).encode(), "application/json")
+                if url.path == "/list.json":
+                    return self._send(json.dumps(viewer.track_list).encode(), "application/json")
+                if url.path == "/errors.json":
+                    return self._send(json.dumps(viewer.errors).encode(), "application/json")
+                if url.path.startswith("/thumb/") and url.path.endswith(".jpg"):
+                    name = url.path[7:-4]
+                    jpeg = viewer.thumbnail(int(name)) if name.isdigit() else None
+                    return self._send(jpeg, "image/jpeg") if jpeg else self._send(b"no such track", "text/plain", 404)
                 if url.path.startswith("/frame/") and url.path.endswith(".jpg"):
                     jpeg = viewer.jpegs.get(int(url.path[7:-4]) if url.path[7:-4].isdigit() else -1)
                     return self._send(jpeg, "image/jpeg") if jpeg else self._send(b"no such frame", "text/plain", 404)
