@@ -27,6 +27,9 @@ from mptjax.sweep import sweep_run_name
 TABLE = ("HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 PERCENT = {"HOTA", "DetA", "AssA", "MOTA", "IDF1", "MOTP"}
 BARS = ("HOTA", "IDF1", "MOTA")
+# The bars and curves show at most this many runs, the best by HOTA (a 64-setting sweep would be
+# 64 bars a group); the table and the grid show every run.
+MOST_SHOWN = 10
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
            "#7f7f7f", "#bcbd22")
 
@@ -88,7 +91,8 @@ def write_page(path: Path | str, runs: list[ReportRun]) -> None:
 def page(runs: list[ReportRun]) -> str:
     """The report page (HTML with inline SVG) of ``runs``."""
     top = best(runs)
-    parts = [_table(runs, top), _sequence_bars(runs), _alpha_curves(runs)]
+    shown = sorted(runs, key=lambda r: -r.metrics["COMBINED"]["HOTA"])[:MOST_SHOWN] if len(runs) > MOST_SHOWN else runs
+    parts = [_table(runs, top), _sequence_bars(shown, len(runs)), _alpha_curves(shown, len(runs))]
     grid = grid_axes(runs)
     if grid:
         parts.append(_sweep_figure(runs, grid, top))
@@ -111,10 +115,12 @@ svg text {{ font: 11px system-ui, sans-serif; }}
 """
 
 
-def _scored(runs) -> str:
-    """Which runs and frames a figure scores, as its caption's last sentence."""
+def _scored(runs, of: int | None = None) -> str:
+    """Which runs and frames a figure scores, as its caption's last sentence (of: the runs there
+    are, when the figure shows the best of them only)."""
     frames = sorted({f"{name} {a}-{b}" for r in runs for name, (a, b) in r.frames.items()})
-    return f"{len(runs)} runs; frames scored: {', '.join(frames)}."
+    which = f"the {len(runs)} best of {of} runs by HOTA" if of and of > len(runs) else f"{len(runs)} runs"
+    return f"{which}; frames scored: {', '.join(frames)}."
 
 
 def _cell(name, value) -> str:
@@ -145,7 +151,7 @@ def _legend(runs, x, y) -> str:
                    for k, r in enumerate(runs))
 
 
-def _sequence_bars(runs) -> str:
+def _sequence_bars(runs, of: int) -> str:
     """Grouped bars: per metric of BARS and sequence (and COMBINED), a bar per run."""
     sequences = sorted({s for r in runs for s in r.metrics if s != "COMBINED"}) + ["COMBINED"]
     groups = [(metric, seq) for metric in BARS for seq in sequences]
@@ -169,7 +175,7 @@ def _sequence_bars(runs) -> str:
     out.append(_legend(runs, left, height + 110))     # below the slanted labels
     out.append("</svg>")
     return (f'<figure id="sequences">{"".join(out)}<figcaption>HOTA, IDF1 and MOTA per sequence and '
-            f"combined, a bar per run (0-100). {_scored(runs)}</figcaption></figure>")
+            f"combined, a bar per run (0-100). {_scored(runs, of)}</figcaption></figure>")
 
 
 def _axis(left, height, width) -> str:
@@ -182,7 +188,7 @@ def _axis(left, height, width) -> str:
     return "".join(lines)
 
 
-def _alpha_curves(runs) -> str:
+def _alpha_curves(runs, of: int) -> str:
     """HOTA, DetA and AssA over alpha, one panel each, a line per run."""
     panel, height, left = 260, 160, 36
     width = left + len(CURVES) * (panel + 20)
@@ -204,7 +210,7 @@ def _alpha_curves(runs) -> str:
     out.append(_legend(runs, left, height + 44))
     out.append("</svg>")
     return (f'<figure id="alpha">{"".join(out)}<figcaption>HOTA, DetA and AssA of the combined sequences over '
-            f"the localisation threshold alpha; HOTA is their mean. {_scored(runs)}</figcaption></figure>")
+            f"the localisation threshold alpha; HOTA is their mean. {_scored(runs, of)}</figcaption></figure>")
 
 
 def grid_axes(runs) -> dict:

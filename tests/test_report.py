@@ -83,3 +83,10 @@ def test_a_sweeps_page_renders_in_chromium(tmp_path, mot15, capsys):
         assert best.count() == 1 and best.bounding_box()["width"] > 40
         assert view.locator("tr.best td").first.inner_text().startswith("★ tracker.max_age=")
         browser.close()
+
+
+def test_a_large_sweep_shows_every_setting_in_the_table_and_grid_and_the_best_ten_in_the_bars():
+    runs = _runs({"tracker.max_age": [str(v) for v in range(8)], "tracker.n_init": [str(v) for v in range(8)]})
+    text = page(runs)
+    assert text.count("<tr") == 65 and len(re.findall(r'<rect class="(?:cell|best)"', text)) == 64
+    assert text.count('class="curve"') == 10 * 3 and "the 10 best of 64 runs by HOTA" in text
