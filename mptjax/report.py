@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from mptjax import records
+from mptjax.eval.evaluate import cell
 from mptjax.eval.hota import ALPHAS, CURVES
 from mptjax.io.atomic import write_text
 from mptjax.io.sequence import SequenceError
 from mptjax.sweep import sweep_run_name
 
 TABLE = ("HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
-PERCENT = {"HOTA", "DetA", "AssA", "MOTA", "IDF1", "MOTP"}
 BARS = ("HOTA", "IDF1", "MOTA")
 # The bars and curves show at most this many runs, the best by HOTA (a 64-setting sweep would be
 # 64 bars a group); the table and the grid show every run.
@@ -123,16 +123,12 @@ def _scored(runs, of: int | None = None) -> str:
     return f"{which}; frames scored: {', '.join(frames)}."
 
 
-def _cell(name, value) -> str:
-    return f"{100 * value:.2f}" if name in PERCENT else f"{int(value)}"
-
-
 def _table(runs, top) -> str:
     head = "".join(f"<th>{n}</th>" for n in ("run", *TABLE, "tracker frames/s"))
     rows = []
     for r in runs:
         m = r.metrics["COMBINED"]
-        cells = "".join(f"<td>{_cell(n, m[n])}</td>" for n in TABLE)
+        cells = "".join(f"<td>{cell(n, m[n])}</td>" for n in TABLE)
         mark = ' class="best"' if r is top else ""
         rows.append(f"<tr{mark}><td>{'&#9733; ' if r is top else ''}{html.escape(r.label)}</td>{cells}"
                     f"<td>{r.tracker_fps:.0f}</td></tr>")
@@ -276,18 +272,18 @@ def _sweep_line(key, values, lookup, top) -> str:
 def _heatmap(keys, axes, lookup, top, combo, rest) -> str:
     """HOTA over two axes (rows: the first key's values, columns: the second's), for the
     settings with ``combo`` on the ``rest`` of the keys."""
-    (row_key, col_key), cell, left, head = keys, 64, 110, 40
+    (row_key, col_key), size, left, head = keys, 64, 110, 40
     rows, cols = axes[row_key], axes[col_key]
     values = [r.metrics["COMBINED"]["HOTA"] for r in lookup.values()]
     low, high = min(values), max(values)
-    out = [f'<svg class="heatmap" width="{left + cell * len(cols) + 10}" height="{head + cell * len(rows) + 30}" '
+    out = [f'<svg class="heatmap" width="{left + size * len(cols) + 10}" height="{head + size * len(rows) + 30}" '
            f'xmlns="http://www.w3.org/2000/svg"><text x="{left}" y="14">{html.escape(col_key)} &#8594;</text>'
            f'<text x="4" y="{head - 6}">{html.escape(row_key)} &#8595;</text>']
     for j, c in enumerate(cols):
-        out.append(f'<text x="{left + cell * j + cell / 2}" y="{head - 6}" text-anchor="middle">'
+        out.append(f'<text x="{left + size * j + size / 2}" y="{head - 6}" text-anchor="middle">'
                    f"{html.escape(c)}</text>")
     for i, rv in enumerate(rows):
-        out.append(f'<text x="{left - 6}" y="{head + cell * i + cell / 2 + 4}" text-anchor="end">'
+        out.append(f'<text x="{left - 6}" y="{head + size * i + size / 2 + 4}" text-anchor="end">'
                    f"{html.escape(rv)}</text>")
         for j, c in enumerate(cols):
             r = lookup.get((rv, c, *combo))
@@ -295,11 +291,11 @@ def _heatmap(keys, axes, lookup, top, combo, rest) -> str:
                 continue
             hota = r.metrics["COMBINED"]["HOTA"]
             shade = 0.5 if high == low else (hota - low) / (high - low)
-            x, y = left + cell * j, head + cell * i
+            x, y = left + size * j, head + size * i
             edge = ' stroke="#d62728" stroke-width="4"' if r is top else ' stroke="#fff"'
-            out.append(f'<rect class="{"best" if r is top else "cell"}" x="{x}" y="{y}" width="{cell}" '
-                       f'height="{cell}" fill="{_shade(shade)}"{edge}><title>{html.escape(r.label)}: HOTA '
-                       f'{100 * hota:.2f}</title></rect><text x="{x + cell / 2}" y="{y + cell / 2 + 4}" '
+            out.append(f'<rect class="{"best" if r is top else "cell"}" x="{x}" y="{y}" width="{size}" '
+                       f'height="{size}" fill="{_shade(shade)}"{edge}><title>{html.escape(r.label)}: HOTA '
+                       f'{100 * hota:.2f}</title></rect><text x="{x + size / 2}" y="{y + size / 2 + 4}" '
                        f'text-anchor="middle" fill="{"#fff" if shade > 0.6 else "#222"}">{100 * hota:.1f}</text>')
     out.append("</svg>")
     return "".join(out)

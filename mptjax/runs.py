@@ -19,7 +19,7 @@ from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.atomic import WriteFailed, write_json
 from mptjax.io.camera_motion import CameraMotionParams
-from mptjax.io.rundir import claim
+from mptjax.io.rundir import RUN_FILES, claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
 from mptjax.pipeline import Timing, track_sequences
 from mptjax.records import (
@@ -145,7 +145,7 @@ def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO 
 def _remove_run_files(out_dir: Path) -> int:
     """Remove what a run writes after tracking (results, summary, metrics, record) from out_dir,
     which holds this run's files only (``claim``); -> how many. Kept: OUT/<name>.det.txt."""
-    names = {"summary.json", METRICS, "config.yaml", "run.json", *sinks.EXPORT_FILES}
+    names = set(RUN_FILES)
     doomed = [p for p in out_dir.iterdir() if p.is_file() and (p.name in names or (
         p.suffix == ".txt" and not p.name.endswith(".det.txt")))]
     for path in doomed:

@@ -56,11 +56,6 @@ class MotFiles:
         return {"files": [f"{seq}.txt" for seq in run.results]}
 
 
-def _sorted(rows: np.ndarray) -> np.ndarray:
-    """Rows by frame, then id (the MOT files' order)."""
-    return rows[np.lexsort((rows[:, ID], rows[:, FRAME]))]
-
-
 @dataclass(frozen=True)
 class CsvTable:
     """OUT/results.csv: the whole run as one table, a header line then
@@ -73,7 +68,7 @@ class CsvTable:
         lines = [",".join(("sequence", *COLUMNS)) + "\n"]
         for seq, rows in run.results.items():
             lines += [",".join((seq, str(int(r[FRAME])), str(int(r[ID])), *(f"{v:.2f}" for v in r[BOX]),
-                                f"{r[SCORE]:.6g}")) + "\n" for r in _sorted(rows)]
+                                f"{r[SCORE]:.6g}")) + "\n" for r in mot.file_order(rows)]
         write_text(run.out_dir / self.file, "".join(lines))
         return {"files": [self.file], "rows": len(lines) - 1}
 
@@ -89,7 +84,7 @@ class JsonTracks:
     def write(self, run: RunResults) -> dict:
         body = {}
         for seq, rows in run.results.items():
-            rows = _sorted(rows)
+            rows = mot.file_order(rows)
             tracks = []
             for track_id in np.unique(rows[:, ID]):
                 own = rows[rows[:, ID] == track_id]
@@ -122,7 +117,7 @@ class TargetFiles:
         if not first <= frame <= last:
             raise target_mode.TargetError(f"--target {self.target}: frame {frame} is outside the frames tracked, "
                                           f"{first}-{last}")
-        found = target_mode.export_target(run.out_dir, seq, self.target)
+        found = target_mode.export_target(run.out_dir, seq, self.target, run.results[seq])
         return {"track_id": found.track_id, "frames": len(found.rows), "files": [found.csv_path.name,
                                                                                f"{seq}.target.json"]}
 

@@ -13,10 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.rows import COLUMNS as FIELDS
-from mptjax.rows import ROW_WIDTH
 
 TARGET = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*,\s*(-?\d+(?:\.\d*)?)\s*@\s*(\d+)\s*$")
 
@@ -70,16 +68,10 @@ class TargetExport(NamedTuple):
     csv_path: Path
 
 
-def result_rows(out_dir, name: str) -> np.ndarray:
-    """A run directory's result rows [N, 7] of sequence `name`."""
-    return mot.read_results(Path(out_dir) / f"{name}.txt")[:, :ROW_WIDTH]
-
-
-def export_target(out_dir, name: str, target: str) -> TargetExport:
-    """`--target X,Y@FRAME` on a run directory's results of `name`: writes the trajectory as
-    OUT/<name>.target.csv and OUT/<name>.target.json."""
+def export_target(out_dir, name: str, target: str, rows: np.ndarray) -> TargetExport:
+    """`--target X,Y@FRAME` on the result rows [N, 7] of sequence `name`: writes the trajectory
+    as OUT/<name>.target.csv and OUT/<name>.target.json."""
     x, y, frame = parse_target(target)
-    rows = result_rows(out_dir, name)
     track_id = select_target(rows, x, y, frame)
     rows = trajectory(rows, track_id)
     csv_path = Path(out_dir) / f"{name}.target.csv"

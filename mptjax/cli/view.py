@@ -1,9 +1,9 @@
 """`mptjax view`: play results in the browser, click a person to follow and export them."""
 
-import json
 import time
 from pathlib import Path
 
+from mptjax import records
 from mptjax.cli import args as common
 from mptjax.io import mot
 from mptjax.io.frames import open_source
@@ -28,9 +28,8 @@ def ground_truth(results: Path, gt_root: Path | None):
         if not path.is_file():
             raise SequenceError(f"--gt {gt_root}: no ground truth for {name} ({path} does not exist)")
         return mot.read_ground_truth(path)
-    record = results.parent / RECORD
-    if record.is_file():
-        entry = json.loads(record.read_text()).get("sequences", {}).get(name)
+    if (results.parent / RECORD).is_file():
+        entry = records.read_run(results.parent).get("sequences", {}).get(name)
         path = Path(entry["dir"]) / "gt" / "gt.txt" if entry else None
         if path is not None and path.is_file():
             return mot.read_ground_truth(path)

@@ -114,10 +114,10 @@ def frame_errors(gt, results, first, last, benchmark="auto"):
     data = prepare(crop_frames(gt, first, last), crop_frames(results, first, last), last - first + 1, bench)
     found = []
     counts = clear.sequence(data, errors=found)
+    as_lists = lambda a: np.round(a, 1).tolist()
     out = {}
     for e in found:
         boxes, rows = data.gt_boxes[e.frame], data.tracker_rows[e.frame]
-        as_lists = lambda a: np.round(a, 1).tolist()
         out[first + e.frame] = {"miss": as_lists(boxes[e.missed]), "fp": as_lists(rows[e.false]),
                                 "idsw": as_lists(rows[e.switched])}
     return out, {k: counts[k] for k in ("FN", "FP", "IDSW")}
@@ -149,7 +149,8 @@ def score_results_folder(results_dir, gt_root, names=None, frames=None, benchmar
     return score_tables(tables, benchmark, to_gt_end=frames is None)
 
 
-def _cell(name, value):
+def cell(name, value) -> str:
+    """A metric as printed: fractions as percentages with two decimals, counts as integers."""
     if name in PERCENT:
         return f"{100 * value:.2f}"
     return f"{int(value)}"
@@ -162,7 +163,7 @@ def _table(header, rows, fields, fps=False):
         f" {'fps':>8}" if fps else "")
     lines = [head, "-" * len(head)]
     for label, m, *rest in rows:
-        lines.append(f"{label:<{width}} " + " ".join(f"{_cell(f, m[f]):>7}" for f in fields)
+        lines.append(f"{label:<{width}} " + " ".join(f"{cell(f, m[f]):>7}" for f in fields)
                      + (f" {rest[0]:8.0f}" if fps else ""))
     return "\n".join(lines)
 

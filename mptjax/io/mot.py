@@ -184,7 +184,12 @@ def write_results(path, rows):
     Rows are sorted by frame then id; the three trailing columns are -1.
     """
     rows = np.asarray(rows, dtype=np.float64).reshape(-1, rows.shape[1] if len(rows) else ROW_WIDTH)
-    write_text(path, "".join(result_lines(rows[np.lexsort((rows[:, 1], rows[:, 0]))])))
+    write_text(path, "".join(result_lines(file_order(rows))))
+
+
+def file_order(rows):
+    """Rows [N, >= 2] by frame, then id: the order result files hold them in."""
+    return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
 
 
 def result_lines(rows) -> list[str]:

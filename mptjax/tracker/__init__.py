@@ -182,7 +182,7 @@ class Tracker:
         x = FrameInputs(packed.det_tlwh, stacked.counts, packed.low, packed.features, active,
                         self._elapsed(frames), self.checked_warps(warps))
         previous = self.carry if self.carry.deferred is not None else self.carry._replace(
-            deferred=self._no_correction())
+            deferred=self.no_correction())
         self.carry, record, _ = one_frame.step(previous, x, partial(self._advance, values=self.values),
                                                self.policy, self.limits)
         if self.carry.state.shape[1] > previous.state.shape[1]:      # more slots: placed as before
@@ -256,14 +256,13 @@ class Tracker:
                              f"{warps.shape}" + ("" if finite else " with non-finite values"))
         return warps
 
-    def _no_correction(self) -> Deferred:
-        """A deferred correction that changes nothing (the first frame has none), shaped
-        like a frame without detections: the first frame runs the same compiled program."""
+    def no_correction(self, det_slots: int = inputs.MIN_DETECTION_SLOTS) -> Deferred:
+        """A deferred correction that changes nothing (the first frame has none), shaped like a
+        frame without detections padded to ``det_slots``: the first frame runs the same program."""
         width = self.feature_dim + self.cue_dim
-        slots = inputs.MIN_DETECTION_SLOTS
         return Deferred(np.full((self.num_streams, self.capacity, 2), -1, np.int32),
-                              np.zeros((self.num_streams, slots, 4), np.float32),
-                              np.zeros((self.num_streams, slots, width), np.float32) if width else None)
+                        np.zeros((self.num_streams, det_slots, 4), np.float32),
+                        np.zeros((self.num_streams, det_slots, width), np.float32) if width else None)
 
 
 def _per_stream(params, num_streams: int, name: str) -> tuple:

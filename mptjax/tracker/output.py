@@ -75,7 +75,7 @@ class Coasting(NamedTuple):
 class RowWriter:
     """Each stream's rows from the frames' records, as they become final.
 
-    params: the streams' shared output settings; limits: one ``TrackerParams`` per stream
+    params: the streams' shared output settings; per_stream: one ``TrackerParams`` per stream
     (their ``fill_gaps`` and ``n_init``). ``frame`` [S] counts each stream's frames.
     """
 
@@ -95,27 +95,34 @@ class RowWriter:
         final (with filtered boxes, this frame's wait for the next record's boxes)."""
         if record.status.shape[1] > self.history.last_row.shape[1]:
             self.history.grow(record.status.shape[1])
-        written = self.release(record.boxes)
+        # None when nothing was pending: S empty lists built and joined every frame add up at S = 1024
+        written = self._write_pending(record.boxes)
         if coasting is not None:
-            written = joined(written, self.coast(coasting))
+            written = joined(written or self._nothing(), self.coast(coasting))
         on = slice(None) if active is None else active
         self.frame[on] += 1 if elapsed is None else elapsed[on]
         self.history.num_held[record.dead] = 0
         planned = plan(record, self.frame, detections)
         if self.params.output_boxes == "filtered":
             self._pending = planned
-            return written
-        return joined(written, write(planned, self.history, self.fill_gaps, self.params.emit_tentative,
-                                      self.num_streams))
+            return written or self._nothing()
+        now = write(planned, self.history, self.fill_gaps, self.params.emit_tentative, self.num_streams)
+        return now if written is None else joined(written, now)
 
     def release(self, boxes) -> list:
         """The pending frame's rows, with their corrected boxes [S, T, 4] (filtered boxes);
         nothing pending: S empty arrays."""
+        return self._write_pending(boxes) or self._nothing()
+
+    def _write_pending(self, boxes) -> list | None:
         if self._pending is None:
-            return [empty() for _ in range(self.num_streams)]
+            return None
         planned, self._pending = self._pending, None
         planned.rows[:, BOX] = np.asarray(boxes)[planned.stream, planned.slot]
         return write(planned, self.history, self.fill_gaps, self.params.emit_tentative, self.num_streams)
+
+    def _nothing(self) -> list:
+        return [empty() for _ in range(self.num_streams)]
 
     def coast(self, c: Coasting) -> list:
         """``Coasting``'s rows, after each stream's current frame."""

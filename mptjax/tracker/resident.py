@@ -26,7 +26,7 @@ from mptjax.core import step as core_step
 from mptjax.rows import empty
 from mptjax.tracker import Tracker
 from mptjax.tracker import frame as tracker_frame
-from mptjax.tracker.frame import Carry, Deferred, FrameInputs
+from mptjax.tracker.frame import Carry, FrameInputs
 from mptjax.tracker.inputs import Step
 from mptjax.tracker.lifecycle import Limits, Slots, grown
 from mptjax.tracker.matching import MatchPolicy
@@ -128,10 +128,7 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
 
 def _first_carry(tracker: Tracker, slots: int) -> _Carry:
     """The new tracker's state, and a previous frame with nothing to correct."""
-    num_streams, width = tracker.num_streams, tracker.feature_dim + tracker.cue_dim
-    nothing = Deferred(jnp.full((num_streams, tracker.capacity, 2), -1, jnp.int32),
-                       jnp.zeros((num_streams, slots, 4), jnp.float32),
-                       jnp.zeros((num_streams, slots, width), jnp.float32) if width else None)
+    nothing = jax.tree.map(jnp.asarray, tracker.no_correction(slots))
     life = Slots(*(jnp.asarray(a, jnp.int32) for a in tracker.carry.slots))
     return _Carry(Carry(tracker.state, life, nothing), jnp.asarray(False))
 

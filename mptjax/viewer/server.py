@@ -52,6 +52,11 @@ def _warn_if_not_of(rows: np.ndarray, name: str, first: int, last: int, size: tu
                       f"frames of {name}: are the results this video's?", stacklevel=3)
 
 
+def _listed(track_id: int, own: np.ndarray) -> dict:
+    """A track's entry in the page's track list: its id, first and last frame, rows."""
+    return {"id": track_id, "first": int(own[:, 0].min()), "last": int(own[:, 0].max()), "frames": len(own)}
+
+
 class Viewer:
     """Frames (as JPEG) and result rows [N, 7] of one sequence, served on 127.0.0.1:port; with
     ``gt`` (its gt.txt table) also the errors of CLEAR's matching on the frames shown."""
@@ -71,9 +76,7 @@ class Viewer:
         for f, i, x, y, w, h, _ in self.rows:
             by_frame.setdefault(str(int(f)), []).append([int(i), round(x, 1), round(y, 1), round(w, 1), round(h, 1)])
         self.tracks = by_frame
-        self.track_list = [{"id": int(i), "first": int(own[:, 0].min()), "last": int(own[:, 0].max()),
-                            "frames": len(own)} for i in np.unique(self.rows[:, 1])
-                           for own in [self.rows[self.rows[:, 1] == i]]]
+        self.track_list = [_listed(int(i), trajectory(self.rows, i)) for i in np.unique(self.rows[:, 1])]
         self.errors = {}
         if gt is not None:
             frames, totals = frame_errors(gt, self.rows, self.first, self.last)
