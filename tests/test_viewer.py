@@ -180,3 +180,6 @@ def test_ground_truth_is_taken_from_gt_root_or_the_run_and_a_missing_one_said(tm
     assert len(ground_truth(results, mot15)) > 1000
     with pytest.raises(SequenceError, match=r"--gt .*: no ground truth for PETS09-S2L1 \("):
         ground_truth(results, tmp_path)
+    (tmp_path / "run.json").write_text("{not json")                 # a broken record: one line
+    with pytest.raises(SequenceError, match=r"run.json: not valid JSON"):
+        ground_truth(results, None)
