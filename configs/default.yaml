@@ -19,8 +19,11 @@ tracker:
   between_detections: interpolate  # --detect-every N: frames in between interpolated (or: predict)
   loop: host               # host: a device call a frame, matching on the host (the reference);
                            # device: whole chunks of frames in one jitted loop (same results)
+  reference_fps: 0         # max_age, fill_gaps, linking.max_gap count frames at this rate and are
+                           # scaled to each sequence's (30: max_age 90 = 3 s); 0: the sequence's frames
 association:
-  motion: constant_velocity    # how tracks move (core.motion.MODELS): Deep SORT's Kalman filter
+  motion: constant_velocity    # how tracks move (core.motion.MODELS): Deep SORT's Kalman filter on
+                               # (x, y, a, h); constant_velocity_xywh: BoT-SORT's, on (x, y, w, h)
   kalman:
     std_weight_position: 0.05      # Deep SORT: 1/20 of the box height
     std_weight_velocity: 0.00625   # Deep SORT: 1/160 of the box height

@@ -21,9 +21,11 @@ from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.linking import LinkingParams
 from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
-from mptjax.tracker.params import TrackerParams, without_limits
+from mptjax.tracker.params import TrackerParams, scaled_frames, without_limits
+from mptjax.tracker.params import at_frame_rate as tracker_at_frame_rate
 
-__all__ = ["Config", "ConfigError", "VIDEO_DEFAULTS", "VIDEO_SPARSE_DEFAULTS", "dump", "load", "to_dict",
+__all__ = ["Config", "ConfigError", "VIDEO_DEFAULTS", "VIDEO_SPARSE_DEFAULTS", "at_frame_rate", "dump", "load",
+           "to_dict",
            "shared_part", "video_defaults"]
 
 
@@ -47,6 +49,7 @@ def _validate(cfg):
         (t.n_init >= 1, "tracker.n_init must be >= 1"),
         (t.budget >= 0, "tracker.budget must be >= 0"),
         (t.fill_gaps >= 0, "tracker.fill_gaps must be >= 0"),
+        (t.reference_fps >= 0, "tracker.reference_fps must be >= 0 (0: counts are frames)"),
         (a.gating_threshold > 0, "association.gating_threshold must be > 0"),
         (a.motion in MODELS, f"association.motion: {a.motion!r} is not one of {', '.join(MODELS)}"),
         (0.0 <= a.max_iou_distance <= 1.0, "association.max_iou_distance must be in [0, 1]"),
@@ -100,6 +103,17 @@ def shared_part(cfg: Config) -> tuple[Config, Switches]:
     return (dataclasses.replace(cfg, detections=DetectionsParams(), tracker=without_limits(cfg.tracker),
                                 association=AssociationParams(), linking=LinkingParams()),
             Switches.of(cfg.association))
+
+
+def at_frame_rate(cfg: Config, frame_rate: float) -> Config:
+    """cfg for a sequence at ``frame_rate`` frames a second: with ``tracker.reference_fps`` > 0,
+    ``tracker.max_age``, ``tracker.fill_gaps`` and ``linking.max_gap`` become that many frames
+    of this sequence (the same durations); cfg itself otherwise, or where the rate is unknown (0)."""
+    if cfg.tracker.reference_fps <= 0 or frame_rate <= 0:
+        return cfg
+    max_gap = scaled_frames(cfg.linking.max_gap, frame_rate, cfg.tracker.reference_fps, 1)
+    return dataclasses.replace(cfg, tracker=tracker_at_frame_rate(cfg.tracker, frame_rate),
+                               linking=dataclasses.replace(cfg.linking, max_gap=max_gap))
 
 
 def video_defaults(detect_every: int = 1) -> dict:

@@ -14,7 +14,7 @@ import numpy as np
 
 from mptjax import rows as row_ops
 from mptjax.appearance.prepass import AppearanceInputs, appearance_inputs, fragment_appearance
-from mptjax.config import Config
+from mptjax.config import Config, at_frame_rate
 from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, estimate
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
@@ -177,7 +177,11 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     stream_configs: one config per sequence, whose detections section, life-cycle limits,
     association numbers and linking section are used for it instead of cfg's (a batch of
     settings: they may differ only there, ``config.shared_part``; the rest comes from cfg).
+    Each sequence's limits are taken at its frame rate (``config.at_frame_rate``).
     """
+    configs = [at_frame_rate(c, s.info.frame_rate)
+               for c, s in zip(stream_configs or [cfg] * len(sequences), sequences)]
+    stream_configs = configs if stream_configs or any(c != cfg for c in configs) else None
     began = time.perf_counter()
     appearance = appearance or appearance_inputs(sequences, cfg, progress)
     timing = Timing(appearance_s=time.perf_counter() - began if appearance.features is not None else 0.0)
@@ -185,7 +189,6 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     timing.camera_motion = {s.name: m.record() for s, m in zip(sequences, motions) if m is not None}
     tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs,
                                   feature_dim=appearance.feature_dim, cue_dim=appearance.cue_dim, devices=devices)
-    configs = stream_configs or [cfg] * len(sequences)
     kept = _kept_detections(sequences, appearance.features, [c.detections for c in configs])
     detected = np.array([-(-s.num_frames // s.frame_step) for s in sequences])   # detected frames of each
     steps = int(detected.max())

@@ -34,18 +34,21 @@ def _random_tracks(rng, n):
     return mean, cov
 
 
-def test_warp_is_the_full_transform_on_each_axis():
-    """Against J P J^T of the 8x8 covariance, J the map's Jacobian on (cx, cy, a, h) and their
-    velocities: the mean exactly, each axis' 2x2 block exactly, and -- without rotation -- the
-    whole matrix (no correlation is dropped)."""
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_warp_is_the_full_transform_on_each_axis(box):
+    """Against J P J^T of the 8x8 covariance, J the map's Jacobian on (cx, cy, a, h) -- or
+    (cx, cy, w, h) -- and their velocities: the mean exactly, each axis' 2x2 block exactly,
+    and -- without rotation -- the whole matrix (no correlation is dropped)."""
     rng = np.random.default_rng(0)
     for angle in (0.0, 0.4):
         transform = _similarity(angle, 1.03, 12.5, -7.0)
         mean, cov = _random_tracks(rng, 5)
-        new_mean, new_cov = warp(mean[None], cov[None], transform[None], np.ones((1, 5), bool))
+        new_mean, new_cov = jax.jit(kalman.warp, static_argnames="box")(
+            mean[None], cov[None], transform[None], np.ones((1, 5), bool), box=box)
         s = np.sqrt(np.linalg.det(transform[:, :2]))
         block = np.eye(4)
         block[:2, :2], block[3, 3] = transform[:, :2], s
+        block[2, 2] = 1.0 if box == "xyah" else s             # an aspect is scale-free, a width is not
         jac = np.kron(np.eye(2), block)                       # positions, then velocities
         for t in range(5):
             want_mean = jac @ mean[t] + np.r_[transform[:, 2], 0, 0, 0, 0, 0, 0]

@@ -125,3 +125,22 @@ def test_bad_yaml_and_missing_file(tmp_path):
         config.load(path)
     with pytest.raises(ConfigError, match="cannot read config"):
         config.load(tmp_path / "missing.yaml")
+
+
+def test_life_times_at_a_reference_frame_rate_become_each_sequences_frames():
+    """reference_fps 30: max_age 90 and fill_gaps 30 are 3 s and 1 s, so 21 and 7 frames at
+    PETS09's 7 fps and 75 and 25 at TUD's 25; linking.max_gap alike. 0 (the default), or a rate
+    not known (0), leaves the counts as frames."""
+    cfg = config.load(None, ["tracker.reference_fps=30", "tracker.max_age=90", "tracker.fill_gaps=30",
+                             "linking.max_gap=30"])
+    at7, at25 = config.at_frame_rate(cfg, 7.0), config.at_frame_rate(cfg, 25.0)
+    assert (at7.tracker.max_age, at7.tracker.fill_gaps, at7.linking.max_gap) == (21, 7, 7)
+    assert (at25.tracker.max_age, at25.tracker.fill_gaps, at25.linking.max_gap) == (75, 25, 25)
+    assert config.at_frame_rate(cfg, 0.0) == cfg
+    tiny = config.load(None, ["tracker.reference_fps=30", "tracker.max_age=1", "tracker.fill_gaps=1"])
+    assert config.at_frame_rate(tiny, 1.0).tracker.max_age == 1          # a track lives a frame at least
+    assert config.at_frame_rate(tiny, 1.0).tracker.fill_gaps == 0
+    plain = config.load(None, ["tracker.max_age=90"])
+    assert config.at_frame_rate(plain, 7.0) == plain
+    with pytest.raises(ConfigError, match="reference_fps"):
+        config.load(None, ["tracker.reference_fps=-1"])

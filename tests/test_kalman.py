@@ -1,4 +1,7 @@
-"""Kalman filter against a float64 NumPy reference written from the equations."""
+"""Kalman filter against a float64 NumPy reference written from the equations, in both box
+layouts ("xyah": Deep SORT's, "xywh": BoT-SORT's)."""
+
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -6,77 +9,86 @@ import numpy as np
 import pytest
 
 from mptjax.core import kalman
+from mptjax.core.boxes import tlwh_to_cxywh, tlwh_to_xyah
 from mptjax.core.kalman import KalmanParams
 
 P = KalmanParams()
-# Jitted once here, so the loops below do not dispatch op by op.
-initiate = jax.jit(kalman.initiate)
-predict = jax.jit(kalman.predict)
-update = jax.jit(kalman.update)
+# Jitted once per layout here, so the loops below do not dispatch op by op.
+FILTERS = {box: (jax.jit(partial(kalman.initiate, box=box)), jax.jit(partial(kalman.predict, box=box)),
+                 jax.jit(partial(kalman.update, box=box)), partial(kalman.gating_distance, box=box))
+           for box in kalman.BOXES}
+initiate, predict, update, _ = FILTERS["xyah"]
 WP, WV = P.std_weight_position, P.std_weight_velocity
 F = np.eye(8)
 F[:4, 4:] = np.eye(4)
 H = np.eye(4, 8)
 
 
-def ref_initiate(z):
-    h = z[3]
-    std = [2 * WP * h, 2 * WP * h, 1e-2, 2 * WP * h, 10 * WV * h, 10 * WV * h, 1e-5, 10 * WV * h]
+def ref_std(x, weight, aspect_std, box):
+    """The reference's per-axis standard deviations [4], written out for each layout."""
+    w, h = x[2], x[3]
+    if box == "xyah":
+        return [weight * h, weight * h, aspect_std, weight * h]
+    return [weight * w, weight * h, weight * w, weight * h]
+
+
+def ref_initiate(z, box="xyah"):
+    std = ref_std(z, 2 * WP, 1e-2, box) + ref_std(z, 10 * WV, 1e-5, box)
     return np.r_[z, np.zeros(4)], np.diag(np.square(std))
 
 
-def ref_predict(x, p):
-    h = x[3]
-    q = np.diag(np.square([WP * h, WP * h, 1e-2, WP * h, WV * h, WV * h, 1e-5, WV * h]))
+def ref_predict(x, p, box="xyah"):
+    q = np.diag(np.square(ref_std(x, WP, 1e-2, box) + ref_std(x, WV, 1e-5, box)))
     return F @ x, F @ p @ F.T + q
 
 
-def ref_project(x, p):
-    h = x[3]
-    r = np.diag(np.square([WP * h, WP * h, 1e-1, WP * h]))
+def ref_project(x, p, box="xyah"):
+    r = np.diag(np.square(ref_std(x, WP, 1e-1, box)))
     return H @ x, H @ p @ H.T + r
 
 
-def ref_update(x, p, z):
-    zp, s = ref_project(x, p)
+def ref_update(x, p, z, box="xyah"):
+    zp, s = ref_project(x, p, box)
     k = p @ H.T @ np.linalg.inv(s)
     return x + k @ (z - zp), p - k @ s @ k.T
 
 
-def ref_gating(x, p, zs):
-    zp, s = ref_project(x, p)
+def ref_gating(x, p, zs, box="xyah"):
+    zp, s = ref_project(x, p, box)
     d = zs - zp
     return np.einsum("di,ij,dj->d", d, np.linalg.inv(s), d)
 
 
-def random_measurements(rng, shape):
+def random_measurements(rng, shape, box="xyah"):
     cx = rng.uniform(50, 600, shape)
     cy = rng.uniform(50, 400, shape)
     a = rng.uniform(0.3, 0.6, shape)
     h = rng.uniform(40, 250, shape)
-    return np.stack([cx, cy, a, h], -1)
+    return np.stack([cx, cy, a if box == "xyah" else a * h, h], -1)
 
 
-def batched_track(rng, s=2, t=5, steps=3):
+def batched_track(rng, s=2, t=5, steps=3, box="xyah"):
     """Run a few predict/update cycles in JAX and the reference; returns both."""
-    z0 = random_measurements(rng, (s, t))
+    initiate, predict, update, _ = FILTERS[box]
+    z0 = random_measurements(rng, (s, t), box)
     mean, cov = initiate(jnp.asarray(z0, jnp.float32))
     mask = jnp.ones((s, t), bool)
-    ref = [[ref_initiate(z0[i, j]) for j in range(t)] for i in range(s)]
+    ref = [[ref_initiate(z0[i, j], box) for j in range(t)] for i in range(s)]
     for _ in range(steps):
-        z = z0 + rng.normal(0, 3, z0.shape) * [1, 1, 0.01, 1]
+        z = z0 + rng.normal(0, 3, z0.shape) * [1, 1, 0.01 if box == "xyah" else 1, 1]
         mean, cov = predict(mean, cov, mask)
         mean, cov = update(mean, cov, jnp.asarray(z, jnp.float32), mask)
         for i in range(s):
             for j in range(t):
-                x, p = ref_predict(*ref[i][j])
-                ref[i][j] = ref_update(x, p, z[i, j])
+                x, p = ref_predict(*ref[i][j], box)
+                ref[i][j] = ref_update(x, p, z[i, j], box)
     return mean, cov, ref
 
 
-def test_initiate_predict_update_match_reference():
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_initiate_predict_update_match_reference(box):
     rng = np.random.default_rng(0)
-    mean, cov, ref = batched_track(rng)
+    mean, cov, ref = batched_track(rng, box=box)
     full_cov = kalman.full_covariance(cov)
     for i in range(mean.shape[0]):
         for j in range(mean.shape[1]):
@@ -85,17 +97,37 @@ def test_initiate_predict_update_match_reference():
             np.testing.assert_allclose(full_cov[i, j], p, rtol=2e-3, atol=1e-5)
 
 
-def test_gating_distance_matches_reference():
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_gating_distance_matches_reference(box):
+    _, predict, _, gating_distance = FILTERS[box]
     rng = np.random.default_rng(1)
-    mean, cov, ref = batched_track(rng, s=2, t=4)
+    mean, cov, ref = batched_track(rng, s=2, t=4, box=box)
     mean, cov = predict(mean, cov, jnp.ones(mean.shape[:2], bool))
-    dets = random_measurements(rng, (2, 6))
-    d2 = np.asarray(kalman.gating_distance(mean, cov, jnp.asarray(dets, jnp.float32)))
+    dets = random_measurements(rng, (2, 6), box)
+    d2 = np.asarray(gating_distance(mean, cov, jnp.asarray(dets, jnp.float32)))
     assert d2.shape == (2, 4, 6)
     for i in range(2):
         for j in range(4):
-            x, p = ref_predict(*ref[i][j])
-            np.testing.assert_allclose(d2[i, j], ref_gating(x, p, dets[i]), rtol=2e-3)
+            x, p = ref_predict(*ref[i][j], box)
+            np.testing.assert_allclose(d2[i, j], ref_gating(x, p, dets[i], box), rtol=2e-3)
+
+
+def test_a_box_cut_by_the_border_is_followed_faster_in_width_height():
+    """A person walking out of the frame: the box's width shrinks by 8 px a frame, its height
+    stays. The xywh filter follows the width within a few frames; the xyah filter's aspect
+    state (small fixed noise) lags, so its box stays too wide."""
+    def width_error(box):
+        initiate, predict, update, _ = FILTERS[box]
+        tlwh = np.array([[100.0 + 4 * k, 100.0, 80.0 - 8 * k, 200.0] for k in range(8)])
+        z = (tlwh_to_xyah if box == "xyah" else tlwh_to_cxywh)(jnp.asarray(tlwh, jnp.float32))
+        mask = jnp.ones((1, 1), bool)
+        mean, cov = initiate(z[None, :1])
+        for k in range(1, len(tlwh)):
+            mean, cov = update(*predict(mean, cov, mask), z[None, k:k + 1], mask)
+        width = float(mean[0, 0, 2] * (mean[0, 0, 3] if box == "xyah" else 1.0))
+        return abs(width - tlwh[-1, 2])
+
+    assert width_error("xywh") < 4.0 < width_error("xyah")
 
 
 def test_masked_slots_are_untouched():
@@ -123,20 +155,24 @@ def test_batched_equals_per_stream():
 
 @pytest.mark.parametrize("box", [[10.0, 10.0, 0.0, 0.0], [10.0, 10.0, 0.5, 0.0],
                                  [0.0, 0.0, 1e-8, 1e-8], [1e4, 1e4, 100.0, 1e4]])
-def test_degenerate_boxes_never_give_nan(box):
+@pytest.mark.parametrize("layout", kalman.BOXES)
+def test_degenerate_boxes_never_give_nan(box, layout):
+    initiate, predict, update, _ = FILTERS[layout]
     z = jnp.asarray([[box]], jnp.float32)
     mask = jnp.ones((1, 1), bool)
     mean, cov = initiate(z)
     for _ in range(50):
         mean, cov = predict(mean, cov, mask)
         mean, cov = update(mean, cov, z, mask)
-    d2 = kalman.gating_distance(mean, cov, z)
+    d2 = kalman.gating_distance(mean, cov, z, box=layout)
     assert np.isfinite(mean).all() and np.isfinite(cov).all() and np.isfinite(d2).all()
 
 
-def test_covariance_stays_symmetric_positive_definite():
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_covariance_stays_symmetric_positive_definite(box):
+    initiate, predict, update, _ = FILTERS[box]
     rng = np.random.default_rng(5)
-    z = jnp.asarray(random_measurements(rng, (2, 8)), jnp.float32)
+    z = jnp.asarray(random_measurements(rng, (2, 8), box), jnp.float32)
     mask = jnp.ones((2, 8), bool)
     mean, cov = initiate(z)
     for k in range(200):

@@ -6,7 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from mptjax import config
 from mptjax.core.step import AssociationParams
+from mptjax.io import mot
+from mptjax.io.sequence import MotSequence
+from mptjax.pipeline import track_sequences
 from mptjax.tracker import Tracker, TrackerParams
 
 
@@ -447,3 +451,20 @@ def test_finish_predicts_the_frames_after_the_last_detected_one():
     for bad in ([3], [-1, 0]):
         with pytest.raises(ValueError, match="frames_after must be"):
             Tracker(num_streams=2).finish(np.array(bad))
+
+
+def test_a_batch_keeps_each_sequences_life_time_in_seconds():
+    """One person unseen for 25 frames: at 30 fps that is under max_age 90 @ 30 fps (3 s) and
+    the track lives on; at 7 fps it is 3.6 s, past the 21 frames the same 3 s are there, and
+    the person comes back under a new identity -- in one batch, each stream at its own rate."""
+    frames = [k for k in range(1, 61) if not 20 <= k < 45]               # 25 frames missed
+    tlwh = np.array([[100.0 + k, 100.0, 40.0, 100.0] for k in frames])
+    table = mot.Detections(np.array(frames), tlwh, np.full(len(frames), 0.9), None)
+
+    def at(rate, name):
+        return MotSequence(name, mot.SeqInfo(name, rate, 60), table, None, 1, 60)
+
+    cfg = config.load(None, ["tracker.reference_fps=30", "tracker.max_age=90"])
+    rows, _ = track_sequences([at(30.0, "fast"), at(7.0, "slow")], cfg, progress=None)
+    assert len(set(rows["fast"][:, 1])) == 1
+    assert len(set(rows["slow"][:, 1])) == 2

@@ -3,7 +3,8 @@
 Formats, all in pixels:
   tlwh: (left, top, width, height)           -- MOTChallenge files
   xyxy: (left, top, right, bottom)            -- corners; (top, left, bottom, right) works too
-  xyah: (centre x, centre y, width / height, height) -- the Kalman filter's measurement
+  xyah: (centre x, centre y, width / height, height) -- Deep SORT's Kalman measurement
+  cxywh: (centre x, centre y, width, height)          -- BoT-SORT's Kalman measurement
 
 The IoU functions take NumPy arrays (and then compute in NumPy, on the host) or JAX arrays
 (traceable inside jit). The scorer keeps its own TrackEval-exact copy (``eval.data.box_iou``).
@@ -35,6 +36,16 @@ def xyah_to_tlwh(xyah: ArrayLike) -> Array:
     cx, cy, a, h = (xyah[..., i] for i in range(4))
     w = a * h
     return jnp.stack([cx - w / 2, cy - h / 2, w, h], axis=-1)
+
+
+def tlwh_to_cxywh(tlwh: ArrayLike) -> Array:
+    """[..., 4] tlwh -> [..., 4] cxywh."""
+    return jnp.concatenate([tlwh[..., :2] + tlwh[..., 2:4] / 2, tlwh[..., 2:4]], axis=-1)
+
+
+def cxywh_to_tlwh(cxywh: ArrayLike) -> Array:
+    """[..., 4] cxywh -> [..., 4] tlwh."""
+    return jnp.concatenate([cxywh[..., :2] - cxywh[..., 2:4] / 2, cxywh[..., 2:4]], axis=-1)
 
 
 def tlwh_to_xyxy(tlwh: ArrayLike) -> ArrayLike:

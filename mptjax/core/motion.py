@@ -1,30 +1,47 @@
 """The motion model behind the step: the one place the jitted step learns how tracks move.
 
 A ``MotionModel`` bundles the functions the step calls on track moments, with the shapes of
-``core.kalman`` (means [S, T, 8], covariances [S, T, 3, 4], measurements (cx, cy, a, h)). A new
-model (another state, another filter) is a new ``MotionModel``; the step's costs, gates and
-life cycle do not change. ``CONSTANT_VELOCITY`` is Deep SORT's Kalman filter. ``MODELS`` names
-them for the config (``association.motion``): a new model is its functions and one entry there.
+``core.kalman`` (means [S, T, 8], covariances [S, T, 3, 4]), and the two that turn boxes
+(tlwh px) into its measurements and its means back into boxes. A new model (another state,
+another filter) is a new ``MotionModel``; the step's costs, gates and life cycle do not
+change. ``MODELS`` names them for the config (``association.motion``): a new model is its
+functions and one entry there.
+
+  constant_velocity       Deep SORT's filter on (cx, cy, a, h): the aspect ratio is a state
+                          with small fixed noise, so a box whose width changes fast (cut by
+                          the image border, a person turning) is followed slowly.
+  constant_velocity_xywh  BoT-SORT's filter on (cx, cy, w, h): width and height each their
+                          own state, noise scaled by the width for cx, w and by the height for
+                          cy, h.
 """
 
 from collections.abc import Callable
+from functools import partial
 from typing import NamedTuple
 
 from mptjax.core import kalman
+from mptjax.core.boxes import cxywh_to_tlwh, tlwh_to_cxywh, tlwh_to_xyah, xyah_to_tlwh
 
 
 class MotionModel(NamedTuple):
     """What the step needs of a motion model (each pure and jittable)."""
 
+    measure: Callable           # boxes tlwh [..., 4] -> measurements [..., 4]
+    box: Callable               # means' first four [..., 4] (or measurements) -> boxes tlwh [..., 4]
     initiate: Callable          # (measurement [..., 4], noise) -> (mean, cov)
     predict: Callable           # (mean, cov, mask [S, T], frames [S] or None, noise) -> (mean, cov)
     warp: Callable              # (mean, cov, transform [S, 2, 3], mask [S, T]) -> (mean, cov)
     update: Callable            # (mean, cov, measurement [..., 4], mask, noise) -> (mean, cov)
     gating_distance: Callable   # (mean, cov, measurements [..., D, 4], noise, only_position) -> [..., T, D]
-    extrapolate: Callable       # (mean [S, T, 8], offsets [S, J]) -> (cx, cy, a, h) [S, T, J, 4]
+    extrapolate: Callable       # (mean [S, T, 8], offsets [S, J]) -> measurements [S, T, J, 4]
 
 
-CONSTANT_VELOCITY = MotionModel(kalman.initiate, kalman.predict_frames, kalman.warp, kalman.update,
-                                kalman.gating_distance, kalman.extrapolate)
+def constant_velocity(box: str) -> MotionModel:
+    """``core.kalman``'s filter in the box layout ``box`` ("xyah" or "xywh")."""
+    measure, to_tlwh = {"xyah": (tlwh_to_xyah, xyah_to_tlwh), "xywh": (tlwh_to_cxywh, cxywh_to_tlwh)}[box]
+    return MotionModel(measure, to_tlwh, partial(kalman.initiate, box=box), partial(kalman.predict_frames, box=box),
+                       partial(kalman.warp, box=box), partial(kalman.update, box=box),
+                       partial(kalman.gating_distance, box=box), kalman.extrapolate)
 
-MODELS = {"constant_velocity": CONSTANT_VELOCITY}
+
+MODELS = {"constant_velocity": constant_velocity("xyah"), "constant_velocity_xywh": constant_velocity("xywh")}

@@ -22,7 +22,6 @@ from jax import Array
 from jax.typing import ArrayLike
 
 from mptjax.core import costs, terms
-from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.kalman import CHI2INV95, KalmanParams
 from mptjax.core.motion import MODELS
 from mptjax.core.state import TrackState
@@ -179,9 +178,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
         mean, cov = motion.warp(mean, cov, warps, valid)
     mean, cov = motion.predict(mean, cov, valid, frames, noise)
     state = state.replace(mean=mean, cov=cov)
-    det_xyah = tlwh_to_xyah(det_tlwh)
-    d2 = motion.gating_distance(mean, cov, det_xyah, noise, switches.only_position)
-    iou_cost = costs.iou_cost(xyah_to_tlwh(mean[..., :4]), det_tlwh)
+    d2 = motion.gating_distance(mean, cov, motion.measure(det_tlwh), noise, switches.only_position)
+    iou_cost = costs.iou_cost(motion.box(mean[..., :4]), det_tlwh)
     pairs = costs.pair_mask(valid, det_mask)
     embedding, det_cues = split_features(state, features, det_tlwh)
     cascade, computed = terms.fused_and_gated(
@@ -215,12 +213,12 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     """
     noise = _lifted(values.kalman, 2)
     gather = jax.vmap(lambda rows, idx: rows[jnp.maximum(idx, 0)])   # per stream: [D, k] -> [T, k]
-    det_xyah = tlwh_to_xyah(det_tlwh)
     matched, started = matched_det >= 0, new_det >= 0
 
     motion = MODELS[switches.motion]
-    mean, cov = motion.update(state.mean, state.cov, gather(det_xyah, matched_det), matched, noise)
-    init_mean, init_cov = motion.initiate(gather(det_xyah, new_det), noise)
+    measured = motion.measure(det_tlwh)
+    mean, cov = motion.update(state.mean, state.cov, gather(measured, matched_det), matched, noise)
+    init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(started[..., None, None], init_cov, cov)
     state = state.replace(mean=mean, cov=cov)
@@ -255,14 +253,15 @@ def correct_and_box(state: TrackState, matched_det: ArrayLike, new_det: ArrayLik
                     switches: Switches) -> tuple[TrackState, Array]:
     """``correct``, also returning every slot's corrected box [S, T, 4] (tlwh)."""
     state = correct(state, matched_det, new_det, det_tlwh, features, values, switches)
-    return state, xyah_to_tlwh(state.mean[..., :4])
+    return state, MODELS[switches.motion].box(state.mean[..., :4])
 
 
 @partial(jax.jit, static_argnames="motion")
 def coast_boxes(mean: ArrayLike, offsets: ArrayLike, motion: str = "constant_velocity") -> Array:
     """Boxes tlwh [S, T, J, 4] of every track ``offsets`` [S, J] frames from its mean's time:
     the rows of frames without detections (the motion model's ``extrapolate``)."""
-    return xyah_to_tlwh(MODELS[motion].extrapolate(mean, offsets))
+    model = MODELS[motion]
+    return model.box(model.extrapolate(mean, offsets))
 
 
 @cache

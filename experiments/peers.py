@@ -1,0 +1,358 @@
+"""mptjax's defaults beside the peer trackers on exactly the same detections, case by case.
+
+Three steps, in two environments (the peers are measuring tools, never our dependencies;
+roboflow's ``trackers`` pulls the GUI OpenCV, which must not sit beside our headless one):
+
+  python experiments/peers.py prepare --out /tmp/peercases          # mptjax: clips + detections
+  python -m venv /tmp/peers && /tmp/peers/bin/pip install trackers==2.6.1 visiontrack-cpp==0.1.1 ioutrack-rs==0.4.0
+  /tmp/peers/bin/python experiments/peers.py track /tmp/peercases   # the peers (numpy, cv2, trackers)
+  python experiments/peers.py score /tmp/peercases [--config F] [--set k=v ...] [--json OUT.json]
+
+``prepare`` writes each case of ``CASES`` under OUT/<case>/: video cases get their clip
+(``make_pan.py``: still windows of several sizes and positions, people crossing their edges,
+and a panning window; ``make_crowd.py``: 2x2 tiles at half size), cut from PETS09-S2L1
+frames 1-397 (the dev frames), and the detections
+``mptjax detect`` finds in it (the default detector, YOLOX-Nano at its default input size);
+det.txt cases (TUD, PETS09-S2L1's public detections, MOT17's public FRCNN) use the shared
+sequences as they are. ``track`` runs every peer with its defaults (the sequence's frame rate)
+on every detection with its score and writes OUT/<case>/peers/<peer>/<SEQ>.txt; BoT-SORT gets
+the decoded frames of video cases for its own camera-motion estimate, and MOT17's gmc.txt
+(its CMC's estimate replaced by the file's map: there are no images). ``score`` tracks every
+case with mptjax (``runs``-equivalent: the video defaults with camera motion estimated from
+the frames for video cases, the det.txt defaults for det.txt cases; or --config/--set on top
+of those), scores it and the peers with mptjax's scorer (MOTChallenge rules; MOT17's for MOT17)
+and prints one table per case and the summary: mptjax against the best peer by HOTA and IDF1.
+"""
+
+import argparse
+import configparser
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+PETS = SHARED / "mot15" / "PETS09-S2L1"
+PETS_VIDEO = SHARED / "video" / "PETS09-S2L1.avi"
+CROWD_FRAMES = 100
+MOT17_SEQUENCES = ("MOT17-02", "MOT17-04", "MOT17-05", "MOT17-09", "MOT17-10", "MOT17-11", "MOT17-13")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One row of the table: sequences tracked and scored together.
+
+    window: for a PETS09-S2L1 clip, ``make_pan.py``'s arguments (None: det.txt sequences as
+    they are in ``sequences``); the clip is frames 1-397, scored whole.
+    """
+
+    name: str
+    sequences: tuple[str, ...] = ()       # shared folders, relative to SHARED (det.txt cases)
+    window: tuple[str, ...] | None = None  # make_pan.py arguments (video cases)
+    full_frame: bool = False              # the PETS video itself, frames 1-397
+    crowd: bool = False                   # make_crowd.py's 2x2 tiles of frames 1-397, 100 frames
+    benchmark: str = "MOT15"
+
+    @property
+    def video(self) -> bool:
+        return self.window is not None or self.full_frame or self.crowd
+
+
+def _still(size, corner):
+    """make_pan arguments for a still window of ``size`` (WxH) with its top-left at ``corner``."""
+    (x, y), (w, h) = corner, size
+    return ("--static", "--size", f"{w}x{h}", "--amplitude", f"{2 * x}x{2 * y}")
+
+
+CASES = {c.name: c for c in (
+    Case("pets-full", full_frame=True),
+    Case("pets-window-640x480-centre", window=_still((640, 480), (64, 48))),
+    Case("pets-window-512x384-top-left", window=_still((512, 384), (0, 0))),
+    Case("pets-window-512x384-bottom-right", window=_still((512, 384), (256, 192))),
+    Case("pets-window-384x288-centre", window=_still((384, 288), (192, 144))),
+    Case("pets-pan-640x480", window=()),
+    Case("pets-crowd-2x2", crowd=True),
+    Case("pets-public", sequences=("mot15/PETS09-S2L1",)),
+    Case("tud-public", sequences=("mot15/TUD-Campus", "mot15/TUD-Stadtmitte")),
+    Case("mot17-public", sequences=tuple(f"mot17/{s}" for s in MOT17_SEQUENCES), benchmark="MOT17"),
+)}
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """What every tracker of a case reads: the folder (seqinfo, det, gt), frames, the video."""
+
+    folder: Path
+    first: int
+    last: int
+    video: Path | None
+    detections: Path
+
+    @property
+    def name(self) -> str:
+        return self.folder.name
+
+
+def sequences(root: Path, case: Case) -> list[Sequence]:
+    """The case's sequences, as ``prepare`` laid them out under root/<case>."""
+    if case.full_frame:
+        return [Sequence(PETS, 1, 397, PETS_VIDEO, root / case.name / "det.txt")]
+    if case.window is not None:
+        name = "PETS09-S2L1-" + ("static" if "--static" in case.window else "pan")
+        folder = root / case.name / name
+        return [Sequence(folder, 1, 397, root / case.name / f"{name}.avi", folder / "det" / "det.txt")]
+    if case.crowd:
+        folder = root / case.name / "PETS09-S2L1-crowd"
+        return [Sequence(folder, 1, CROWD_FRAMES, root / case.name / f"{folder.name}.avi", folder / "det" / "det.txt")]
+    out = []
+    for rel in case.sequences:
+        folder = SHARED / rel
+        length = _seqinfo(folder)[0]
+        last = length // 2 + 1 if case.benchmark == "MOT17" else (397 if folder.name == "PETS09-S2L1" else length)
+        out.append(Sequence(folder, 1, last, None, folder / "det" / "det.txt"))
+    return out
+
+
+def _seqinfo(folder):
+    ini = configparser.ConfigParser()
+    ini.read(folder / "seqinfo.ini")
+    return int(ini["Sequence"]["seqLength"]), float(ini["Sequence"]["frameRate"])
+
+
+# ---------------------------------------------------------------------------------------------
+# prepare (mptjax's environment)
+
+def prepare(root: Path, names):
+    for name in names:
+        case = CASES[name]
+        if not case.video:
+            continue
+        here = Path(__file__).resolve().parent
+        if case.window is not None:
+            subprocess.run([sys.executable, str(here / "make_pan.py"), "--out", str(root / name), *case.window],
+                           check=True)
+        if case.crowd:
+            subprocess.run([sys.executable, str(here / "make_crowd.py"), "--out", str(root / name),
+                            "--frames", str(CROWD_FRAMES), "--source-frames", "397"], check=True)
+        (seq,) = sequences(root, case)
+        if case.window is not None:
+            (seq.folder / "gmc.txt").unlink()             # every tracker estimates it from the frames
+        seq.detections.parent.mkdir(parents=True, exist_ok=True)
+        source = [str(seq.folder), "--video", str(seq.video)]
+        subprocess.run(["mptjax", "detect", *source, "--frames", f"{seq.first}-{seq.last}",
+                        "--out", str(seq.detections), "--quiet"], check=True)
+        print(f"{name}: {seq.detections}", flush=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# track (the peers' environment: numpy, cv2 and the peers only)
+
+def _detections(seq):
+    det = np.loadtxt(seq.detections, delimiter=",", ndmin=2)
+    det = det[(det[:, 0] >= seq.first) & (det[:, 0] <= seq.last)]
+    frames = [det[det[:, 0] == f] for f in range(seq.first, seq.last + 1)]
+    return [np.c_[d[:, 2:4], d[:, 2:4] + d[:, 4:6]] for d in frames], [d[:, 6] for d in frames]
+
+
+def _frames(seq):
+    """The sequence's decoded BGR frames in order (None for ever without a video)."""
+    import cv2
+
+    if seq.video is None:
+        while True:
+            yield None
+    capture = cv2.VideoCapture(str(seq.video))
+    for _ in range(seq.first - 1):
+        capture.read()
+    while True:
+        ok, image = capture.read()
+        yield image if ok else None
+
+
+def _roboflow(kind, cmc=False):
+    """A ``trackers`` tracker: make(rate, gmc) -> update(xyxy, scores, frame number, image) -> rows."""
+    def make(rate, gmc):
+        import supervision as sv
+        import trackers
+
+        if kind == "botsort":
+            tracker = trackers.BoTSORTTracker(frame_rate=rate, enable_cmc=cmc)
+            if cmc and gmc is not None:
+                state = {"frame": 0}
+                tracker.cmc.estimate = lambda frame, dets=None: gmc[state["frame"] - 1].astype(np.float32)
+        else:
+            tracker = {"bytetrack": trackers.ByteTrackTracker, "sort": trackers.SORTTracker,
+                       "ocsort": trackers.OCSORTTracker, "cbiou": trackers.CBIoUTracker}[kind](frame_rate=rate)
+
+        def update(xyxy, scores, number, image):
+            extra = {}
+            if kind == "botsort" and cmc:
+                if gmc is not None:
+                    state["frame"] = number
+                    image = np.zeros((1, 1, 3), np.uint8)
+                extra["frame"] = image
+            out = tracker.update(sv.Detections(xyxy=xyxy.astype(np.float32), confidence=scores.astype(np.float32)),
+                                 **extra)
+            keep = out.tracker_id >= 0
+            return out.tracker_id[keep], out.xyxy[keep], out.confidence[keep]
+        return update
+    return make
+
+
+def _visiontrack(rate, gmc):
+    import visiontrack_cpp
+
+    tracker = visiontrack_cpp.ByteTracker()
+
+    def update(xyxy, scores, number, image):
+        ids, boxes, confidence, _ = tracker.update(xyxy.astype(np.float64), scores.astype(np.float64))
+        return ids, boxes, confidence
+    return update
+
+
+def _ioutrack(rate, gmc):
+    import ioutrack
+
+    tracker = ioutrack.Sort(max_age=1, min_hits=3, iou_threshold=0.3)      # ../shared/PEERS.md's settings
+
+    def update(xyxy, scores, number, image):
+        out = tracker.update(np.c_[xyxy, scores].astype(np.float64), return_all=False).reshape(-1, 5)
+        return out[:, 4], out[:, :4], np.ones(len(out))
+    return update
+
+
+PEERS = {
+    "botsort": _roboflow("botsort", cmc=True), "botsort-no-cmc": _roboflow("botsort"),
+    "cbiou": _roboflow("cbiou"), "ocsort": _roboflow("ocsort"), "bytetrack": _roboflow("bytetrack"),
+    "sort": _roboflow("sort"), "visiontrack-cpp": _visiontrack, "ioutrack-rs": _ioutrack,
+}
+
+
+def track(root: Path, names, peers):
+    for name in names:
+        for seq in sequences(root, CASES[name]):
+            rate = _seqinfo(seq.folder)[1]
+            gmc_path = seq.folder / "gmc.txt"
+            gmc = np.loadtxt(gmc_path, ndmin=2)[:, 1:].reshape(-1, 2, 3) if gmc_path.is_file() else None
+            boxes, scores = _detections(seq)
+            for peer in peers:
+                update, lines = PEERS[peer](rate, gmc), []
+                images = _frames(seq) if peer == "botsort" else iter(lambda: None, 0)
+                for k, image in zip(range(len(boxes)), images):
+                    f = seq.first + k
+                    for i, (x1, y1, x2, y2), s in zip(*update(boxes[k], scores[k], f, image)):
+                        lines.append(f"{f},{int(i)},{x1:.2f},{y1:.2f},{x2 - x1:.2f},{y2 - y1:.2f},{s:.4f},-1,-1,-1\n")
+                out = root / name / "peers" / peer / f"{seq.name}.txt"
+                out.parent.mkdir(parents=True, exist_ok=True)
+                out.write_text("".join(lines))
+            print(f"{name} {seq.name}: {len(peers)} peers", flush=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# score (mptjax's environment)
+
+FIELDS = ("HOTA", "IDF1", "MOTA", "DetA", "AssA", "IDSW")
+
+
+def mptjax_rows(root: Path, case: Case, cfg_file=None, overrides=()):
+    """Track the case with mptjax (one batch): {sequence name: rows [N, 7]}."""
+    from mptjax import config
+    from mptjax.io.sequence import load_sequence
+    from mptjax.pipeline import track_sequences
+
+    # What ``mptjax track VIDEO`` runs: the video defaults, camera motion estimated from the frames.
+    defaults = {**config.VIDEO_DEFAULTS, "camera_motion": {"source": "frames"}} if case.video else None
+    cfg = config.load(cfg_file, list(overrides), defaults=defaults)
+    seqs = [load_sequence(s.folder, (s.first, s.last), detections=s.detections, video=s.video)
+            for s in sequences(root, case)]
+    results, _ = track_sequences(seqs, cfg, progress=None)
+    return results
+
+
+def score_case(root: Path, case: Case, runs: dict) -> dict:
+    """runs: {label: {sequence name: rows}} -> {label: COMBINED metrics}."""
+    import warnings
+
+    from mptjax.eval import score_tables
+    from mptjax.io import mot
+
+    out = {}
+    for label, rows in runs.items():
+        tables = [(s.name, mot.read_ground_truth(s.folder / "gt" / "gt.txt"), rows[s.name], s.first, s.last)
+                  for s in sequences(root, case)]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # MOT17's gt ends at the half: as meant
+            out[label] = score_tables(tables, benchmark=case.benchmark)["COMBINED"]
+    return out
+
+
+def _cells(m):
+    return [f"{100 * m[f]:.2f}" if f != "IDSW" else str(int(m[f])) for f in FIELDS]
+
+
+def score(root: Path, names, cfg_file, overrides, json_path, quiet=False):
+    from mptjax.io import mot
+
+    label = "mptjax " + (cfg_file.name if cfg_file else "defaults") + "".join(f" {o}" for o in overrides)
+    report, summary = {}, []
+    for name in names:
+        case = CASES[name]
+        runs = {label: mptjax_rows(root, case, cfg_file, overrides)}
+        for folder in sorted((root / name / "peers").glob("*")):
+            runs[folder.name] = {s.name: mot.read_results(folder / f"{s.name}.txt") for s in sequences(root, case)}
+        metrics = score_case(root, case, runs)
+        report[name] = metrics
+        if not quiet:
+            print(f"\n### {name}\n\n| tracker | " + " | ".join(FIELDS) + " |\n" + "|---" * (len(FIELDS) + 1) + "|")
+            for run, m in sorted(metrics.items(), key=lambda kv: -kv[1]["HOTA"]):
+                print(f"| {run} | " + " | ".join(_cells(m)) + " |")
+        peers = {k: v for k, v in metrics.items() if k != label}
+        ours = metrics[label]
+        best_hota = max(peers, key=lambda k: peers[k]["HOTA"]) if peers else None
+        best_idf1 = max(peers, key=lambda k: peers[k]["IDF1"]) if peers else None
+        summary.append((name, ours, best_hota and (best_hota, peers[best_hota]),
+                        best_idf1 and (best_idf1, peers[best_idf1])))
+    print(f"\n### Summary: {label} against the best peer (HOTA / IDF1)\n")
+    print("| case | mptjax | best peer by HOTA | best peer by IDF1 | ahead |\n|---|---|---|---|---|")
+    for name, ours, hota, idf1 in summary:
+        ahead = bool(hota) and ours["HOTA"] >= hota[1]["HOTA"] and ours["IDF1"] >= idf1[1]["IDF1"]
+        print(f"| {name} | {100 * ours['HOTA']:.2f} / {100 * ours['IDF1']:.2f} | "
+              + (f"{hota[0]} {100 * hota[1]['HOTA']:.2f} | {idf1[0]} {100 * idf1[1]['IDF1']:.2f} | "
+                 f"{'yes' if ahead else 'no'} |" if hota else "- | - | - |"))
+    if json_path:
+        json_path.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
+                                         "label": label, "cases": report}, indent=1, default=float))
+    return report
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="step", required=True)
+    p = sub.add_parser("prepare")
+    p.add_argument("--out", type=Path, required=True)
+    t = sub.add_parser("track")
+    t.add_argument("root", type=Path)
+    t.add_argument("--peers", nargs="+", default=list(PEERS), choices=list(PEERS))
+    s = sub.add_parser("score")
+    s.add_argument("root", type=Path)
+    s.add_argument("--config", type=Path, default=None)
+    s.add_argument("--set", dest="overrides", action="append", default=[])
+    s.add_argument("--json", type=Path, default=None)
+    s.add_argument("--summary-only", action="store_true")
+    for sp in (p, t, s):
+        sp.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    args = parser.parse_args()
+    if args.step == "prepare":
+        prepare(args.out, args.cases)
+    elif args.step == "track":
+        track(args.root, args.cases, args.peers)
+    else:
+        score(args.root, args.cases, args.config, args.overrides, args.json, args.summary_only)
+
+
+if __name__ == "__main__":
+    main()
