@@ -4,6 +4,7 @@
 # motion weight decides alone (Deep SORT's lambda = 0 would leave ties).
 detections:
   min_confidence: 0.3
+  low_confidence: 0.0       # no BYTE stage (Deep SORT)
 tracker:
   max_age: 30
   n_init: 3
@@ -12,6 +13,7 @@ tracker:
   output_boxes: filtered
   emit_tentative: false
   fill_gaps: 0
+  reference_fps: 0          # life times in the sequence's frames, as Deep SORT counts them
 association:
   gating_threshold: 9.4877
   weight_motion: 0.01

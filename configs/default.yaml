@@ -1,26 +1,27 @@
-# mptjax default: motion only (Kalman + IoU), Deep SORT's life cycle and cascade.
-# Identical to the built-in defaults (mptjax.config.Config(); a test keeps them equal).
-# Tuned on TUD-Campus + TUD-Stadtmitte and PETS09-S2L1 frames 1-300 with
-# experiments/sweep.py; see docs/results.md, "Tracking accuracy on the public detections".
+# mptjax default: motion only (Kalman + IoU), BYTE's low-score stage, one global assignment,
+# life times as durations at 30 fps. Identical to the built-in defaults (mptjax.config.Config();
+# a test keeps them equal). Chosen by a stated rule against the peer trackers on the same
+# detections, checked leaving each case out (experiments/peers.py choose); see docs/results.md,
+# "Against the peers on the same detections".
 seed: 0
 detections:
   min_confidence: 0.75     # public MOT15 detections start at 0.5; below 0.75 mostly clutter
   min_height: 0.0          # px
   nms_iou: 1.0             # 1.0: no extra NMS
-  low_confidence: 0.0      # BYTE: also keep [this, min_confidence) for a last IoU stage (0: off)
+  low_confidence: 0.1      # BYTE: also keep [this, min_confidence) for a last IoU stage (0: off)
 tracker:
-  max_age: 30              # frames a confirmed track lives without a match
+  max_age: 90              # frames at reference_fps (3 s) a confirmed track lives without a match
   n_init: 3                # consecutive hits to confirm
-  matching: cascade        # Deep SORT's matching cascade (by frames since update)
+  matching: global         # one Hungarian over all tracks (or: cascade, Deep SORT's, by age)
   budget: 100              # appearance gallery size per track (when features are given)
-  output_boxes: filtered   # write the Kalman-updated box (or: detection)
+  output_boxes: detection  # write the matched detection's box (or: filtered, the Kalman-updated)
   emit_tentative: true     # on confirmation, also write the 2 tentative frames
-  fill_gaps: 8             # interpolate gaps of <= 8 missed frames on re-detection
+  fill_gaps: 30            # interpolate gaps of <= 30 missed frames at reference_fps (1 s)
   between_detections: interpolate  # --detect-every N: frames in between interpolated (or: predict)
   loop: host               # host: a device call a frame, matching on the host (the reference);
                            # device: whole chunks of frames in one jitted loop (same results)
-  reference_fps: 0         # max_age, fill_gaps, linking.max_gap count frames at this rate and are
-                           # scaled to each sequence's (30: max_age 90 = 3 s); 0: the sequence's frames
+  reference_fps: 30        # max_age, fill_gaps, linking.max_gap count frames at this rate and are
+                           # scaled to each sequence's (7 fps: max_age 21); 0: the sequence's frames
 association:
   motion: constant_velocity    # how tracks move (core.motion.MODELS): Deep SORT's Kalman filter on
                                # (x, y, a, h); constant_velocity_xywh: BoT-SORT's, on (x, y, w, h)
@@ -40,6 +41,7 @@ association:
   min_iou: 0.05              # cascade gate: IoU with the predicted box > 0.05 (0: no gate)
   max_appearance_distance: 0.2
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)
+  iou_buffer: 0.0            # IoUs of boxes grown by this x (w, h) on each side (C-BIoU; 0: plain IoU)
   iou_stage_appearance: false  # also apply max_appearance_distance in the IoU stage
   byte_max_iou_distance: 0.5   # BYTE's low-score stage gate (ByteTrack: 0.5)
   cues:                      # hand-made cues (need frames); weight 0 and gate 0: unused

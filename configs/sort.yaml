@@ -4,6 +4,7 @@
 # tracks during the first min_hits frames; ours keeps Deep SORT's (cx, cy, a, h) filter.
 detections:
   min_confidence: 0.0
+  low_confidence: 0.0      # no BYTE stage (SORT)
 tracker:
   max_age: 1
   n_init: 3
@@ -11,6 +12,7 @@ tracker:
   output_boxes: filtered
   emit_tentative: false
   fill_gaps: 0
+  reference_fps: 0         # max_age in the sequence's frames, as SORT counts it
 association:
   gating_threshold: .inf   # no Mahalanobis gate
   weight_motion: 0.0

@@ -1,6 +1,6 @@
 """MOT17 first halves: mptjax configs on the public FRCNN detections, MOT17 protocol.
 
-  python experiments/mot17.py [--config configs/mot17.yaml] [--set k=v ...] [--label NAME]
+  python experiments/mot17.py [--config FILE] [--set k=v ...] [--label NAME]
                               [--compare-cmc] [--json OUT.json]
 
 Tracks the seven train sequences of ../shared/data/mot17 whole, as one batch (each with its

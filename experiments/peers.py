@@ -329,6 +329,49 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False):
     return report
 
 
+# ---------------------------------------------------------------------------------------------
+# choose (any environment): the defaults' rule, checked leave one case out
+
+def margins(report: dict) -> dict:
+    """A ``score --json`` report -> {case: margin}: the smaller of mptjax's HOTA and IDF1 leads
+    over the best peer's (points; < 0 where a peer is ahead in either)."""
+    label, out = report["label"], {}
+    for case, metrics in report["cases"].items():
+        peers = [m for k, m in metrics.items() if k != label]
+        ours = metrics[label]
+        out[case] = 100 * min(ours[f] - max(m[f] for m in peers) for f in ("HOTA", "IDF1"))
+    return out
+
+
+def rule(candidates: dict, cases) -> str:
+    """The defaults' rule: the candidate ahead of every peer (margin >= 0) on the most of
+    ``cases``, the largest worst margin breaking ties (the one a peer beats by the least)."""
+    return max(candidates, key=lambda c: (sum(candidates[c][k] >= 0 for k in cases),
+                                          min(candidates[c][k] for k in cases)))
+
+
+def choose(paths):
+    reports = [json.loads(Path(p).read_text()) for p in paths]
+    cases = sorted(set.intersection(*(set(r["cases"]) for r in reports)))
+    candidates = {Path(p).stem: margins(r) for p, r in zip(paths, reports)}   # named by file
+    print("| left out | chosen on the other cases | ahead there | its margin on the left-out case |")
+    print("|---|---|---|---|")
+    for out in cases:
+        rest = [c for c in cases if c != out]
+        pick = rule(candidates, rest)
+        ahead = sum(candidates[pick][k] >= 0 for k in rest)
+        print(f"| {out} | {pick} | {ahead} of {len(rest)} | {candidates[pick][out]:+.2f} |")
+    pick = rule(candidates, cases)
+    print(f"\nOn all {len(cases)} cases: {pick}.\n")
+    print("Margins: the smaller of HOTA and IDF1 minus the best peer's, points.\n")
+    print("| candidate | ahead | worst | " + " | ".join(cases) + " |\n" + "|---" * (len(cases) + 3) + "|")
+    for label in sorted(candidates, key=lambda c: (-sum(candidates[c][k] >= 0 for k in cases),
+                                                   -min(candidates[c][k] for k in cases))):
+        m = candidates[label]
+        print(f"| {label} | {sum(m[k] >= 0 for k in cases)} | {min(m[k] for k in cases):+.2f} | "
+              + " | ".join(f"{m[k]:+.2f}" for k in cases) + " |")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="step", required=True)
@@ -345,11 +388,16 @@ def main():
     s.add_argument("--summary-only", action="store_true")
     for sp in (p, t, s):
         sp.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    c = sub.add_parser("choose")
+    c.add_argument("reports", nargs="+", type=Path,
+                   help="score --json reports, one a candidate setting, each named by its file name")
     args = parser.parse_args()
     if args.step == "prepare":
         prepare(args.out, args.cases)
     elif args.step == "track":
         track(args.root, args.cases, args.peers)
+    elif args.step == "choose":
+        choose(args.reports)
     else:
         score(args.root, args.cases, args.config, args.overrides, args.json, args.summary_only)
 

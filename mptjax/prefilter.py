@@ -17,7 +17,7 @@ class DetectionsParams:
     nms_iou: float = 1.0          # greedy NMS at this IoU (1.0: off)
     # ByteTrack's low-score stage (BYTE): detections scoring in [low_confidence, min_confidence)
     # are kept too, matched last by IoU to tracks still unmatched, and never start a track.
-    low_confidence: float = 0.0   # 0: off (ByteTrack: 0.1)
+    low_confidence: float = 0.1   # 0: off (ByteTrack: 0.1)
 
     @property
     def lowest_kept(self) -> float:

@@ -140,7 +140,7 @@ def test_life_times_at_a_reference_frame_rate_become_each_sequences_frames():
     tiny = config.load(None, ["tracker.reference_fps=30", "tracker.max_age=1", "tracker.fill_gaps=1"])
     assert config.at_frame_rate(tiny, 1.0).tracker.max_age == 1          # a track lives a frame at least
     assert config.at_frame_rate(tiny, 1.0).tracker.fill_gaps == 0
-    plain = config.load(None, ["tracker.max_age=90"])
+    plain = config.load(None, ["tracker.max_age=90", "tracker.reference_fps=0"])
     assert config.at_frame_rate(plain, 7.0) == plain
     with pytest.raises(ConfigError, match="reference_fps"):
         config.load(None, ["tracker.reference_fps=-1"])

@@ -13,10 +13,11 @@ OFFSETS = np.array([0, 3, 5])
 
 
 def test_scores_sizes_and_nms_within_each_frame():
-    strict = DetectionsParams(min_confidence=0.7, min_height=5, nms_iou=0.5)
+    strict = DetectionsParams(min_confidence=0.7, min_height=5, nms_iou=0.5, low_confidence=0.0)
     assert prefilter_frames(DETS, OFFSETS, strict).tolist() == [0, 4]
     # without NMS both overlapping rows stay; a row outside the frames never does
-    assert prefilter_frames(DETS, OFFSETS, DetectionsParams(min_confidence=0.7)).tolist() == [0, 1, 2, 4]
+    plain = DetectionsParams(min_confidence=0.7, low_confidence=0.0)     # no BYTE stage
+    assert prefilter_frames(DETS, OFFSETS, plain).tolist() == [0, 1, 2, 4]
     # BYTE keeps the low-score rows too; NMS never suppresses across frames
     byte = DetectionsParams(min_confidence=0.7, low_confidence=0.5, nms_iou=0.5)
     assert prefilter_frames(DETS, OFFSETS, byte).tolist() == [0, 2, 4]

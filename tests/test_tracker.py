@@ -336,7 +336,7 @@ def test_streams_with_their_own_life_cycle_limits_equal_separate_runs():
         np.testing.assert_array_equal(a, b)
     assert len({len(a) for a in alone}) == 4         # the settings do change the results
     with pytest.raises(ValueError, match="output_boxes"):
-        Tracker([TrackerParams(), TrackerParams(output_boxes="detection")], num_streams=2)
+        Tracker([TrackerParams(), TrackerParams(output_boxes="filtered")], num_streams=2)
     with pytest.raises(ValueError, match="params for 1 streams"):
         Tracker([TrackerParams()], num_streams=2)
     with pytest.raises(ValueError, match="high_confidence: one value or 2"):
@@ -357,8 +357,10 @@ def test_streams_with_their_own_association_numbers_equal_separate_runs():
                 dataclasses.replace(base, max_iou_distance=0.3, byte_max_iou_distance=0.1, weight_motion=0.2),
                 dataclasses.replace(base, kalman=dataclasses.replace(base.kalman, std_weight_position=0.2,
                                                                      std_weight_velocity=0.05))]
-    alone = [run(Tracker(association=a, high_confidence=0.6), frames) for a in settings]
-    batched = run_streams(Tracker(association=settings, num_streams=4, high_confidence=0.6), [frames] * 4)
+    filtered = TrackerParams(output_boxes="filtered", matching="cascade")   # boxes that show the noise
+    alone = [run(Tracker(filtered, association=a, high_confidence=0.6), frames) for a in settings]
+    batched = run_streams(Tracker(filtered, association=settings, num_streams=4, high_confidence=0.6),
+                          [frames] * 4)
     for a, b in zip(alone, batched, strict=True):
         np.testing.assert_array_equal(a, b)
     assert len({a.tobytes() for a in alone}) == 4        # the settings do change the results
@@ -468,3 +470,16 @@ def test_a_batch_keeps_each_sequences_life_time_in_seconds():
     rows, _ = track_sequences([at(30.0, "fast"), at(7.0, "slow")], cfg, progress=None)
     assert len(set(rows["fast"][:, 1])) == 1
     assert len(set(rows["slow"][:, 1])) == 2
+
+
+def test_buffered_iou_keeps_a_person_whose_box_jumps_about():
+    """A box 40 px wide jumping 15 px either side of its walk each frame (a low frame rate, a
+    jittery detector): its IoU with the track's box stays under the IoU stage's 0.3, so
+    without a buffer no track gets confirmed twice in a row; grown by 0.5 of its size a side
+    (C-BIoU's buffered IoU) the boxes overlap and one track follows it."""
+    frames = [[box(100 + 5 * k + (15 if k % 2 else -15), 100)] for k in range(30)]
+    loose_gate = AssociationParams(gating_threshold=1e6)
+    plain = run(Tracker(association=loose_gate), frames)
+    grown = run(Tracker(association=dataclasses.replace(loose_gate, iou_buffer=0.5)), frames)
+    assert len(set(grown[:, 1])) == 1 and len(grown) == 30
+    assert len(plain) == 0

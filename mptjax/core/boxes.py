@@ -71,6 +71,14 @@ def corner_iou(a: ArrayLike, b: ArrayLike) -> ArrayLike:
     return xp.where(union > 0, inter / xp.where(union > 0, union, 1.0), 0.0)
 
 
+def buffered(tlwh: ArrayLike, buffer: ArrayLike) -> Array:
+    """Boxes [..., 4] tlwh grown by ``buffer`` times their width and height on every side
+    (C-BIoU's buffered box: two boxes that a fast or irregular move left apart still overlap).
+    buffer broadcasts against the leading axes ([..., ] or one value); 0 leaves them as they are."""
+    b = jnp.expand_dims(buffer, -1)
+    return jnp.concatenate([tlwh[..., :2] - b * tlwh[..., 2:4], (1 + 2 * b) * tlwh[..., 2:4]], axis=-1)
+
+
 def iou_matrix(a_tlwh: ArrayLike, b_tlwh: ArrayLike) -> ArrayLike:
     """Pairwise IoU. a: [..., N, 4], b: [..., M, 4] (tlwh) -> [..., N, M] in [0, 1]."""
     return corner_iou(tlwh_to_xyxy(a_tlwh), tlwh_to_xyxy(b_tlwh))

@@ -22,6 +22,7 @@ from jax import Array
 from jax.typing import ArrayLike
 
 from mptjax.core import costs, terms
+from mptjax.core.boxes import buffered
 from mptjax.core.kalman import CHI2INV95, KalmanParams
 from mptjax.core.motion import MODELS
 from mptjax.core.state import TrackState
@@ -69,6 +70,7 @@ class AssociationParams:
     min_iou: float = 0.05                           # cascade gate: IoU > this (0: no gate)
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
+    iou_buffer: float = 0.0                         # IoUs of boxes grown by this x (w, h) a side (C-BIoU)
     iou_stage_appearance: bool = False              # also apply the appearance gate there
     byte_max_iou_distance: float = 0.5              # low-score stage (BYTE): 1 - IoU at most this
     cues: CueParams = field(default_factory=CueParams)
@@ -179,7 +181,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     mean, cov = motion.predict(mean, cov, valid, frames, noise)
     state = state.replace(mean=mean, cov=cov)
     d2 = motion.gating_distance(mean, cov, motion.measure(det_tlwh), noise, switches.only_position)
-    iou_cost = costs.iou_cost(motion.box(mean[..., :4]), det_tlwh)
+    grow = _lifted(values.iou_buffer, 2)                           # [S, 1] against [S, T] boxes
+    iou_cost = costs.iou_cost(buffered(motion.box(mean[..., :4]), grow), buffered(det_tlwh, grow))
     pairs = costs.pair_mask(valid, det_mask)
     embedding, det_cues = split_features(state, features, det_tlwh)
     cascade, computed = terms.fused_and_gated(

@@ -10,13 +10,13 @@ from typing import Literal
 class TrackerParams:
     """Track life cycle and output."""
 
-    max_age: int = 30             # frames a confirmed track survives without a match
+    max_age: int = 90             # frames (at reference_fps) a confirmed track survives unmatched
     n_init: int = 3               # consecutive hits to confirm a track
-    matching: Literal["cascade", "global"] = "cascade"  # by frames since update, or one Hungarian
+    matching: Literal["cascade", "global"] = "global"  # one Hungarian, or by frames since update
     budget: int = 100             # appearance features kept per track
-    output_boxes: Literal["detection", "filtered"] = "filtered"  # Kalman-updated or raw box
+    output_boxes: Literal["detection", "filtered"] = "detection"  # raw or Kalman-updated box
     emit_tentative: bool = True   # on confirmation, also write the track's tentative frames
-    fill_gaps: int = 8            # on re-detection after <= this many missed frames, also
+    fill_gaps: int = 30           # on re-detection after <= this many missed frames, also
                                   # write linearly interpolated boxes for the missed frames
     # Detecting every n-th frame, the frames in between: "interpolate" (linear between a
     # track's corrected boxes, written once its next detection matches) or "predict" (the
@@ -31,7 +31,7 @@ class TrackerParams:
     # sequence at f frames a second gets them scaled by f / reference_fps (``at_frame_rate``),
     # so that they are durations (30: max_age 90 is 3 s, 21 frames at PETS09's 7 fps; ByteTrack
     # scales its buffer by frame rate / 30 alike). 0: they count the sequence's own frames.
-    reference_fps: float = 0.0
+    reference_fps: float = 30.0
 
 
 # The life-cycle limits that may differ between the streams of one batch (``lifecycle.Limits`` and
