@@ -8,6 +8,12 @@ detections:
   low_confidence: 0.2
 appearance:
   reid_weights: builtin
+tracker:                         # the life cycle these settings were chosen with (the defaults
+  matching: cascade              # before 2026-12-23): Deep SORT's cascade, Kalman-filtered
+  output_boxes: filtered         # boxes, 30 frames of life and gaps of 8, counted in the
+  max_age: 30                    # sequence's own frames
+  fill_gaps: 8
+  reference_fps: 0
 association:
   weight_appearance: 1.0
   max_appearance_distance: 0.3

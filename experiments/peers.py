@@ -324,8 +324,10 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False):
               + (f"{hota[0]} {100 * hota[1]['HOTA']:.2f} | {idf1[0]} {100 * idf1[1]['IDF1']:.2f} | "
                  f"{'yes' if ahead else 'no'} |" if hota else "- | - | - |"))
     if json_path:
+        cases = {c: {t: {f: round(float(m[f]), 6) for f in FIELDS} for t, m in runs.items()}
+                 for c, runs in report.items()}
         json_path.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
-                                         "label": label, "cases": report}, indent=1, default=float))
+                                         "label": label, "cases": cases}, indent=1) + "\n")
     return report
 
 

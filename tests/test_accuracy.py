@@ -50,15 +50,15 @@ def test_readme_row_of_the_public_detections(mot15):
     assert as_printed(metrics, row) == {k: row[k] for k in ("HOTA", "MOTA", "IDF1", "IDSW")}
 
 
-@pytest.mark.parametrize("label, config_file", [
-    ("mptjax `configs/mot17.yaml` (camera motion from gmc.txt)", REPO / "configs" / "mot17.yaml"),
-    ("mptjax defaults (camera motion from gmc.txt)", None),
+@pytest.mark.parametrize("label, overrides", [
+    ("mptjax defaults (camera motion from gmc.txt)", []),
+    ("the same, camera motion off", ["camera_motion.source=none"]),
 ])
-def test_readme_rows_of_mot17(mot17, label, config_file):
+def test_readme_rows_of_mot17(mot17, label, overrides):
     from mot17 import first_halves  # experiments/mot17.py, the rows' command
 
     row = readme_row(label)
-    metrics = first_halves(config.load(config_file))[0]["COMBINED"]
+    metrics = first_halves(config.load(None, overrides))[0]["COMBINED"]
     assert as_printed(metrics, row) == {k: row[k] for k in ("HOTA", "MOTA", "IDF1", "IDSW", "MOTP")}
 
 
