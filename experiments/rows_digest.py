@@ -24,7 +24,7 @@ DATA = ROOT.parent / "shared" / "data"
 PETS, TUD = DATA / "mot15" / "PETS09-S2L1", DATA / "mot15" / "TUD-Stadtmitte"
 VIDEO = DATA / "video" / "PETS09-S2L1.avi"
 MOT17 = DATA / "mot17" / "MOT17-09"
-TRACKING = ["default", "deepsort", "sort", "mot17", "video_sparse", "appearance", "video", "video_appearance",
+TRACKING = ["default", "deepsort", "sort", "video_sparse", "appearance", "video", "video_appearance",
             *(f"ablation/{p.stem}" for p in sorted((ROOT / "configs" / "ablation").glob("*.yaml")))]
 
 
@@ -47,8 +47,8 @@ def main():
         print(name, out[name], file=sys.stderr)
     out["default, tracker.loop=device"] = digest(load("default", "tracker.loop=device"), [PETS, TUD], (1, 150))
     out["deepsort, tracker.loop=device"] = digest(load("deepsort", "tracker.loop=device"), [PETS], (1, 150))
-    out["mot17, MOT17-09"] = digest(load("mot17"), [MOT17], (1, 150))
-    out["mot17, MOT17-09, tracker.loop=device"] = digest(load("mot17", "tracker.loop=device"), [MOT17], (1, 150))
+    out["default, MOT17-09"] = digest(load("default"), [MOT17], (1, 150))
+    out["default, MOT17-09, tracker.loop=device"] = digest(load("default", "tracker.loop=device"), [MOT17], (1, 150))
     video = config.load(defaults=config.VIDEO_DEFAULTS)
     out["video defaults, yolox"] = digest(video, [VIDEO], (1, 60), detector=DetectorSpec("yolox"))
     sparse = config.load(defaults=config.VIDEO_SPARSE_DEFAULTS)

@@ -23,7 +23,7 @@ from typing import TextIO
 import numpy as np
 
 from mptjax import rows as row_ops
-from mptjax.config import Config
+from mptjax.config import Config, at_frame_rate
 from mptjax.core.step import Switches
 from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
@@ -72,11 +72,13 @@ def _appearance(cfg: Config) -> tuple[dict | None, bool]:
 def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: Config,
                  stats: LiveStats | None = None, arrivals: list | None = None,
                  should_stop: Callable[[], bool] = lambda: False, last_frame: Callable[[], int] | None = None,
-                 ) -> Iterator[tuple[int, np.ndarray]]:
+                 frame_rate: float | None = None) -> Iterator[tuple[int, np.ndarray]]:
     """Track (frame number, BGR image) pairs, numbers increasing with any gaps; yields per
     detected frame (that frame, rows [K, 7] final now: of it and of earlier frames), and at the
     end (last frame, the rows held back: the last frame's and, unless stopped, the Kalman
     predictions up to ``last_frame()``, the last frame received).
+    frame_rate: the source's frames a second, which life times are taken at
+    (``config.at_frame_rate``; None: not known, the counts are frames).
 
     stats: filled as it goes (``LiveStats``); arrivals: each frame's arrival time
     (``time.perf_counter``, index frame - 1), for the lag; should_stop: checked after each
@@ -86,6 +88,7 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
     from mptjax.core.cues import CUE_DIM
 
     stats = LiveStats() if stats is None else stats
+    cfg = at_frame_rate(cfg, frame_rate or 0.0)
     variables, with_cues = _appearance(cfg)
     feature_dim, cue_dim = (128 if variables is not None else 0), (CUE_DIM if with_cues else 0)
     tracker = Tracker.from_config(cfg, 1, feature_dim=feature_dim, cue_dim=cue_dim)
@@ -160,7 +163,7 @@ def track_source(source: str | LiveSource, cfg: Config, detect: Detect | None = 
             return
         warm_up(detect, cfg, first[1])
         yield from track_frames(newest_frames(reader, every, after=first[0]), detect, cfg, stats, reader.arrivals,
-                                should_stop, last_frame=lambda: reader.received)
+                                should_stop, last_frame=lambda: reader.received, frame_rate=reader.frame_rate)
 
 
 def warm_up(detect: Detect, cfg: Config, image: np.ndarray) -> None:

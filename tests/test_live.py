@@ -40,7 +40,7 @@ def test_online_loop_equals_the_offline_pipeline(mot15, every):
     offline = track_sequences([sparse], cfg, progress=None)[0][seq.name]
     frames = ((n, n) for n in range(1, 121, every))       # the "image" is the frame number here
     online = [rows for _, rows in live.track_frames(frames, lambda n: (d.tlwh[d.frames == n], d.scores[d.frames == n]),
-                                                    cfg, last_frame=lambda: 120)]
+                                                    cfg, last_frame=lambda: 120, frame_rate=seq.info.frame_rate)]
     np.testing.assert_array_equal(_sorted(np.concatenate(online)), _sorted(offline))
 
 

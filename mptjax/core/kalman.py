@@ -81,6 +81,13 @@ def _axis_variances(x, weight, aspect_std, p, box):
     return jnp.stack([weight * w, weight * h, weight * w, weight * h], -1) ** 2
 
 
+def empty(shape: tuple[int, ...]) -> tuple[Array, Array]:
+    """Moments of free slots, shape (S, T): zero means [S, T, 8] and per-axis identity
+    covariances [S, T, 3, 4], so that padding is always well-posed."""
+    identity = jnp.asarray([[1.0] * 4, [0.0] * 4, [1.0] * 4], jnp.float32)
+    return jnp.zeros(tuple(shape) + (8,), jnp.float32), jnp.broadcast_to(identity, tuple(shape) + (3, 4))
+
+
 def full_covariance(cov: ArrayLike) -> Array:
     """Per-axis covariance [..., 3, 4] -> the full 8x8 state covariance [..., 8, 8]."""
     pos, vel = jnp.arange(4), jnp.arange(4, 8)

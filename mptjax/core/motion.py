@@ -1,11 +1,12 @@
 """The motion model behind the step: the one place the jitted step learns how tracks move.
 
-A ``MotionModel`` bundles the functions the step calls on track moments, with the shapes of
-``core.kalman`` (means [S, T, 8], covariances [S, T, 3, 4]), and the two that turn boxes
-(tlwh px) into its measurements and its means back into boxes. A new model (another state,
-another filter) is a new ``MotionModel``; the step's costs, gates and life cycle do not
-change. ``MODELS`` names them for the config (``association.motion``): a new model is its
-functions and one entry there.
+A ``MotionModel`` bundles the functions the step calls on track moments, the two that turn
+boxes (tlwh px) into its measurements and its means back into boxes, and the one that makes
+the moments of free slots: the model owns the shape of its state (``core.kalman``'s: means
+[S, T, 8], covariances [S, T, 3, 4]; another model's may differ), and ``core.state`` asks it. A
+new model (another state, another filter) is a new ``MotionModel``; the step's costs, gates and
+life cycle do not change. ``MODELS`` names them for the config (``association.motion``): a new
+model is its functions and one entry there, from inside the package or out.
 
   constant_velocity       Deep SORT's filter on (cx, cy, a, h): the aspect ratio is a state
                           with small fixed noise, so a box whose width changes fast (cut by
@@ -28,6 +29,7 @@ class MotionModel(NamedTuple):
 
     measure: Callable           # boxes tlwh [..., 4] -> measurements [..., 4]
     box: Callable               # means' first four [..., 4] (or measurements) -> boxes tlwh [..., 4]
+    empty: Callable             # (S, T) -> (mean, cov) of free slots: the state's shapes, well-posed
     initiate: Callable          # (measurement [..., 4], noise) -> (mean, cov)
     predict: Callable           # (mean, cov, mask [S, T], frames [S] or None, noise) -> (mean, cov)
     warp: Callable              # (mean, cov, transform [S, 2, 3], mask [S, T]) -> (mean, cov)
@@ -39,9 +41,10 @@ class MotionModel(NamedTuple):
 def constant_velocity(box: str) -> MotionModel:
     """``core.kalman``'s filter in the box layout ``box`` ("xyah" or "xywh")."""
     measure, to_tlwh = {"xyah": (tlwh_to_xyah, xyah_to_tlwh), "xywh": (tlwh_to_cxywh, cxywh_to_tlwh)}[box]
-    return MotionModel(measure, to_tlwh, partial(kalman.initiate, box=box), partial(kalman.predict_frames, box=box),
-                       partial(kalman.warp, box=box), partial(kalman.update, box=box),
-                       partial(kalman.gating_distance, box=box), kalman.extrapolate)
+    return MotionModel(measure, to_tlwh, kalman.empty, partial(kalman.initiate, box=box),
+                       partial(kalman.predict_frames, box=box), partial(kalman.warp, box=box),
+                       partial(kalman.update, box=box), partial(kalman.gating_distance, box=box),
+                       kalman.extrapolate)
 
 
 MODELS = {"constant_velocity": constant_velocity("xyah"), "constant_velocity_xywh": constant_velocity("xywh")}

@@ -9,21 +9,25 @@ import jax.numpy as jnp
 from flax import struct
 from jax import Array
 
+from mptjax.core.motion import MODELS
+
 
 @struct.dataclass
 class TrackState:
-    """Shapes: S streams, T track slots, B gallery budget, F feature size, C cue size.
+    """Shapes: S streams, T track slots, B gallery budget, F feature size, C cue size; the
+    moments' trailing shapes are the motion model's (``core.kalman``'s: [8] and [3, 4]).
 
     Motion-only trackers (B or F zero) carry no gallery: its three fields are None, so the
     jitted functions neither take nor copy them; likewise `cues` without hand-made cues.
     """
 
-    mean: jnp.ndarray                 # [S, T, 8]    Kalman mean (cx, cy, a, h, velocities)
-    cov: jnp.ndarray                  # [S, T, 3, 4] Kalman covariance, per axis (``kalman``)
+    mean: jnp.ndarray                 # [S, T, 8]    the motion model's mean (Kalman: box, velocities)
+    cov: jnp.ndarray                  # [S, T, 3, 4] its covariance (Kalman: per axis, ``kalman``)
     gallery: jnp.ndarray | None       # [S, T, B, F] last B appearance features (unit norm)
     gallery_len: jnp.ndarray | None   # [S, T] int32, features stored (<= B)
     gallery_pos: jnp.ndarray | None   # [S, T] int32, next ring-buffer slot to write
     cues: jnp.ndarray | None = None   # [S, T, C] running hand-made cues (``core.cues`` layout)
+    motion: str = struct.field(pytree_node=False, default="constant_velocity")   # whose moments
 
     @property
     def has_gallery(self) -> bool:
@@ -46,14 +50,12 @@ class TrackState:
 
 
 def empty_state(num_streams: int, capacity: int, budget: int = 0, feature_dim: int = 0,
-                cue_dim: int = 0) -> "TrackState":
-    """All slots free. Covariances are identities so that padding is always well-posed."""
+                cue_dim: int = 0, motion: str = "constant_velocity") -> "TrackState":
+    """All slots free, their moments the motion model's free ones (``MotionModel.empty``)."""
     s, t = num_streams, capacity
-    identity = jnp.asarray([[1.0] * 4, [0.0] * 4, [1.0] * 4], jnp.float32)   # per-axis form
-    state = TrackState(mean=jnp.zeros((s, t, 8), jnp.float32),
-                       cov=jnp.broadcast_to(identity, (s, t, 3, 4)),
-                       gallery=None, gallery_len=None, gallery_pos=None,
-                       cues=jnp.zeros((s, t, cue_dim), jnp.float32) if cue_dim else None)
+    mean, cov = MODELS[motion].empty((s, t))
+    state = TrackState(mean=mean, cov=cov, gallery=None, gallery_len=None, gallery_pos=None,
+                       cues=jnp.zeros((s, t, cue_dim), jnp.float32) if cue_dim else None, motion=motion)
     if budget == 0 or feature_dim == 0:
         return state
     return state.replace(gallery=jnp.zeros((s, t, budget, feature_dim), jnp.float32),
@@ -68,7 +70,7 @@ def grow(state: "TrackState", capacity: int) -> "TrackState":
         return state
     budget, dim = state.gallery.shape[2:] if state.has_gallery else (0, 0)
     cue_dim = state.cues.shape[-1] if state.has_cues else 0
-    fresh = empty_state(state.shape[0], extra, budget, dim, cue_dim)
+    fresh = empty_state(state.shape[0], extra, budget, dim, cue_dim, state.motion)
     fields = ("mean", "cov") + (("gallery", "gallery_len", "gallery_pos")
                                 if state.has_gallery else ()) + (("cues",) if state.has_cues else ())
     return state.replace(**{f: jnp.concatenate([getattr(state, f), getattr(fresh, f)], axis=1)

@@ -223,7 +223,7 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     mean, cov = motion.update(state.mean, state.cov, gather(measured, matched_det), matched, noise)
     init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
-    cov = jnp.where(started[..., None, None], init_cov, cov)
+    cov = jnp.where(jnp.expand_dims(started, tuple(range(2, cov.ndim))), init_cov, cov)   # the model's shape
     state = state.replace(mean=mean, cov=cov)
     embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_cues:
