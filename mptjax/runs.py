@@ -103,10 +103,10 @@ def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
         if not len(scores):
             warnings.warn(f"{s.name}: no detections in frames {s.first_frame}-{s.last_frame}: "
                           "nothing to track", stacklevel=2)
-        elif scores.max() < cfg.detections.lowest_kept:
+        elif scores.max() < cfg.detections.min_confidence:     # BYTE's low-score ones never start one
             warnings.warn(f"{s.name}: none of its {len(scores)} detections scores >= "
-                          f"{cfg.detections.lowest_kept:g} (the highest: {scores.max():g}): nothing to track; "
-                          "see detections.min_confidence", stacklevel=2)
+                          f"{cfg.detections.min_confidence:g} (the highest: {scores.max():g}): no track can "
+                          "start, nothing to track; see detections.min_confidence", stacklevel=2)
 
 
 def _track(seqs, cfg: Config, spec: RunSpec, progress) -> tuple[dict, Timing]:

@@ -101,7 +101,7 @@ def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) 
     """Every (setting, sequence) pair as one stream of one batch; each setting's ``Tracked``
     (its results equal a run of that setting alone; the timing is the whole batch's)."""
     seqs, _ = load_sequences(spec, None, progress, cfgs[0].camera_motion)
-    warn_if_nothing_to_track(seqs, min(cfgs, key=lambda c: c.detections.lowest_kept))
+    warn_if_nothing_to_track(seqs, min(cfgs, key=lambda c: c.detections.min_confidence))
     start = time.perf_counter()
     appearance = appearance_inputs(seqs, cfgs[0], progress)   # once, not per setting
     appearance_s = time.perf_counter() - start
