@@ -465,3 +465,24 @@ def test_eval_det_of_a_runs_detections_scores_the_frames_it_detected(tmp_path, p
         assert main(["eval-det", str(out / "PETS09-S2L1.det.txt"), "--gt", str(gt)]) == 0
     in_range = int(((mot.read_ground_truth(gt)[:, 0] <= 20) & (mot.read_ground_truth(gt)[:, 6] != 0)).sum())
     assert f"{in_range} gt boxes" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name, written", [("../victim", "_._victim"), ("a/b", "a_b")])
+def test_a_sequence_name_from_seqinfo_never_writes_outside_out(tmp_path, seq, name, written):
+    """seqinfo.ini's name is a file's word, not a path: results stay inside --out, warned."""
+    info = seq / "seqinfo.ini"
+    info.write_text(info.read_text().replace(f"name={seq.name}", f"name={name}"))
+    out = tmp_path / "run"
+    with pytest.warns(UserWarning, match=f"is not a plain file name; its results are written as {written}.txt"):
+        assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 0
+    assert (out / f"{written}.txt").is_file()
+    assert not (tmp_path / "victim.txt").exists() and not (out / "a").exists()
+
+
+def test_the_annotated_video_never_replaces_the_video_tracked(tmp_path, pets_video, capsys):
+    video = tmp_path / "clip.avi"
+    video.write_bytes(pets_video.read_bytes())
+    before = video.read_bytes()
+    assert main(["track", str(video), "--out", str(tmp_path / "run"), "--quiet", "--video-out", str(video)]) == 2
+    assert "is the video being tracked: it would be overwritten" in _error(capsys)
+    assert video.read_bytes() == before and not (tmp_path / "run").exists()

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from mptjax.io.frames import FrameSourceError
+from mptjax.io.mot import safe_name
 
 NETWORK_SCHEMES = ("rtsp", "rtsps", "http", "https")
 DEFAULT_PORTS = {"rtsp": 554, "rtsps": 322, "http": 80, "https": 443}
@@ -53,7 +54,7 @@ def live_name(source: str) -> str:
         return f"{'camera' if source.startswith('camera:') else 'video'}{camera.group(1) or camera.group(2)}"
     parts = urlsplit(source)
     stem = parts.path.rstrip("/").rsplit("/", 1)[-1].split(".")[0] or parts.hostname or "stream"
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in stem)
+    return safe_name(stem)
 
 
 # A network stream that stalls (a server that accepts but sends nothing) counts as a failed read

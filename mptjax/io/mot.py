@@ -234,6 +234,14 @@ def read_camera_motion(path, length):
     return warps
 
 
+def safe_name(text: str) -> str:
+    """A name taken from a file or an address as a plain file name: every character but
+    letters, digits, '-', '_' and '.' becomes '_', and so does a leading '.' (no '..', no hidden
+    file), so that ``<name>.txt`` stays inside the folder it is written to."""
+    name = "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
+    return "_" + name[1:] if name.startswith(".") else name
+
+
 def read_seqinfo(path):
     """``seqinfo.ini`` -> ``SeqInfo``."""
     path = Path(path)
@@ -265,7 +273,11 @@ def read_seqinfo(path):
     length = get("seqLength", int)
     if length < 0:
         raise MotFormatError(f"{path}: 'seqLength' must be >= 0, got {length}")
-    return SeqInfo(name=get("name", str, path.parent.name), frame_rate=get("frameRate", float),
+    name = get("name", str, path.parent.name) or path.parent.name
+    if safe_name(name) != name:     # results are written as <name>.txt: never a path out of --out
+        warnings.warn(f"{path}: name={name!r} is not a plain file name; its results are written as "
+                      f"{safe_name(name)}.txt", stacklevel=2)
+    return SeqInfo(name=safe_name(name), frame_rate=get("frameRate", float),
                    length=length, width=get("imWidth", int, 0) or None,
                    height=get("imHeight", int, 0) or None, im_dir=get("imDir", str, "img1"),
                    im_ext=get("imExt", str, ".jpg"))
