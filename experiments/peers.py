@@ -7,6 +7,7 @@ roboflow's ``trackers`` pulls the GUI OpenCV, which must not sit beside our head
   python -m venv /tmp/peers && /tmp/peers/bin/pip install trackers==2.6.1 visiontrack-cpp==0.1.1 ioutrack-rs==0.4.0
   /tmp/peers/bin/python experiments/peers.py track /tmp/peercases   # the peers (numpy, cv2, trackers)
   python experiments/peers.py score /tmp/peercases [--config F] [--set k=v ...] [--json OUT.json]
+  python experiments/peers.py choose A.json B.json ...   # the defaults' rule, leaving each case out
 
 ``prepare`` writes each case of ``CASES`` under OUT/<case>/: video cases get their clip
 (``make_pan.py``: still windows of several sizes and positions, people crossing their edges,
@@ -22,6 +23,8 @@ case with mptjax (``runs``-equivalent: the video defaults with camera motion est
 the frames for video cases, the det.txt defaults for det.txt cases; or --config/--set on top
 of those), scores it and the peers with mptjax's scorer (MOTChallenge rules; MOT17's for MOT17)
 and prints one table per case and the summary: mptjax against the best peer by HOTA and IDF1.
+``choose`` reads ``score --json`` reports, one per candidate setting (named by file), and applies
+the rule the defaults were chosen by (``rule``) to all cases and to every case left out.
 """
 
 import argparse
