@@ -88,6 +88,14 @@ def load_sequences(spec: RunSpec, out_dir: Path | None, progress: TextIO | None 
     return seqs, detection_timing
 
 
+def every_nth(step: int) -> str:
+    """'every frame', 'every 2nd frame', 'every 3rd frame', 'every 11th frame'."""
+    if step == 1:
+        return "every frame"
+    suffix = "th" if 11 <= step % 100 <= 13 else {1: "st", 2: "nd", 3: "rd"}.get(step % 10, "th")
+    return f"every {step}{suffix} frame"
+
+
 def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
     """One line for a sequence without detections, or whose detections the score threshold
     removes, or with fewer detected frames than it takes to confirm a track: still a valid
@@ -95,7 +103,7 @@ def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
     for s in seqs:
         detected = -(-s.num_frames // s.frame_step)
         if detected < cfg.tracker.n_init:
-            warnings.warn(f"{s.name}: detecting every {s.frame_step}th frame of {s.num_frames} detects only "
+            warnings.warn(f"{s.name}: detecting {every_nth(s.frame_step)} of {s.num_frames} detects only "
                           f"{detected}, fewer than tracker.n_init ({cfg.tracker.n_init}): no track can be "
                           "confirmed, the results will be empty", stacklevel=2)
         d = s.detections

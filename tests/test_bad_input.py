@@ -486,3 +486,21 @@ def test_the_annotated_video_never_replaces_the_video_tracked(tmp_path, pets_vid
     assert main(["track", str(video), "--out", str(tmp_path / "run"), "--quiet", "--video-out", str(video)]) == 2
     assert "is the video being tracked: it would be overwritten" in _error(capsys)
     assert video.read_bytes() == before and not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("batch", ["0", "-3"])
+def test_a_batch_that_is_not_positive_is_one_line_before_any_work(tmp_path, seq, batch, capsys):
+    out = tmp_path / "det.txt"
+    assert main(["detect", str(seq), "--out", str(out), "--batch", batch]) == 2
+    assert f"--batch: must be at least 1, got {batch}" in _error(capsys)
+    assert not out.exists()
+
+
+def test_a_clip_shorter_than_the_confirmation_says_every_frame_in_english(tmp_path, seq):
+    with pytest.warns(UserWarning, match=r"detecting every frame of 2 detects only 2, fewer than tracker.n_init"):
+        assert main(["track", str(seq), "--frames", "1-2", "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    from mptjax.runs import every_nth
+
+    assert [every_nth(n) for n in (2, 3, 4, 11, 12, 21, 22, 23, 101)] == [
+        "every 2nd frame", "every 3rd frame", "every 4th frame", "every 11th frame", "every 12th frame",
+        "every 21st frame", "every 22nd frame", "every 23rd frame", "every 101st frame"]

@@ -104,6 +104,10 @@ def test_unknown_key_is_named(tmp_path):
     ("association.kalman.min_height=.nan", "expected a number"),
     ("linking.max_gap=0", "linking.max_gap must be >= 1"),
     ("linking.enabled=yes please", "linking.enabled: expected true/false"),
+    ("association.kalman.std_weight_position=-0.05", "noise deviations must be > 0"),
+    ("association.kalman.std_aspect_measurement=0", "noise deviations must be > 0"),
+    ("association.kalman.jitter=-1", "jitter must be >= 0"),
+    ("association.iou_buffer=-0.1", "iou_buffer must be >= 0"),
 ])
 def test_bad_overrides(override, message):
     with pytest.raises(ConfigError, match=message):

@@ -87,7 +87,8 @@ def register(sub):
     p.add_argument("--sha256", help="import-yolox --download: the file's expected SHA-256")
     p.add_argument("--name", default="yolox", help="import-yolox: cache name (default yolox, the model "
                    "`--detector yolox` loads; other names are used with --weights CACHE/NAME.msgpack)")
-    p.add_argument("--num-classes", type=int, help="import-yolox: the number of classes the file must have")
+    p.add_argument("--num-classes", type=common.at_least(1),
+                   help="import-yolox: the number of classes the file must have")
     p.set_defaults(func=cmd_weights)
 
     p = sub.add_parser("detect", help="detect people in a video, image folder or sequence -> det.txt",
@@ -97,7 +98,7 @@ def register(sub):
     p.add_argument("--detector", choices=DETECTORS, help="default: yolox (or what --weights is)")
     p.add_argument("--tiles", type=common.tiles, metavar="RxC",
                    help="also detect on RxC overlapping tiles (small people)")
-    p.add_argument("--batch", type=int, default=8, help="images per jitted call (default 8)")
+    p.add_argument("--batch", type=common.at_least(1), default=8, help="images per jitted call (default 8)")
     p.add_argument("--weights", type=Path, help="yolox: an imported model (default CACHE/yolox.msgpack); "
                    "faster_rcnn: trained weights (default: the shipped PETS09 model)")
     p.add_argument("--input-scale", type=common.input_scale, default=1.0, metavar="S",

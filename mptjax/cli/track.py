@@ -233,7 +233,7 @@ def register(sub):
                        "(workers need mptjax installed; the driver sends them the detections "
                        "and writes every result). Results equal a local run.")
     common.add_run(p)
-    p.add_argument("--group-size", type=int, default=None,
+    p.add_argument("--group-size", type=common.at_least(1), default=None,
                    help="streams per group (default: all in one group)")
     p.add_argument("--ray", metavar="ADDRESS",
                    help="'local' (start Ray here), 'auto', HOST:PORT or ray://HOST:PORT")
