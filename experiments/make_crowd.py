@@ -18,6 +18,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from make_pan import write_seqinfo, write_table
 
 from mptjax.io import mot
 
@@ -58,13 +59,8 @@ def write_sequence(folder, sequence, starts, length, scale, tile, cols):
         parts.append(rows)
     table = np.concatenate(parts)
     table = table[np.lexsort((table[:, 1], table[:, 0]))]
-    (folder / "gt").mkdir(parents=True, exist_ok=True)
-    (folder / "gt" / "gt.txt").write_text("".join(
-        ",".join(str(int(v)) if j in (0, 1, 6) else f"{v:.2f}" for j, v in enumerate(row)) + "\n"
-        for row in table))
-    (folder / "seqinfo.ini").write_text(
-        f"[Sequence]\nname={folder.name}\nimDir=img1\nframeRate={info.frame_rate:g}\nseqLength={length}\n"
-        f"imWidth={tile[0] * cols}\nimHeight={tile[1] * (len(starts) // cols)}\nimExt=.jpg\n")
+    write_table(folder / "gt" / "gt.txt", table, {0, 1, 6})
+    write_seqinfo(folder, info.frame_rate, length, (tile[0] * cols, tile[1] * (len(starts) // cols)))
 
 
 def main():

@@ -57,6 +57,13 @@ def write_table(path, table, integer_columns):
     path.write_text("".join(line + "\n" for line in lines))
 
 
+def write_seqinfo(folder, frame_rate, length, size):
+    """folder/seqinfo.ini of a clip named after its folder: length frames of size (W, H)."""
+    (folder / "seqinfo.ini").write_text(
+        f"[Sequence]\nname={folder.name}\nimDir=img1\nframeRate={frame_rate:g}\nseqLength={length}\n"
+        f"imWidth={size[0]}\nimHeight={size[1]}\nimExt=.jpg\n")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
@@ -97,9 +104,7 @@ def main():
     step = np.diff(corner, axis=0, prepend=corner[:1])           # frame k-1 -> k: x' = x - step
     (folder / "gmc.txt").write_text("".join(f"{k}\t1.0\t0.0\t{-dx:.1f}\t0.0\t1.0\t{-dy:.1f}\n"
                                             for k, (dx, dy) in enumerate(step)))
-    (folder / "seqinfo.ini").write_text(
-        f"[Sequence]\nname={name}\nimDir=img1\nframeRate={info.frame_rate:g}\nseqLength={args.frames}\n"
-        f"imWidth={size[0]}\nimHeight={size[1]}\nimExt=.jpg\n")
+    write_seqinfo(folder, info.frame_rate, args.frames, size)
     speed = np.abs(np.diff(corner, axis=0)).max(axis=0) if args.frames > 1 else (0, 0)
     print(f"wrote {args.out / f'{name}.avi'} and {folder}/ ({args.frames} frames, {size[0]}x{size[1]}, "
           f"corner within {corner.min(0).tolist()}-{corner.max(0).tolist()}, at most {speed.tolist()} px a frame)")

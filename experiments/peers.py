@@ -29,6 +29,7 @@ the rule the defaults were chosen by (``rule``) to all cases and to every case l
 
 import argparse
 import configparser
+import itertools
 import json
 import subprocess
 import sys
@@ -162,12 +163,11 @@ def _detections(seq):
 
 
 def _frames(seq):
-    """The sequence's decoded BGR frames in order (None for ever without a video)."""
+    """The sequence's decoded BGR frames in order (then None for ever; only None without a video)."""
     import cv2
 
     if seq.video is None:
-        while True:
-            yield None
+        yield from itertools.repeat(None)
     capture = cv2.VideoCapture(str(seq.video))
     for _ in range(seq.first - 1):
         capture.read()
@@ -244,7 +244,7 @@ def track(root: Path, names, peers):
             boxes, scores = _detections(seq)
             for peer in peers:
                 update, lines = PEERS[peer](rate, gmc), []
-                images = _frames(seq) if peer == "botsort" else iter(lambda: None, 0)
+                images = _frames(seq) if peer == "botsort" else itertools.repeat(None)
                 for k, image in zip(range(len(boxes)), images):
                     f = seq.first + k
                     for i, (x1, y1, x2, y2), s in zip(*update(boxes[k], scores[k], f, image)):

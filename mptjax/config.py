@@ -21,12 +21,10 @@ from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.linking import LinkingParams
 from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
-from mptjax.tracker.params import TrackerParams, scaled_frames, without_limits
-from mptjax.tracker.params import at_frame_rate as tracker_at_frame_rate
+from mptjax.tracker.params import TrackerParams, without_limits
 
 __all__ = ["Config", "ConfigError", "VIDEO_DEFAULTS", "VIDEO_SPARSE_DEFAULTS", "at_frame_rate", "dump", "load",
-           "to_dict",
-           "shared_part", "video_defaults"]
+           "to_dict", "shared_part", "video_defaults"]
 
 
 @dataclass(frozen=True)
@@ -116,9 +114,14 @@ def at_frame_rate(cfg: Config, frame_rate: float) -> Config:
     of this sequence (the same durations); cfg itself otherwise, or where the rate is unknown (0)."""
     if cfg.tracker.reference_fps <= 0 or frame_rate <= 0:
         return cfg
-    max_gap = scaled_frames(cfg.linking.max_gap, frame_rate, cfg.tracker.reference_fps, 1)
-    return dataclasses.replace(cfg, tracker=tracker_at_frame_rate(cfg.tracker, frame_rate),
-                               linking=dataclasses.replace(cfg.linking, max_gap=max_gap))
+
+    def frames(count, least=0):      # count frames at the reference rate, rounded, at least least
+        return max(least, round(count * frame_rate / cfg.tracker.reference_fps))
+
+    t = cfg.tracker
+    return dataclasses.replace(
+        cfg, tracker=dataclasses.replace(t, max_age=frames(t.max_age, 1), fill_gaps=frames(t.fill_gaps)),
+        linking=dataclasses.replace(cfg.linking, max_gap=frames(cfg.linking.max_gap, 1)))
 
 
 def video_defaults(detect_every: int = 1) -> dict:

@@ -273,11 +273,12 @@ def read_seqinfo(path):
     length = get("seqLength", int)
     if length < 0:
         raise MotFormatError(f"{path}: 'seqLength' must be >= 0, got {length}")
-    name = get("name", str, path.parent.name) or path.parent.name
-    if safe_name(name) != name:     # results are written as <name>.txt: never a path out of --out
-        warnings.warn(f"{path}: name={name!r} is not a plain file name; its results are written as "
-                      f"{safe_name(name)}.txt", stacklevel=2)
-    return SeqInfo(name=safe_name(name), frame_rate=get("frameRate", float),
+    given = get("name", str, path.parent.name) or path.parent.name
+    name = safe_name(given)         # results are written as <name>.txt: never a path out of --out
+    if name != given:
+        warnings.warn(f"{path}: name={given!r} is not a plain file name; its results are written as "
+                      f"{name}.txt", stacklevel=2)
+    return SeqInfo(name=name, frame_rate=get("frameRate", float),
                    length=length, width=get("imWidth", int, 0) or None,
                    height=get("imHeight", int, 0) or None, im_dir=get("imDir", str, "img1"),
                    im_ext=get("imExt", str, ".jpg"))

@@ -28,7 +28,7 @@ class TrackerParams:
     # assignments' optima are unique).
     loop: Literal["host", "device"] = "host"
     # The frame rate that ``max_age``, ``fill_gaps`` and ``linking.max_gap`` are counted at: a
-    # sequence at f frames a second gets them scaled by f / reference_fps (``at_frame_rate``),
+    # sequence at f frames a second gets them scaled by f / reference_fps (``config.at_frame_rate``),
     # so that they are durations (30: max_age 90 is 3 s, 21 frames at PETS09's 7 fps; ByteTrack
     # scales its buffer by frame rate / 30 alike). 0: they count the sequence's own frames.
     reference_fps: float = 30.0
@@ -38,20 +38,6 @@ class TrackerParams:
 # ``output.RowWriter`` keep them as [S] arrays); every other setting changes what the batch
 # computes, so it is shared.
 PER_STREAM = ("max_age", "n_init", "fill_gaps")
-
-
-def scaled_frames(count: int, frame_rate: float, reference_fps: float, least: int = 0) -> int:
-    """``count`` frames at ``reference_fps`` as frames at ``frame_rate`` (rounded, at least
-    ``least``); unchanged where either rate is 0 (unknown, or no reference)."""
-    if reference_fps <= 0 or frame_rate <= 0:
-        return count
-    return max(least, round(count * frame_rate / reference_fps))
-
-
-def at_frame_rate(params: TrackerParams, frame_rate: float) -> TrackerParams:
-    """params with ``max_age`` and ``fill_gaps`` in frames of a sequence at ``frame_rate``."""
-    return dataclasses.replace(params, max_age=scaled_frames(params.max_age, frame_rate, params.reference_fps, 1),
-                               fill_gaps=scaled_frames(params.fill_gaps, frame_rate, params.reference_fps))
 
 
 def without_limits(params: TrackerParams) -> TrackerParams:
