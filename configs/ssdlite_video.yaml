@@ -3,4 +3,5 @@
 # from video"); the tracker is the default.
 detections:
   min_confidence: 0.5
+  birth_confidence: 0.0     # measured without a birth threshold
   nms_iou: 0.5

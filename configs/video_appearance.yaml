@@ -1,11 +1,12 @@
-# Tracking what our own detector finds, with appearance: configs/video.yaml plus
+# Tracking what our own detector finds, with appearance: the video thresholds it was chosen with plus
 # configs/appearance.yaml (re-ID with the shipped weights, the hand-made cues, offline linking).
 # Keeps identities through crossings best when detecting every n-th frame (docs/results.md,
 # "YOLOX detecting every n-th frame"), at the re-ID net's cost: ~20 ms a detection on a 2-core
 # CPU, more than the skipped frames save (`--config configs/video_appearance.yaml`).
-detections:
+detections:               # the video thresholds it was chosen with (before 2026-12-23)
   min_confidence: 0.7
   low_confidence: 0.2
+  birth_confidence: 0.0
 appearance:
   reid_weights: builtin
 tracker:                         # the life cycle these settings were chosen with (the defaults

@@ -329,8 +329,10 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False):
     if json_path:
         cases = {c: {t: {f: round(float(m[f]), 6) for f in FIELDS} for t, m in runs.items()}
                  for c, runs in report.items()}
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent).stdout.strip()
         json_path.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
-                                         "label": label, "cases": cases}, indent=1) + "\n")
+                                         "label": label, "commit": commit, "cases": cases}, indent=1) + "\n")
     return report
 
 

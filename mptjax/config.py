@@ -66,6 +66,7 @@ def _validate(cfg):
         (0.0 < cfg.detections.nms_iou <= 1.0, "detections.nms_iou must be in (0, 1]"),
         (0.0 <= cfg.detections.low_confidence < max(cfg.detections.min_confidence, 1e-12),
          "detections.low_confidence must be in [0, detections.min_confidence)"),
+        (0.0 <= cfg.detections.birth_confidence <= 1.0, "detections.birth_confidence must be in [0, 1]"),
         (0.0 < a.byte_max_iou_distance <= a.max_iou_distance,
          "association.byte_max_iou_distance must be in (0, association.max_iou_distance]"),
         (cfg.linking.max_gap >= 1, "linking.max_gap must be >= 1"),
@@ -83,8 +84,10 @@ def _validate(cfg):
 # Tracking what our own detectors found (`mptjax track VIDEO`, `--detector`) without --config
 # starts from the defaults with these changes, and `configs/video.yaml` holds the same (a test
 # keeps them equal): YOLOX's scores are not det.txt's, and BYTE's low-score stage pays with
-# them. Chosen on PETS09-S2L1 frames 1-300 with YOLOX-Nano (docs/results.md, "The video defaults").
-VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2}}
+# them: detections from 0.6 keep tracks in the main stages, from 0.8 start them, from 0.2 keep
+# them in BYTE's stage. Chosen against the peers on the same detections, on the video cases of
+# experiments/peers.py (docs/results.md, "Against the peers on the same detections").
+VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "birth_confidence": 0.8}}
 
 # Detecting every n-th frame (n > 1) without --config: the video defaults with one global
 # assignment and a tighter motion gate (`configs/video_sparse.yaml` holds the same). Over n
@@ -92,9 +95,10 @@ VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2}}
 # take a neighbour's detection first, and people who cross swap. Chosen on PETS09-S2L1 frames
 # 1-300, n = 3: HOTA 42.4 (the video defaults) -> 54.6 (plain `track`: 56.0); re-ID and the cues
 # (`configs/video_appearance.yaml`) keep more identities but cost more than the frames skipped
-# save on a CPU (docs/results.md, "Detecting every n-th frame: the default").
-VIDEO_SPARSE_DEFAULTS = {**VIDEO_DEFAULTS, "tracker": {"matching": "global"},
-                         "association": {"gating_threshold": 6.0}}
+# save on a CPU (docs/results.md, "Detecting every n-th frame: the default"). Its detection
+# thresholds are the ones it was chosen with (no birth threshold: not measured detecting sparsely).
+VIDEO_SPARSE_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2, "birth_confidence": 0.0},
+                         "tracker": {"matching": "global"}, "association": {"gating_threshold": 6.0}}
 
 
 def shared_part(cfg: Config) -> tuple[Config, Switches]:

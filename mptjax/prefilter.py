@@ -18,6 +18,10 @@ class DetectionsParams:
     # ByteTrack's low-score stage (BYTE): detections scoring in [low_confidence, min_confidence)
     # are kept too, matched last by IoU to tracks still unmatched, and never start a track.
     low_confidence: float = 0.1   # 0: off (ByteTrack: 0.1)
+    # BoT-SORT's new-track threshold: detections scoring in [min_confidence, birth_confidence)
+    # are matched like any other but never start a track. Chosen with the peers on the same
+    # detections (docs/results.md, "Against the peers"): public det.txt scores crowd near 1.
+    birth_confidence: float = 0.95  # at or below min_confidence: off (any kept detection may start one)
 
     @property
     def lowest_kept(self) -> float:
@@ -28,6 +32,12 @@ class DetectionsParams:
     def high_confidence(self) -> float | None:
         """With BYTE on, the score below which a detection is a low-score one; else None."""
         return self.min_confidence if on(self.low_confidence) else None
+
+    @property
+    def births_from(self) -> float | None:
+        """With a birth threshold above min_confidence, the score a detection needs to start a
+        track; else None (every ordinary detection kept may)."""
+        return self.birth_confidence if self.birth_confidence > self.min_confidence else None
 
 
 def prefilter(dets: np.ndarray, params: DetectionsParams) -> tuple[np.ndarray, np.ndarray]:

@@ -31,10 +31,11 @@ def test_video_sparse_yaml_equals_the_defaults_of_sparse_detection():
     assert config.video_defaults(1) is config.VIDEO_DEFAULTS and not sparse.linking.enabled
 
 
-def test_video_appearance_yaml_is_the_video_defaults_under_appearance_yaml():
-    # as measured in docs/results.md
+def test_video_appearance_yaml_is_appearance_yaml_with_the_video_thresholds_it_was_measured_with():
+    # as measured in docs/results.md: the video defaults' detection thresholds before 2026-12-23
+    measured_with = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2, "birth_confidence": 0.0}}
     assert config.load(CONFIGS / "video_appearance.yaml") == config.load(CONFIGS / "appearance.yaml",
-                                                                         defaults=config.VIDEO_DEFAULTS)
+                                                                         defaults=measured_with)
 
 
 TRAINING = {"reid.yaml", "detector.yaml"}     # the trainers' configs, not tracking ones
@@ -108,6 +109,7 @@ def test_unknown_key_is_named(tmp_path):
     ("association.kalman.std_aspect_measurement=0", "noise deviations must be > 0"),
     ("association.kalman.jitter=-1", "jitter must be >= 0"),
     ("association.iou_buffer=-0.1", "iou_buffer must be >= 0"),
+    ("detections.birth_confidence=1.5", r"birth_confidence must be in \[0, 1\]"),
 ])
 def test_bad_overrides(override, message):
     with pytest.raises(ConfigError, match=message):

@@ -91,7 +91,7 @@ def test_hand_made_scenes_give_identical_rows(settings):
 
 
 @pytest.mark.slow
-def test_byte_appearance_and_per_stream_settings_give_identical_rows():
+def test_byte_births_appearance_and_per_stream_settings_give_identical_rows():
     scenes = [_scene(seed, features=8) for seed in range(4)]
     params = [TrackerParams(max_age=a, n_init=n) for a, n in ((30, 3), (3, 2), (10, 1), (30, 3))]
     base = AssociationParams(weight_appearance=0.5, max_appearance_distance=0.6)
@@ -99,7 +99,8 @@ def test_byte_appearance_and_per_stream_settings_give_identical_rows():
                    dataclasses.replace(base, byte_max_iou_distance=0.3, max_appearance_distance=0.4),
                    dataclasses.replace(base, kalman=dataclasses.replace(base.kalman, std_weight_position=0.1))]
     _assert_same(lambda: Tracker(params, association, num_streams=4, feature_dim=8,
-                                 high_confidence=[0.6, 0.5, -np.inf, 0.7]),
+                                 high_confidence=[0.6, 0.5, -np.inf, 0.7],
+                                 birth_confidence=[0.8, -np.inf, 0.7, 0.9]),
                  _batched(scenes, with_features=True))
 
 

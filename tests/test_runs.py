@@ -47,8 +47,8 @@ def test_sweep_and_report(tmp_path, mot15, capsys):
 def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_equal_to_separate_runs(
         tmp_path, mot15, monkeypatch):
     spec = runs.RunSpec((str(mot15 / "TUD-Campus"), str(mot15 / "TUD-Stadtmitte")))
-    # BYTE on (low_confidence 0.5) and off in one batch too
-    grid_items = ["tracker.max_age=5,30", "tracker.n_init=1,3", "detections.low_confidence=0,0.5",
+    # BYTE on (low_confidence 0.5) and off, a birth threshold and none, in one batch too
+    grid_items = ["tracker.max_age=5,30", "detections.birth_confidence=0,0.9", "detections.low_confidence=0,0.5",
                   "association.gating_threshold=4,9.4877"]
     rows = sweep.sweep(spec, None, [], grid_items, tmp_path / "sweep")
     assert len(rows) == 16 and len({r["metrics"]["HOTA"] for r in rows}) > 1

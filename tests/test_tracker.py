@@ -262,6 +262,25 @@ def test_byte_ordinary_detections_come_first():
     assert len(last) == 1 and last[0, 1] == 1 and np.isclose(last[0, 6], 0.9)
 
 
+def test_detections_below_the_birth_threshold_keep_tracks_but_start_none():
+    # A walker scored 0.9, then 0.6 for 10 frames; a 0.6 box far away the whole time. From
+    # 0.5 every detection matches; only those from 0.8 start a track.
+    frames = [[box(100 + 5 * k, 100, score=0.9 if k < 5 else 0.6), box(500, 300, score=0.6)] for k in range(15)]
+    rows = run(Tracker(TrackerParams(fill_gaps=0), birth_confidence=0.8), frames)
+    assert set(rows[:, 1]) == {1} and sorted(rows[:, 0].astype(int)) == list(range(1, 16))
+    assert np.isclose(rows[rows[:, 0] > 5, 6], 0.6).all()     # matched in the ordinary stages
+    both = run(Tracker(TrackerParams(fill_gaps=0)), frames)   # no threshold: the far box is a track too
+    assert set(both[:, 1]) == {1, 2}
+
+
+def test_birth_thresholds_per_stream():
+    frames = [[box(100 + 5 * k, 100, score=0.6)] for k in range(6)]
+    rows = run_streams(Tracker(num_streams=2, birth_confidence=[0.8, -np.inf]), [frames, frames])
+    assert len(rows[0]) == 0 and len(rows[1]) == 6
+    with pytest.raises(ValueError, match="birth_confidence: one value or 2"):
+        Tracker(num_streams=2, birth_confidence=[0.5, 0.6, 0.7])
+
+
 def test_byte_batched_streams_equal_single_stream_runs():
     rng = np.random.default_rng(3)
     streams = []

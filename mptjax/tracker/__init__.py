@@ -69,20 +69,22 @@ class Tracker:
         confirmed tracks seen in the previous frame and still unmatched; they never start a
         track. None: every detection is an ordinary one. One value per stream [S] gives each
         stream its own (-inf: BYTE off for that stream).
+      birth_confidence: detections scoring below this are matched like the others but never
+        start a track (BoT-SORT's new-track threshold); None: any ordinary detection may. One
+        value, or one per stream [S] (-inf: off for that stream).
     """
 
     def __init__(self, params: TrackerParams | Sequence[TrackerParams] = TrackerParams(),
                  association: AssociationParams | Sequence[AssociationParams] = AssociationParams(),
                  num_streams: int = 1,
                  feature_dim: int = 0, capacity: int = 32, devices: list | None = None, cue_dim: int = 0,
-                 high_confidence: float | Sequence[float] | None = None):
+                 high_confidence: float | Sequence[float] | None = None,
+                 birth_confidence: float | Sequence[float] | None = None):
         per_stream, associations = _per_stream(params, num_streams, "params"), \
             _per_stream(association, num_streams, "association")
-        if high_confidence is not None and np.ndim(high_confidence):
-            high_confidence = np.asarray(high_confidence, np.float64)
-            if high_confidence.shape != (num_streams,):
-                raise ValueError(f"high_confidence: one value or {num_streams}, got {high_confidence.shape}")
-        self.params, self.high_confidence = shared(per_stream), high_confidence
+        self.params = shared(per_stream)
+        self.high_confidence = _threshold(high_confidence, num_streams, "high_confidence")
+        self.birth_confidence = _threshold(birth_confidence, num_streams, "birth_confidence")
         # The association's numbers live on the device, one array [S, P]; its switches are static.
         self.switches = step.shared_switches(associations)
         self._advance = step.bind(one_frame.advance, self.switches)
@@ -105,17 +107,21 @@ class Tracker:
     def from_config(cls, cfg: "Config", num_streams: int = 1, stream_configs: Sequence["Config"] | None = None,
                     **options) -> "Tracker":
         """A tracker for ``config.Config`` cfg: its tracker and association sections, and
-        BYTE's threshold from its detections section; or, with stream_configs (one per stream,
-        differing only where streams may: see ``config.shared_part``), each stream's own
-        life-cycle limits, association numbers and BYTE threshold. options: as the constructor's."""
+        BYTE's and the birth threshold from its detections section; or, with stream_configs (one
+        per stream, differing only where streams may: see ``config.shared_part``), each stream's
+        own life-cycle limits, association numbers and thresholds. options: as the constructor's."""
         if stream_configs is None:
             return cls(cfg.tracker, cfg.association, num_streams=num_streams,
-                       high_confidence=cfg.detections.high_confidence, **options)
-        thresholds = [c.detections.high_confidence for c in stream_configs]
-        byte = any(t is not None for t in thresholds)
+                       high_confidence=cfg.detections.high_confidence,
+                       birth_confidence=cfg.detections.births_from, **options)
+
+        def per_stream(thresholds):    # None where no stream has one; -inf for those without
+            return None if all(t is None for t in thresholds) else [-np.inf if t is None else t for t in thresholds]
+
         return cls([c.tracker for c in stream_configs], [c.association for c in stream_configs],
                    num_streams=num_streams,
-                   high_confidence=[-np.inf if t is None else t for t in thresholds] if byte else None,
+                   high_confidence=per_stream([c.detections.high_confidence for c in stream_configs]),
+                   birth_confidence=per_stream([c.detections.births_from for c in stream_configs]),
                    **options)
 
     @property
@@ -181,7 +187,7 @@ class Tracker:
         stacked, packed = self.pack_inputs(detections, features)
         active = None if active is None else np.asarray(active, bool)
         x = FrameInputs(packed.det_tlwh, stacked.counts, packed.low, packed.features, active,
-                        self._elapsed(frames), self.checked_warps(warps))
+                        self._elapsed(frames), self.checked_warps(warps), packed.unborn)
         previous = self.carry if self.carry.deferred is not None else self.carry._replace(
             deferred=self.no_correction())
         self.carry, record, _ = one_frame.step(previous, x, partial(self._advance, values=self.values),
@@ -234,7 +240,7 @@ class Tracker:
             raise ValueError("features given, but this tracker was built with feature_dim=0, cue_dim=0")
         stacked = inputs.stack_detections(detections)
         return stacked, inputs.pack(stacked, features, self.feature_dim, self.cue_dim,
-                                    self.high_confidence)
+                                    self.high_confidence, self.birth_confidence)
 
     def _elapsed(self, frames):
         """frames [S] (or None) -> int32 [S], or None where every stream advances one frame
@@ -264,6 +270,16 @@ class Tracker:
         return Deferred(np.full((self.num_streams, self.capacity, 2), -1, np.int32),
                         np.zeros((self.num_streams, det_slots, 4), np.float32),
                         np.zeros((self.num_streams, det_slots, width), np.float32) if width else None)
+
+
+def _threshold(value, num_streams: int, name: str):
+    """A score threshold: None, one number, or one per stream (-> float64 [S])."""
+    if value is None or not np.ndim(value):
+        return value
+    value = np.asarray(value, np.float64)
+    if value.shape != (num_streams,):
+        raise ValueError(f"{name}: one value or {num_streams}, got {value.shape}")
+    return value
 
 
 def _per_stream(params, num_streams: int, name: str) -> tuple:

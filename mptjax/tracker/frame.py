@@ -58,6 +58,7 @@ class FrameInputs(NamedTuple):
     active: Any = None     # [S] bool: the streams that have this frame (None: all)
     elapsed: Any = None    # [S] int32 >= 1: frames since each stream's previous step (None: 1)
     warps: Any = None      # [S, 2, 3] float32: the camera's motion since then (None: static)
+    unborn: Any = None     # [S, D] bool: detections below the birth threshold, or None
 
 
 class Carry(NamedTuple):
@@ -86,13 +87,15 @@ def step(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPolicy, l
     tentative, confirmed = status == TENTATIVE, status == CONFIRMED
     # what the device half reads (each host array handed to a jitted call costs a conversion)
     state, boxes, costs = advance(carry.state, carry.deferred, status,
-                                  x._replace(num_dets=num_dets, low=None, active=None))
+                                  x._replace(num_dets=num_dets, low=None, active=None, unborn=None))
     cascade, iou_stage = np.asarray(costs) if on_host else costs
     elapsed = 1 if x.elapsed is None else x.elapsed[:, None]
     slots = carry.slots._replace(time_since_update=carry.slots.time_since_update + (tentative | confirmed) * elapsed)
     det_mask = xp.arange(x.det_tlwh.shape[1]) < num_dets[:, None]
     who = Candidates(tentative, confirmed, slots.time_since_update, det_mask, x.low)
     matched_det, unmatched = match(cascade, iou_stage, who, policy, x.elapsed, solve)
+    if x.unborn is not None:                         # matched like the rest; no track of their own
+        unmatched = unmatched & ~x.unborn
     gaps = xp.where(matched_det >= 0, slots.time_since_update - 1, 0)    # frames missed before this match
     slots, confirmed_now, dead = after_matches(slots, matched_det, tentative, confirmed, limits)
     short = ((slots.status == FREE).sum(axis=1) < unmatched.sum(axis=1)).any()

@@ -24,6 +24,7 @@ class DeviceInputs(NamedTuple):
     det_tlwh: np.ndarray           # [S, D, 4] float32 px, zero padding
     features: np.ndarray | None    # [S, D, F + C] float32 (re-ID made unit norm), or None
     low: np.ndarray | None         # [S, D] bool: low-score detections (BYTE), or None
+    unborn: np.ndarray | None = None  # [S, D] bool: detections that may not start a track, or None
 
 
 class Step(NamedTuple):
@@ -75,13 +76,14 @@ def _check_detections(dets, counts):
 
 
 def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cue_dim: int,
-         high_confidence: float | np.ndarray | None) -> DeviceInputs:
+         high_confidence: float | np.ndarray | None, births_from: float | np.ndarray | None = None) -> DeviceInputs:
     """Stacked detections and their features (S arrays [D_s, F + C], or None) -> padded
     ``DeviceInputs`` for S = len(counts) streams.
 
     Re-ID features are made unit norm; features are checked in float32, as the device
-    gets them. high_confidence: detections scoring below it are low-score ones (BYTE); one
-    value, or one per stream [S] (-inf: none is)."""
+    gets them. high_confidence: detections scoring below it are low-score ones (BYTE);
+    births_from: those scoring below it may not start a track; each one value, or one per
+    stream [S] (-inf: none is), or None (the mask is None)."""
     dets, counts, first_row = stacked
     num_streams = len(counts)
     size = padded_size(counts.max(), minimum=MIN_DETECTION_SLOTS)
@@ -91,14 +93,19 @@ def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cu
         target += (np.arange(num_streams) * size - first_row).repeat(counts)
     det_tlwh = np.zeros((num_streams, size, 4), np.float32)
     det_tlwh.reshape(-1, 4)[target] = dets[:, :4]
-    low = None
-    if high_confidence is not None:
-        low = np.zeros((num_streams, size), bool)
-        threshold = high_confidence if np.ndim(high_confidence) == 0 else np.repeat(high_confidence, counts)
-        low.reshape(-1)[target] = dets[:, 4] < threshold
+
+    def scored_below(threshold):      # [S, D] bool, False on padding; None for no threshold
+        if threshold is None:
+            return None
+        below = np.zeros((num_streams, size), bool)
+        below.reshape(-1)[target] = dets[:, 4] < (threshold if np.ndim(threshold) == 0 else
+                                                  np.repeat(threshold, counts))
+        return below
+
+    low, unborn = scored_below(high_confidence), scored_below(births_from)
     width = feature_dim + cue_dim
     if not width:
-        return DeviceInputs(det_tlwh, None, low)
+        return DeviceInputs(det_tlwh, None, low, unborn)
     if len(features) != num_streams:
         raise ValueError(f"expected features for {num_streams} streams, got {len(features)}")
     rows = []
@@ -119,4 +126,4 @@ def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cu
     flat = padded.reshape(-1, width)
     flat[target, :feature_dim] = embedding / np.maximum(norm, 1e-12)
     flat[target, feature_dim:] = rows[:, feature_dim:]
-    return DeviceInputs(det_tlwh, padded, low)
+    return DeviceInputs(det_tlwh, padded, low, unborn)

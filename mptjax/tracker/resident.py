@@ -161,7 +161,8 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
     num_streams, width = tracker.num_streams, tracker.feature_dim + tracker.cue_dim
     det_tlwh = np.zeros((chunk, num_streams, slots, 4), np.float32)
     num_dets = np.zeros((chunk, num_streams), np.int32)
-    low = np.zeros((chunk, num_streams, slots), bool) if tracker.high_confidence is not None else None
+    low, unborn = (np.zeros((chunk, num_streams, slots), bool) if threshold is not None else None
+                   for threshold in (tracker.high_confidence, tracker.birth_confidence))
     features = np.zeros((chunk, num_streams, slots, width), np.float32) if width else None
     active = np.zeros((chunk, num_streams), bool)
     elapsed = np.ones((chunk, num_streams), np.int32)
@@ -174,11 +175,13 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
         active[k], elapsed[k] = on, frames
         if low is not None:
             low[k, :, :d] = inputs.low
+        if unborn is not None:
+            unborn[k, :, :d] = inputs.unborn
         if features is not None:
             features[k, :, :d] = inputs.features
         if warps is not None:
             warps[k] = warp
-    return FrameInputs(det_tlwh, num_dets, low, features, active, elapsed, warps)
+    return FrameInputs(det_tlwh, num_dets, low, features, active, elapsed, warps, unborn)
 
 
 def _grown(carry: _Carry, capacity: int) -> _Carry:
