@@ -9,7 +9,7 @@ detections:
   min_height: 0.0          # px
   nms_iou: 1.0             # 1.0: no extra NMS
   low_confidence: 0.1      # BYTE: also keep [this, min_confidence) for a last IoU stage (0: off)
-  birth_confidence: 0.95   # only detections from this start tracks (BoT-SORT's; <= min_confidence: off)
+  birth_confidence: 0.97   # only detections from this start tracks (BoT-SORT's; <= min_confidence: off)
 tracker:
   max_age: 90              # frames at reference_fps (3 s) a confirmed track lives without a match
   n_init: 3                # consecutive hits to confirm

@@ -21,7 +21,7 @@ class DetectionsParams:
     # BoT-SORT's new-track threshold: detections scoring in [min_confidence, birth_confidence)
     # are matched like any other but never start a track. Chosen with the peers on the same
     # detections (docs/results.md, "Against the peers"): public det.txt scores crowd near 1.
-    birth_confidence: float = 0.95  # at or below min_confidence: off (any kept detection may start one)
+    birth_confidence: float = 0.97  # at or below min_confidence: off (any kept detection may start one)
 
     @property
     def lowest_kept(self) -> float:
