@@ -34,7 +34,9 @@ test: install-test
 
 # While developing: the unit and property tests, without the slow and external ones (markers in
 # pyproject.toml; under 2 minutes on 2 cores). `make test` stays everything, and is what CI runs.
-test-fast:
+# It installs what the tests need first (after `make demo` only mptjax is there; pip is quick
+# when everything is).
+test-fast: install-test
 	$(PYTHON) -m pytest -q -m "not slow and not external"
 
 # The declared lowest versions of mptjax's dependencies (constraints-min.txt: the floors of

@@ -3,8 +3,6 @@
 # `python3 experiments/appearance.py --tune` and the probes in docs/results.md, "Appearance ablation".
 appearance:
   reid_weights: builtin
-detections:
-  birth_confidence: 0.0          # measured without a birth threshold
 tracker:                         # the life cycle these settings were chosen with (the defaults
   matching: cascade              # before 2026-12-23): Deep SORT's cascade, Kalman-filtered
   output_boxes: filtered         # boxes, 30 frames of life and gaps of 8, counted in the

@@ -5,7 +5,6 @@
 detections:
   min_confidence: 0.3
   low_confidence: 0.0       # no BYTE stage (Deep SORT)
-  birth_confidence: 0.0     # any detection may start a track
 tracker:
   max_age: 30
   n_init: 3

@@ -9,13 +9,14 @@ detections:
   min_height: 0.0          # px
   nms_iou: 1.0             # 1.0: no extra NMS
   low_confidence: 0.1      # BYTE: also keep [this, min_confidence) for a last IoU stage (0: off)
-  birth_confidence: 0.97   # only detections from this start tracks (BoT-SORT's; <= min_confidence: off)
+  birth_confidence: 0.0    # only detections from this start tracks (BoT-SORT's; <= min_confidence: off;
+                           # off here: det.txt scores come on any scale; the video defaults use 0.8)
 tracker:
   max_age: 90              # frames at reference_fps (3 s) a confirmed track lives without a match
   n_init: 3                # consecutive hits to confirm
   matching: global         # one Hungarian over all tracks (or: cascade, Deep SORT's, by age)
   budget: 100              # appearance gallery size per track (when features are given)
-  output_boxes: detection  # write the matched detection's box (or: filtered, the Kalman-updated)
+  output_boxes: filtered   # write the Kalman-updated box (or: detection, the matched detection's)
   emit_tentative: true     # on confirmation, also write the 2 tentative frames
   fill_gaps: 30            # interpolate gaps of <= 30 missed frames at reference_fps (1 s)
   between_detections: interpolate  # --detect-every N: frames in between interpolated (or: predict)

@@ -7,3 +7,5 @@ detections:
   min_confidence: 0.6
   low_confidence: 0.2
   birth_confidence: 0.8
+tracker:
+  output_boxes: detection  # YOLOX's boxes are tight: the matched detection's box

@@ -6,7 +6,6 @@
 detections:               # the video thresholds it was chosen with (before 2026-12-23)
   min_confidence: 0.7
   low_confidence: 0.2
-  birth_confidence: 0.0
 appearance:
   reid_weights: builtin
 tracker:                         # the life cycle these settings were chosen with (the defaults

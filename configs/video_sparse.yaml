@@ -5,8 +5,8 @@
 detections:               # the thresholds it was chosen with (no birth threshold)
   min_confidence: 0.7
   low_confidence: 0.2
-  birth_confidence: 0.0
 tracker:
+  output_boxes: detection
   matching: global     # not the cascade: after n frames of coasting, its head start swaps crossers
 association:
   gating_threshold: 6.0

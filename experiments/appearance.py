@@ -113,7 +113,7 @@ def tune(seq, full_rows):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tune", action="store_true")
     parser.add_argument("--markdown", action="store_true")
     parser.add_argument("--reid-weights", default="builtin", help="reid.msgpack to use (default: shipped)")

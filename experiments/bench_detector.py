@@ -56,7 +56,7 @@ def speed(detector, images):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--baselines", type=Path, help="folder of det files from scratch_baselines.py")
     parser.add_argument("--skip-tiles", action="store_true")
     args = parser.parse_args()

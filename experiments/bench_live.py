@@ -24,7 +24,7 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--video", type=Path, default=DATA / "video" / "PETS09-S2L1.avi")
     parser.add_argument("--gt", type=Path, default=DATA / "mot15" / "PETS09-S2L1")
     parser.add_argument("--fps", type=float, default=10.0)

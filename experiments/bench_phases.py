@@ -44,7 +44,7 @@ def hota(out, gt, frames):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("video", type=Path)
     parser.add_argument("--frames", default="1-397")
     parser.add_argument("--warmup", default="1-30")

@@ -75,7 +75,7 @@ def visiontrack_seconds(grid_items):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--grid", nargs="+", default=GRID)
     parser.add_argument("--loop", choices=("host", "device"), default="host")
     parser.add_argument("--visiontrack", action="store_true")

@@ -155,7 +155,7 @@ def with_peers(row, rates, seconds, peers, unit, loops):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[1].parent
                         / "shared" / "data" / "mot15")
     parser.add_argument("--config", type=Path)

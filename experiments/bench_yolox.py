@@ -104,7 +104,7 @@ def quality(scale):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quality", action="store_true", help="also AP50 on frames 1-397 at scales 1 and 1.5")
     args = parser.parse_args()

@@ -50,7 +50,7 @@ def score_sort(split):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
     parser.add_argument("--configs", nargs="+", default=["default", "deepsort", "sort"])
     parser.add_argument("--no-sort", action="store_true", help="skip the SORT peer")

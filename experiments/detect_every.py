@@ -77,7 +77,7 @@ def score(seq, rows, first, last):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--dets", required=True, help="det.txt of every frame (`mptjax detect`)")
     parser.add_argument("--every", type=int, nargs="+", default=[1, 3, 5])
     parser.add_argument("--frames", default="1-397", help="PETS09-S2L1 frames FIRST-LAST")

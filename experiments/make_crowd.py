@@ -64,7 +64,7 @@ def write_sequence(folder, sequence, starts, length, scale, tile, cols):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--video", type=Path, default=VIDEO)
     parser.add_argument("--grid", default="2x2")

@@ -65,7 +65,7 @@ def write_seqinfo(folder, frame_rate, length, size):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--sequence", type=Path, default=SHARED / "mot15" / "PETS09-S2L1")
     parser.add_argument("--video", type=Path, default=SHARED / "video" / "PETS09-S2L1.avi")

@@ -329,8 +329,9 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False):
     if json_path:
         cases = {c: {t: {f: round(float(m[f]), 6) for f in FIELDS} for t, m in runs.items()}
                  for c, runs in report.items()}
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent).stdout.strip()
+        git = lambda *a: subprocess.run(["git", *a], capture_output=True, text=True,   # noqa: E731
+                                        cwd=Path(__file__).parent).stdout.strip()
+        commit = git("rev-parse", "--short", "HEAD") + ("+uncommitted changes" if git("status", "--porcelain") else "")
         json_path.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
                                          "label": label, "commit": commit, "cases": cases}, indent=1) + "\n")
     return report
@@ -380,7 +381,7 @@ def choose(paths):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="step", required=True)
     p = sub.add_parser("prepare")
     p.add_argument("--out", type=Path, required=True)

@@ -85,7 +85,7 @@ def run_hog(args, frames):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("which", choices=("tf", "hog"))
     parser.add_argument("--pb")
     parser.add_argument("--video", required=True)

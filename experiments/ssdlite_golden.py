@@ -60,7 +60,7 @@ def frames(video):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--pb", required=True)
     parser.add_argument("--video", required=True)
     parser.add_argument("--out", default="tests/data/ssdlite_golden.npz")

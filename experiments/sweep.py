@@ -22,7 +22,7 @@ FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", type=Path)
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...")

@@ -68,7 +68,7 @@ def every_rows(steps, frames=(1, 397), config_path=None, overrides=()):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--yolox", action="store_true", help="only the YOLOX and Faster R-CNN rows")
     parser.add_argument("--every", type=int, nargs="+", help="only YOLOX-Nano detecting every N-th frame, these N")
     parser.add_argument("--frames", default="1-397", help="with --every: PETS09-S2L1 frames FIRST-LAST")

@@ -85,9 +85,12 @@ def _validate(cfg):
 # starts from the defaults with these changes, and `configs/video.yaml` holds the same (a test
 # keeps them equal): YOLOX's scores are not det.txt's, and BYTE's low-score stage pays with
 # them: detections from 0.6 keep tracks in the main stages, from 0.8 start them, from 0.2 keep
-# them in BYTE's stage. Chosen against the peers on the same detections, on the video cases of
-# experiments/peers.py (docs/results.md, "Against the peers on the same detections").
-VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "birth_confidence": 0.8}}
+# them in BYTE's stage; YOLOX's boxes are tight, so the matched detection's box is written (the
+# public det.txt boxes are loose: the defaults write the filtered one). Chosen against the peers
+# on the same detections, on the video cases of experiments/peers.py (docs/results.md, "Against
+# the peers on the same detections").
+VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "birth_confidence": 0.8},
+                  "tracker": {"output_boxes": "detection"}}
 
 # Detecting every n-th frame (n > 1) without --config: the video defaults with one global
 # assignment and a tighter motion gate (`configs/video_sparse.yaml` holds the same). Over n
@@ -97,8 +100,9 @@ VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "
 # (`configs/video_appearance.yaml`) keep more identities but cost more than the frames skipped
 # save on a CPU (docs/results.md, "Detecting every n-th frame: the default"). Its detection
 # thresholds are the ones it was chosen with (no birth threshold: not measured detecting sparsely).
-VIDEO_SPARSE_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2, "birth_confidence": 0.0},
-                         "tracker": {"matching": "global"}, "association": {"gating_threshold": 6.0}}
+VIDEO_SPARSE_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2},
+                         "tracker": {"matching": "global", "output_boxes": "detection"},
+                         "association": {"gating_threshold": 6.0}}
 
 
 def shared_part(cfg: Config) -> tuple[Config, Switches]:

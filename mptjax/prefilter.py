@@ -19,9 +19,9 @@ class DetectionsParams:
     # are kept too, matched last by IoU to tracks still unmatched, and never start a track.
     low_confidence: float = 0.1   # 0: off (ByteTrack: 0.1)
     # BoT-SORT's new-track threshold: detections scoring in [min_confidence, birth_confidence)
-    # are matched like any other but never start a track. Chosen with the peers on the same
-    # detections (docs/results.md, "Against the peers"): public det.txt scores crowd near 1.
-    birth_confidence: float = 0.97  # at or below min_confidence: off (any kept detection may start one)
+    # are matched like any other but never start a track. Off for det.txt input: its scores come
+    # from any detector, on any scale (the video defaults set it for our detectors' scores).
+    birth_confidence: float = 0.0  # at or below min_confidence: off (any kept detection may start one)
 
     @property
     def lowest_kept(self) -> float:

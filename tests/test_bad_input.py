@@ -293,6 +293,10 @@ def test_a_closed_stdout_ends_quietly(tmp_path, seq):
     (["demo", "--frames", "0"], "argument --frames: must be at least 4, got 0"),
     (["demo", "--frames", "1"], "argument --frames: must be at least 4, got 1"),
     (["track"], "the following arguments are required"),
+    (["eval", "run", "--gt", "gt", "--frames", "0"], "--frames '0': frames are numbered from 1 (e.g. 1-397)"),
+    (["eval", "run", "--gt", "gt", "--frames", "0-5"], "--frames '0-5': frames are numbered from 1"),
+    (["eval", "run", "--gt", "gt", "--frames", "5"], "e.g. 5-5 for one frame or 5- for all from it"),
+    (["eval", "run", "--gt", "gt", "--frames", "9-5"], "expected FIRST-LAST with 1 <= FIRST <= LAST"),
 ])
 def test_argument_errors_are_one_line(argv, message, capsys):
     assert main(argv) == 2
@@ -465,6 +469,21 @@ def test_eval_det_of_a_runs_detections_scores_the_frames_it_detected(tmp_path, p
         assert main(["eval-det", str(out / "PETS09-S2L1.det.txt"), "--gt", str(gt)]) == 0
     in_range = int(((mot.read_ground_truth(gt)[:, 0] <= 20) & (mot.read_ground_truth(gt)[:, 6] != 0)).sum())
     assert f"{in_range} gt boxes" in capsys.readouterr().out
+
+
+def test_eval_det_scores_no_frame_past_the_ground_truth(tmp_path, capsys):
+    """Detections on frames the gt does not reach are not false positives: left out, said so."""
+    gt = tmp_path / "gt.txt"
+    gt.write_text("".join(f"{f},1,10,10,20,40,1,-1,-1,-1\n" for f in range(1, 6)))
+    dets = tmp_path / "det.txt"
+    dets.write_text("".join(f"{f},-1,10,10,20,40,0.9,-1,-1,-1\n" for f in range(1, 11)))
+    with pytest.warns(UserWarning, match="5 detections on frames after 5, the ground truth's last, are not scored"):
+        assert main(["eval-det", str(dets), "--gt", str(gt)]) == 0
+    out = capsys.readouterr().out
+    assert "AP50 1.000" in out and "(5 detections, 5 gt boxes)" in out
+    with pytest.warns(UserWarning, match="3 detections on frames after 5"):
+        assert main(["eval-det", str(dets), "--gt", str(gt), "--frames", "4-8"]) == 0
+    assert "(2 detections, 2 gt boxes)" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("name, written", [("../victim", "_._victim"), ("a/b", "a_b")])

@@ -33,7 +33,7 @@ def test_video_sparse_yaml_equals_the_defaults_of_sparse_detection():
 
 def test_video_appearance_yaml_is_appearance_yaml_with_the_video_thresholds_it_was_measured_with():
     # as measured in docs/results.md: the video defaults' detection thresholds before 2026-12-23
-    measured_with = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2, "birth_confidence": 0.0}}
+    measured_with = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2}}
     assert config.load(CONFIGS / "video_appearance.yaml") == config.load(CONFIGS / "appearance.yaml",
                                                                          defaults=measured_with)
 

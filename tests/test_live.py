@@ -5,6 +5,8 @@ the stream ends, and a lost connection is one error; `mptjax track URL` end to e
 import dataclasses
 import json
 import re
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -165,3 +167,10 @@ def test_readme_live_example_runs(yolox_cache, jpegs):
         scope = {"URL": server.url}
         exec(compile(code.replace('"rtsp://camera.local:8554/main"', "URL"), str(README), "exec"), scope)
     assert scope["frames_with_rows"] >= 1
+
+
+def test_the_mjpeg_servers_help_is_whole():
+    """--help states the whole first paragraph and what each option means (it was cut mid-sentence)."""
+    out = subprocess.run([sys.executable, "-m", "mptjax.io.mjpeg_server", "--help"], capture_output=True,
+                         text=True, check=True).stdout
+    assert "at a fixed frame rate" in out and "frames a second (default 10)" in out

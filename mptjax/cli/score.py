@@ -5,6 +5,8 @@ import json
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from mptjax.cli import args as common
 from mptjax.eval import format_table
 from mptjax.eval.data import BENCHMARKS
@@ -59,8 +61,17 @@ def cmd_eval_det(args):
     if args.json:
         check_writable(args.json, "--json")
     dets, gt = mot.read_detections(args.detections), mot.read_ground_truth(args.gt)
-    frames = args.frames or _detected_frames(args.detections) or (1, None)
-    scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, *frames,
+    first, last = args.frames or _detected_frames(args.detections) or (1, None)
+    # As `mptjax eval` does, score up to the ground truth's last frame: later frames have no
+    # people to match, and their detections would all count as false positives. Said so.
+    covered = int(gt[:, 0].max()) if len(gt) else 0
+    if last is None or last > covered:
+        past = int(((dets.frames > covered) & (dets.frames <= (last or np.inf))).sum())
+        if past:
+            warnings.warn(f"{past} detections on frames after {covered}, the ground truth's last, are not "
+                          "scored", stacklevel=2)
+        last = covered
+    scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, first, last,
                                score_threshold=args.score_threshold)
     print(f"{args.detections}: AP50 {scores.ap50:.3f}  AP50:95 {scores.ap50_95:.3f}  "
           f"max recall {scores.max_recall:.3f}  recall@{args.score_threshold:g} {scores.recall:.3f}  "

@@ -93,10 +93,11 @@ class MjpegServer:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("video")
-    parser.add_argument("--fps", type=float, default=10.0)
-    parser.add_argument("--port", type=int, default=8765)
+    parser = argparse.ArgumentParser(prog="python -m mptjax.io.mjpeg_server", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("video", help="any video OpenCV reads")
+    parser.add_argument("--fps", type=float, default=10.0, help="frames a second (default 10)")
+    parser.add_argument("--port", type=int, default=8765, help="on 127.0.0.1 (default 8765)")
     parser.add_argument("--frames", type=int, default=None, help="serve only the first N frames")
     args = parser.parse_args()
     with MjpegServer(jpeg_frames(args.video, args.frames), args.fps, args.port) as server:

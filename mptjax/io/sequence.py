@@ -43,10 +43,12 @@ def parse_frame_range(text: str) -> tuple[int, int | None]:
         last = int(last) if last else None
     except ValueError:
         raise SequenceError(f"--frames {text!r}: expected FIRST-LAST, e.g. 1-397") from None
+    if first < 1:
+        raise SequenceError(f"--frames {text!r}: frames are numbered from 1 (e.g. 1-397)")
     if not sep:
         raise SequenceError(f"--frames {text!r}: expected FIRST-LAST, e.g. {first}-{first} for one frame "
                             f"or {first}- for all from it")
-    if first < 1 or (last is not None and last < first):
+    if last is not None and last < first:
         raise SequenceError(f"--frames {text!r}: expected FIRST-LAST with 1 <= FIRST <= LAST")
     return first, last
 

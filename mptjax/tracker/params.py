@@ -14,7 +14,7 @@ class TrackerParams:
     n_init: int = 3               # consecutive hits to confirm a track
     matching: Literal["cascade", "global"] = "global"  # one Hungarian, or by frames since update
     budget: int = 100             # appearance features kept per track
-    output_boxes: Literal["detection", "filtered"] = "detection"  # raw or Kalman-updated box
+    output_boxes: Literal["detection", "filtered"] = "filtered"  # Kalman-updated or raw box
     emit_tentative: bool = True   # on confirmation, also write the track's tentative frames
     fill_gaps: int = 30           # on re-detection after <= this many missed frames, also
                                   # write linearly interpolated boxes for the missed frames
