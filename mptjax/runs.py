@@ -97,9 +97,9 @@ def every_nth(step: int) -> str:
 
 
 def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
-    """One line for a sequence without detections, or whose detections the score threshold
-    removes, or with fewer detected frames than it takes to confirm a track: still a valid
-    run, but one whose results would say nothing."""
+    """One line for a sequence without detections, or whose detections the score thresholds
+    keep from starting tracks, or all of zero size, or with fewer detected frames than it takes
+    to confirm a track: still a valid run, but one whose results would say nothing."""
     for s in seqs:
         detected = -(-s.num_frames // s.frame_step)
         if detected < cfg.tracker.n_init:
@@ -107,14 +107,21 @@ def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
                           f"{detected}, fewer than tracker.n_init ({cfg.tracker.n_init}): no track can be "
                           "confirmed, the results will be empty", stacklevel=2)
         d = s.detections
-        scores = d.scores[(d.frames >= s.first_frame) & (d.frames <= s.last_frame)]
+        in_range = (d.frames >= s.first_frame) & (d.frames <= s.last_frame)
+        scores = d.scores[in_range]
+        # BYTE's low-score ones and those below the birth threshold never start a track
+        starts, key = max((cfg.detections.min_confidence, "min_confidence"),
+                          (cfg.detections.birth_confidence, "birth_confidence"))
         if not len(scores):
             warnings.warn(f"{s.name}: no detections in frames {s.first_frame}-{s.last_frame}: "
                           "nothing to track", stacklevel=2)
-        elif scores.max() < cfg.detections.min_confidence:     # BYTE's low-score ones never start one
-            warnings.warn(f"{s.name}: none of its {len(scores)} detections scores >= "
-                          f"{cfg.detections.min_confidence:g} (the highest: {scores.max():g}): no track can "
-                          "start, nothing to track; see detections.min_confidence", stacklevel=2)
+        elif scores.max() < starts:
+            warnings.warn(f"{s.name}: none of its {len(scores)} detections scores >= {starts:g} (the highest: "
+                          f"{scores.max():g}): no track can start, nothing to track; see detections.{key}",
+                          stacklevel=2)
+        elif not (d.tlwh[in_range, 2:4] > 0).all(axis=1).any():
+            warnings.warn(f"{s.name}: all its {len(scores)} detections have zero width or height: they overlap "
+                          "nothing, so no track can be kept by IoU; the results will be (nearly) empty", stacklevel=2)
 
 
 def _track(seqs, cfg: Config, spec: RunSpec, progress) -> tuple[dict, Timing]:

@@ -188,6 +188,17 @@ def test_honest_partial_input(tmp_path, seq, capsys, pets_video):
     with pytest.warns(UserWarning, match=r"none of its 62 detections scores >= 0.95 \(the highest: 0.9\)"):
         assert main(["track", str(seq), "--out", str(tmp_path / "r2"), "--quiet",
                      "--set", "detections.min_confidence=0.95"]) == 0
+    with pytest.warns(UserWarning, match=r"scores >= 0.95 .*see detections.birth_confidence"):
+        assert main(["track", str(seq), "--out", str(tmp_path / "r3"), "--quiet",
+                     "--set", "detections.birth_confidence=0.95"]) == 0
+
+
+def test_detections_all_of_zero_size_are_said(tmp_path, seq):
+    det = seq / "det" / "det.txt"
+    rows = [line.split(",") for line in det.read_text().splitlines()]
+    det.write_text("".join(",".join(r[:4] + ["0", "0"] + r[6:]) + "\n" for r in rows))
+    with pytest.warns(UserWarning, match=r"all its \d+ detections have zero width or height: they overlap nothing"):
+        assert main(["track", str(seq), "--out", str(tmp_path / "r"), "--quiet"]) == 0
 
 
 def test_a_truncated_video_says_how_many_frames_it_lost(tmp_path, pets_video):
@@ -445,8 +456,12 @@ def test_a_target_known_bad_only_after_tracking_keeps_the_results(tmp_path, seq,
     out = tmp_path / "run"
     assert main(["track", str(seq), "--out", str(out), "--quiet", "--target", "600,400@5"]) == 2
     assert "no tracked person there" in _error(capsys) and (out / "SEQ.txt").is_file()
-    assert main(["track", str(seq), "--out", str(out), "--quiet", "--overwrite", "--target", "20,60@40"]) == 2
-    assert "frame 40 is outside the frames tracked, 1-30; the run's results are written" in _error(capsys)
+    # past the sequence's end (seqinfo.ini's length): refused before any tracking
+    assert main(["track", str(seq), "--out", str(tmp_path / "other"), "--quiet", "--target", "20,60@40"]) == 2
+    assert "frame 40 is past the last frame to track, 30" in _error(capsys) and not (tmp_path / "other").exists()
+    assert main(["track", str(seq), "--out", str(tmp_path / "other"), "--frames", "5-", "--quiet",
+                 "--target", "20,60@35"]) == 2
+    assert "frame 35 is past the last frame to track, 30" in _error(capsys)
 
 
 def test_a_checkpoint_that_is_not_one_says_so(tmp_path, capsys):

@@ -3,6 +3,7 @@ trajectory; the timeline, its error markers and the track list. `make test` inst
 Playwright."""
 
 import json
+import re
 import shutil
 import urllib.error
 import urllib.request
@@ -150,6 +151,7 @@ def test_the_timeline_seeks_and_its_error_markers_are_the_scorers(tmp_path, mot1
             page.wait_for_selector("body[data-ready='1']")
             counts = {k: page.locator(f"#timeline rect.err-{k}").count() for k in ("miss", "fp", "idsw")}
             assert counts == {"miss": scored["FN"], "fp": scored["FP"], "idsw": scored["IDSW"]}
+            assert page.is_visible("#legend") and "a person missed" in page.inner_text("#legend")
             assert page.locator("#tracklist tr").count() == 1 + len(np.unique(rows[:, 1]))
             frame = lambda: int(page.get_attribute("#view", "data-frame"))
             after_first = min(f for f in errors if f > 1)         # the page opens on frame 1
@@ -183,3 +185,20 @@ def test_ground_truth_is_taken_from_gt_root_or_the_run_and_a_missing_one_said(tm
     (tmp_path / "run.json").write_text("{not json")                 # a broken record: one line
     with pytest.raises(SequenceError, match=r"run.json: not valid JSON"):
         ground_truth(results, None)
+
+
+def test_the_terminal_line_says_the_errors_in_words(tmp_path, mot15, pets_video, monkeypatch, capsys):
+    """`mptjax view --gt` prints one readable line (it printed a Python dict), then stops on Ctrl-C."""
+    import mptjax.cli.view
+
+    results = tmp_path / "PETS09-S2L1.txt"
+    results.write_text("".join(f"{f},1,10,10,20,40,1,-1,-1,-1\n" for f in range(1, 6)))
+
+    def interrupted(_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mptjax.cli.view.time, "sleep", interrupted)
+    main(["view", str(results), str(pets_video), "--gt", str(mot15), "--port", "0"])
+    line = capsys.readouterr().out.strip().splitlines()[0]
+    assert re.search(r"against the ground truth: \d+ missed, \d+ false positives, \d+ ID switches\)$", line), line
+    assert "{" not in line

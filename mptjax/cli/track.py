@@ -45,6 +45,11 @@ def cmd_track(args):
         if args.frames and not args.frames[0] <= frame <= (args.frames[1] or frame):
             raise TargetError(f"--target {args.target}: frame {frame} is outside --frames "
                               f"{args.frames[0]}-{args.frames[1] or ''}")
+        first = args.frames[0] if args.frames else 1        # past the source's end: said before tracking
+        count = frame_count(args.seq_dirs[0], args.frames, args.video)
+        if count is not None and frame > first + count - 1:
+            raise TargetError(f"--target {args.target}: frame {frame} is past the last frame to track, "
+                              f"{first + count - 1}")
     if args.video_legend and not args.video_out:
         raise SequenceError("--video-legend draws on the annotated video: give --video-out FILE.avi too")
     if args.video_out:

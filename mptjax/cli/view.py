@@ -43,7 +43,11 @@ def cmd_view(args):
     gt = ground_truth(args.results, args.gt)
     viewer = Viewer(open_source(args.source, video=args.video), rows, *frames_to_show(rows, args.frames), gt=gt)
     url = viewer.serve(args.port)
-    errors = f"; errors against the ground truth: {viewer.errors['totals']}" if gt is not None else ""
+    errors = ""
+    if gt is not None:
+        totals = viewer.errors["totals"]
+        errors = (f"; against the ground truth: {totals['FN']} missed, {totals['FP']} false positives, "
+                  f"{totals['IDSW']} ID switches")
     print(f"viewing {args.results} on {url}  (loopback only; Ctrl-C to stop{errors})", flush=True)
     try:
         while True:
