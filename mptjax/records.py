@@ -96,8 +96,9 @@ PHASES = ("decode", "detect", "camera_motion", "appearance", "track", "link", "w
 
 
 def phase_seconds(timing: dict) -> dict:
-    """Where a run's time went, by phase, in seconds (a run record's ``timing``): decoding and
-    detecting (with a detector), camera motion from frames (its downscaling is in decode),
+    """Where a run's time went, by phase, in seconds (a run record's ``timing``): waiting for
+    decoded frames (decoding runs ahead on a thread) and detecting (with a detector), camera
+    motion from frames (its downscaling is in decoding),
     the appearance pass, tracking, linking, writing the results and the annotated video."""
     detection = (timing.get("detection") or {}).values()
     seconds = {"decode": sum(d["decode"] for d in detection), "detect": sum(d["detect"] for d in detection),
@@ -112,7 +113,8 @@ def phase_seconds(timing: dict) -> dict:
 def run_summary(record: dict) -> dict:
     """The short JSON summary of a run: tracks and their lengths, the frames written (and
     detected: tracker steps), seconds per phase (``phase_seconds``), frames per second of each
-    stage (decode, detect, embed = appearance, associate = tracker) and of the whole run, and
+    stage (decode: of its thread's own time, not of the waiting; detect, embed = appearance,
+    associate = tracker) and of the whole run, and
     the camera motion of each moving sequence (its source, frames, identity fallbacks, seconds)."""
     t = record["timing"]
     frames = t.get("frames_written", t["stream_frames"])
@@ -124,7 +126,8 @@ def run_summary(record: dict) -> dict:
 
     return {"tracks": record["tracks"], "frames": frames, "frames_detected": t["stream_frames"],
             "seconds": seconds, "frames_per_s": {
-                "decode": fps(seconds["decode"]) if detection else None,
+                "decode": fps(sum(d.get("decoding", d["decode"]) for d in detection.values()))
+                if detection else None,
                 "detect": fps(seconds["detect"]) if detection else None,
                 "embed": fps(t["appearance_s"]),
                 "associate": fps(t["tracker_s"]),

@@ -192,24 +192,29 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
     start = time.perf_counter()
     face_record = restore_sequences(seqs, results) if spec.faces else None
     wall += time.perf_counter() - start
-    start = time.perf_counter()
-    run = sinks.RunResults(out_dir, {s.name: results[s.name] for s in seqs},
-                           {s.name: (s.first_frame, s.last_frame) for s in seqs})
-    outputs = sinks.write_all([sinks.MotFiles(), *(sinks.FORMATS[name]() for name in spec.exports)], run)
-    write_s = time.perf_counter() - start
     record = {"spec": spec.to_record(),
               "sequences": {s.name: {"dir": str(Path(d).resolve()), "frames": [s.first_frame, s.last_frame],
                                      "video": str(Path(spec.video).resolve()) if spec.video else None}
                             for s, d in zip(seqs, spec.sources)},
-              "output_boxes": cfg.tracker.output_boxes, "outputs": outputs,
-              "timing": {**_timing_record(timing, wall, seqs, detection_timing), "write_s": write_s}}
+              "output_boxes": cfg.tracker.output_boxes}
+    stopped_detecting = [n for n, t in (detection_timing or {}).items() if t.interrupted]
+    # The folder is marked as this run's before its first result is written, and the mark says
+    # "incomplete" until the record below replaces it: a run stopped while writing or scoring
+    # (Ctrl-C there is not deferred) is never taken for a complete one, nor written over unasked.
+    write_run_record(out_dir, cfg, command or sys.argv, **record, interrupted={
+        "after_steps": timing.steps, "detection_stopped": stopped_detecting, "while": "writing or scoring"})
+    start = time.perf_counter()
+    run = sinks.RunResults(out_dir, {s.name: results[s.name] for s in seqs},
+                           {s.name: (s.first_frame, s.last_frame) for s in seqs})
+    record["outputs"] = sinks.write_all([sinks.MotFiles(), *(sinks.FORMATS[name]() for name in spec.exports)], run)
+    record["timing"] = {**_timing_record(timing, wall, seqs, detection_timing),
+                        "write_s": time.perf_counter() - start}
     if tracked is not None:
         record["timing"]["batch_streams"] = tracked.batch_streams
     record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
     write_json(out_dir / "summary.json", run_summary(record))
     if face_record is not None:
         record["faces"] = face_record
-    stopped_detecting = [n for n, t in (detection_timing or {}).items() if t.interrupted]
     if timing.interrupted or stopped_detecting:
         # Partial results: valid files up to the last full step, never scored as complete.
         record["interrupted"] = {"after_steps": timing.steps, "detection_stopped": stopped_detecting}
@@ -269,6 +274,11 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     if old.get("spec", {}).get("live"):
         raise SequenceError(f"{run_dir}: a live run ({old['spec']['sources'][0]}) cannot be rerun: its frames "
                             "were not kept (record the stream to a file and track that)")
+    if "interrupted" in old:      # its partial results are no run's whole result: nothing to reproduce
+        stopped = old["interrupted"]
+        when = f"while {stopped['while']}" if "while" in stopped else f"after {stopped['after_steps']} frames"
+        raise SequenceError(f"{run_dir}: this run was interrupted ({when}); its results are partial, so a rerun "
+                            "cannot reproduce them: track its sources again with mptjax track")
     cfg = config.load(Path(run_dir) / "config.yaml")
     spec = RunSpec.from_record(old)
     old_metrics = read_metrics(run_dir, old)

@@ -538,3 +538,28 @@ def test_a_clip_shorter_than_the_confirmation_says_every_frame_in_english(tmp_pa
     assert [every_nth(n) for n in (2, 3, 4, 11, 12, 21, 22, 23, 101)] == [
         "every 2nd frame", "every 3rd frame", "every 4th frame", "every 11th frame", "every 12th frame",
         "every 21st frame", "every 22nd frame", "every 23rd frame", "every 101st frame"]
+
+
+def test_a_run_stopped_while_scoring_is_marked_and_never_taken_over(tmp_path, seq, monkeypatch, capsys):
+    """Ctrl-C while --eval scores (after the results are written): run.json says the run is
+    incomplete, unscored, and the next run into the folder needs --overwrite."""
+    import mptjax.runs
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        m.setattr(mptjax.runs, "score_tables", interrupted)
+        assert main(["track", str(seq), "--out", str(out), "--quiet", "--eval"]) == 130
+    record = json.loads((out / "run.json").read_text())
+    assert record["interrupted"]["while"] == "writing or scoring" and "metrics" not in record
+    assert (out / "SEQ.txt").is_file() and not (out / "metrics.json").exists()
+    capsys.readouterr()
+    assert main(["track", str(seq), "--out", str(out), "--quiet"]) == 2
+    assert "holds the results of another run" in _error(capsys)
+    assert main(["rerun", str(out), "--out", str(tmp_path / "again")]) == 2
+    assert "was interrupted (while writing or scoring); its results are partial" in _error(capsys)
+    assert main(["track", str(seq), "--out", str(out), "--quiet", "--overwrite", "--eval"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert "interrupted" not in record and "metrics" in record

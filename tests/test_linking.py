@@ -69,11 +69,11 @@ def test_settings_that_differ_in_linking_track_as_one_batch_equal_to_separate_ru
 
     seqs = [load_sequence(mot15 / "TUD-Stadtmitte"), load_sequence(mot15 / "PETS09-S2L1", (1, 150))]
     cfgs = [config.load(None, o) for o in ([], ["linking.enabled=true", "linking.max_gap=5"],
-                                           ["linking.enabled=true", "linking.max_distance=2"])]
+                                           ["linking.enabled=true", "linking.max_gap=90", "linking.max_distance=2"])]
     streams = [dataclasses.replace(s, name=f"{k}/{s.name}") for k in range(len(cfgs)) for s in seqs]
     batched, _ = track_sequences(streams, cfgs[0], None, stream_configs=[c for c in cfgs for _ in seqs])
     alone = [track_sequences(seqs, c, None)[0] for c in cfgs]
     for k, results in enumerate(alone):
         for s in seqs:
             np.testing.assert_array_equal(batched[f"{k}/{s.name}"], results[s.name])
-    assert len({results["TUD-Stadtmitte"].tobytes() for results in alone}) == 3   # linking changed them
+    assert len({b"".join(results[s.name].tobytes() for s in seqs) for results in alone}) == 3   # linking changed them

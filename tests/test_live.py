@@ -174,3 +174,4 @@ def test_the_mjpeg_servers_help_is_whole():
     out = subprocess.run([sys.executable, "-m", "mptjax.io.mjpeg_server", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert "at a fixed frame rate" in out and "frames a second (default 10)" in out
+

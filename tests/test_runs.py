@@ -12,6 +12,7 @@ import pytest
 from mptjax import config, runs, sweep
 from mptjax.cli import main
 from mptjax.config import ConfigError
+from mptjax.io.sequence import SequenceError
 
 
 def test_rerun_reproduces_metrics_and_files_bit_for_bit(tmp_path, mot15, capsys):
@@ -116,7 +117,8 @@ def test_killed_run_leaves_no_half_written_files(tmp_path, mot15):
     for k, (moment, happened) in enumerate(moments):
         out = tmp_path / f"killed{k}"
         assert _killed_when(command + ["--out", str(out)], out, happened), f"{moment}: the run had ended"
-        unfinished[moment] += not (out / "run.json").exists()
+        record = out / "run.json"     # none yet, or the mark a run leaves until it completes
+        unfinished[moment] += not record.exists() or "interrupted" in json.loads(record.read_text())
         if moment == "writing":
             assert _results(out)
         for path in (out.iterdir() if out.exists() else []):
@@ -153,6 +155,8 @@ def test_ctrl_c_writes_valid_partial_results(tmp_path, mot15):
 
     rows = mot.read_results(out / "PETS09-S2L1.txt")
     assert len(rows) > 0 and rows[:, 0].max() <= steps
+    with pytest.raises(SequenceError, match=f"interrupted \\(after {steps} frames\\); its results are partial"):
+        runs.rerun(out, tmp_path / "again")        # partial results: nothing a rerun could reproduce
 
 
 def test_one_core_runs_pinned_and_tracks_the_same(tmp_path, mot15):

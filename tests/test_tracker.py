@@ -355,7 +355,7 @@ def test_streams_with_their_own_life_cycle_limits_equal_separate_runs():
         np.testing.assert_array_equal(a, b)
     assert len({len(a) for a in alone}) == 4         # the settings do change the results
     with pytest.raises(ValueError, match="output_boxes"):
-        Tracker([TrackerParams(), TrackerParams(output_boxes="filtered")], num_streams=2)
+        Tracker([TrackerParams(), TrackerParams(output_boxes="detection")], num_streams=2)
     with pytest.raises(ValueError, match="params for 1 streams"):
         Tracker([TrackerParams()], num_streams=2)
     with pytest.raises(ValueError, match="high_confidence: one value or 2"):

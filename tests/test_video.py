@@ -71,6 +71,9 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     summary = json.loads((out / "summary.json").read_text())
     assert summary["tracks"] == record["tracks"]
     assert all(summary["frames_per_s"][k] > 0 for k in ("decode", "detect", "associate", "pipeline"))
+    # decoding's rate is of the read-ahead thread's own time, not of the detector's wait for it
+    detection = record["timing"]["detection"]["PETS09-S2L1"]
+    assert detection["decoding"] > 0 and summary["frames_per_s"]["decode"] == pytest.approx(12 / detection["decoding"])
     assert (summary["frames"], summary["frames_detected"]) == (12, 4)          # written, detected
     seconds = summary["seconds"]
     assert list(seconds) == ["decode", "detect", "camera_motion", "appearance", "track", "link", "write", "video"]

@@ -56,7 +56,8 @@ class DetectionFailed(SequenceError):
 class DetectionTiming:
     """Where a detection pass's time went, and how far it got."""
 
-    decode: float = 0.0              # seconds waiting for decoded frames
+    decode: float = 0.0              # seconds waiting for decoded frames (the pipeline's loss)
+    decoding: float = 0.0            # seconds the read-ahead thread spent decoding them
     detect: float = 0.0              # seconds in the detector
     frames: int = 0                  # frames detected
     last_frame: int | None = None    # the last frame decoded (passed over ones included)
@@ -64,7 +65,7 @@ class DetectionTiming:
 
     def record(self) -> dict:
         """The run record's form: seconds and frames, and where an interrupted pass stopped."""
-        out = {"decode": self.decode, "detect": self.detect, "frames": self.frames}
+        out = {"decode": self.decode, "decoding": self.decoding, "detect": self.detect, "frames": self.frames}
         if self.interrupted:
             out["interrupted_at_frame"] = self.last_frame
         return out
@@ -86,9 +87,17 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
     timing = DetectionTiming() if timing is None else timing
     previous = [first - every]                  # the last frame given to ``motion``
 
-    def decoded():          # on the thread
-        for number, image in source.frames(first, last, every):
-            yield number, image, motion.shrink(image) if motion is not None and image is not None else None
+    def decoded():          # on the thread, timed there (the detector waits only for what it lags)
+        frames = iter(source.frames(first, last, every))
+        while True:
+            start = time.perf_counter()
+            item = next(frames, None)
+            if item is None:
+                return
+            number, image = item
+            small = motion.shrink(image) if motion is not None and image is not None else None
+            timing.decoding += time.perf_counter() - start
+            yield number, image, small
 
     def to_detect(items):   # here: the frames to detect, counting those passed over
         for number, image, small in items:
