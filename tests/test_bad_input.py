@@ -81,7 +81,8 @@ def test_an_os_error_on_a_user_path_is_one_line(tmp_path, seq, capsys, monkeypat
     monkeypatch.setattr(atomic, "temporary", refuse)
     assert main(["track", str(seq), "--out", str(tmp_path / "run"), "--quiet"]) == 2
     last = _error(capsys).splitlines()[-1]
-    assert last.startswith("mptjax track: error: ") and last.endswith("SEQ.txt: Permission denied")
+    # config.yaml: a run's first file (with run.json, marking the folder as the run's)
+    assert last.startswith("mptjax track: error: ") and last.endswith("config.yaml: Permission denied")
 
 
 def test_binary_config_and_bad_targets_fail_before_any_work(tmp_path, seq, capsys):
@@ -408,10 +409,11 @@ def _file_size_limit(limit):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("limit, broken", [(1500, "SEQ.txt"), (3000, "run.json")])   # SEQ.txt: 2.5 kB
+@pytest.mark.parametrize("limit, broken", [(1000, "config.yaml"), (2000, "run.json")])   # 1.4 and 3.2 kB
 def test_running_out_of_room_is_one_line_exit_1_and_leaves_no_run_that_looks_complete(tmp_path, seq, limit, broken):
-    """A file size limit (as a full disk) while writing a result file, or the run record after
-    it: one line naming the file, exit 1, no result file left without its run.json."""
+    """A file size limit (as a full disk) while writing the run's first files (its config and
+    the record that marks the folder as the run's, before any result): one line naming the
+    file, exit 1, nothing left that looks like a run."""
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "mptjax.cli", "track", str(seq), "--out", str(out), "--quiet"],
                           capture_output=True, text=True, timeout=120, preexec_fn=_file_size_limit(limit),
@@ -563,3 +565,24 @@ def test_a_run_stopped_while_scoring_is_marked_and_never_taken_over(tmp_path, se
     assert main(["track", str(seq), "--out", str(out), "--quiet", "--overwrite", "--eval"]) == 0
     record = json.loads((out / "run.json").read_text())
     assert "interrupted" not in record and "metrics" in record
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stop_signal_while_the_command_line_starts_is_one_line(signum, status):
+    """Ctrl-C (or SIGTERM) in the first second, while the command line imports JAX and the
+    rest (seconds): one line and 128 + the signal."""
+    proc = subprocess.Popen([sys.executable, "-m", "mptjax.cli", "demo"], stderr=subprocess.PIPE, text=True,
+                            stdout=subprocess.DEVNULL)
+    # Sent as soon as the process catches SIGTERM (Python alone does not): the entry holds stop
+    # signals then, before the heavy imports begin, whatever the machine's speed.
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        caught = int(next(line for line in open(f"/proc/{proc.pid}/status") if line.startswith("SigCgt:"))
+                     .split()[1], 16)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == status, err
+    assert err.strip().splitlines()[-1] == "mptjax: interrupted while starting" and "Traceback" not in err

@@ -4,6 +4,7 @@
 import os
 import signal
 import sys
+from contextlib import contextmanager
 
 # The signals that ask a run to stop: Ctrl-C, `kill` / a service manager, a closed terminal.
 STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -44,6 +45,32 @@ def _raise(signum, frame):
     global _first
     _first = signum
     raise KeyboardInterrupt(_name(signum))
+
+
+@contextmanager
+def held_while_starting():
+    """Stop signals while a program starts (its imports): remembered, not raised, since a
+    KeyboardInterrupt inside an import leaves modules half made (a C extension's, at worst a
+    crash). Yields the list of those received; the previous handlers are back afterwards."""
+    received = []
+
+    def remember(signum, frame):
+        global _first
+        if not received:
+            _first = signum
+        received.append(signum)
+
+    previous = {}
+    for signum in STOP_SIGNALS:
+        try:
+            previous[signum] = signal.signal(signum, remember)
+        except ValueError:      # not the main thread: nothing to hold
+            break
+    try:
+        yield received
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def stop_signals_interrupt() -> None:
