@@ -14,6 +14,7 @@ import itertools
 import json
 import warnings
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ import numpy as np
 from mptjax import records
 from mptjax.eval.evaluate import cell
 from mptjax.eval.hota import ALPHAS, CURVES
+from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.sequence import SequenceError
 from mptjax.sweep import sweep_run_name
@@ -60,11 +62,31 @@ def read_runs(run_dirs: list) -> list[ReportRun]:
             warnings.warn(f"{run_dir}: no metrics, left out (track with --eval, or `mptjax eval {run_dir} "
                           f"--gt ROOT --json {run_dir}/metrics.json`)", stacklevel=2)
             continue
-        found.append(ReportRun(run_dir, metrics, {n: tuple(s["frames"]) for n, s in record["sequences"].items()},
+        found.append(ReportRun(run_dir, metrics, {n: _scored_frames(s) for n, s in record["sequences"].items()},
                                record["timing"]["tracker_fps"], _sweep_setting(run_dir)))
     if not found:
         raise SequenceError("no run has metrics to report (track with --eval)")
+    if unlike_runs(found):
+        warnings.warn("the runs were scored on different sequences or frames: ranking them compares unlike "
+                      "things", stacklevel=2)
     return found
+
+
+def _scored_frames(sequence: dict) -> tuple[int, int]:
+    """The frames a run's sequence (its run.json entry) was scored on: those it tracked, up to
+    its ground truth's last frame, as scoring stops there (MOT17's first halves: 1-301 of 600)."""
+    first, last = sequence["frames"]
+    gt_last = _gt_last_frame(str(Path(sequence["dir"]) / "gt" / "gt.txt"))
+    return first, last if gt_last is None or gt_last < first else min(last, gt_last)
+
+
+@cache
+def _gt_last_frame(path: str) -> int | None:
+    """The last frame of a gt.txt (read once for all the runs of a sweep); None without one."""
+    if not Path(path).is_file():
+        return None
+    gt = mot.read_ground_truth(path)
+    return int(gt[:, 0].max()) if len(gt) else None
 
 
 def _sweep_setting(run_dir: Path) -> tuple:
@@ -109,10 +131,21 @@ svg text {{ font: 11px system-ui, sans-serif; }}
 </style></head><body>
 <h1>mptjax report</h1>
 <p>{len(runs)} runs; best by combined HOTA: <b>{html.escape(top.label)}</b>
-({100 * top.metrics["COMBINED"]["HOTA"]:.2f}).</p>
+({100 * top.metrics["COMBINED"]["HOTA"]:.2f}).{_unlike(runs)}</p>
 {body}
 </body></html>
 """
+
+
+def unlike_runs(runs: list[ReportRun]) -> bool:
+    """Whether the runs were scored on different sequences or frames (a ranking of them then
+    compares unlike things)."""
+    return len({tuple(sorted(r.frames.items())) for r in runs}) > 1
+
+
+def _unlike(runs) -> str:
+    return (" <b>The runs were scored on different sequences or frames</b> (the captions list them): "
+            "their order compares unlike things." if unlike_runs(runs) else "")
 
 
 def _scored(runs, of: int | None = None) -> str:

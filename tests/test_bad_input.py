@@ -586,3 +586,28 @@ def test_a_stop_signal_while_the_command_line_starts_is_one_line(signum, status)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == status, err
     assert err.strip().splitlines()[-1] == "mptjax: interrupted while starting" and "Traceback" not in err
+
+
+def test_a_video_for_a_sequence_must_be_its_frames(tmp_path, mot15, capsys):
+    """--video of another size than seqinfo.ini's is one line (boxes would crop other pixels);
+    a shorter one is said."""
+    import cv2
+
+    seq = shutil.copytree(mot15 / "PETS09-S2L1", tmp_path / "PETS09-S2L1")
+
+    def clip(name, size, frames):
+        path = tmp_path / name
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 7, size)
+        for _ in range(frames):
+            writer.write(np.full((size[1], size[0], 3), 100, np.uint8))
+        writer.release()
+        return path
+
+    small = clip("small.avi", (384, 288), 5)
+    assert main(["track", str(seq), "--video", str(small), "--out", str(tmp_path / "a"), "--quiet"]) == 2
+    err = _error(capsys)
+    assert "small.avi: its frames are 384x288, but" in err and "says 768x576: the detections' boxes" in err
+    short = clip("short.avi", (768, 576), 5)
+    with pytest.warns(UserWarning, match=r"short.avi: 5 frames, but .*seqLength=795: frames after 5 have no pixels"):
+        assert main(["track", str(seq), "--video", str(short), "--frames", "1-5", "--out", str(tmp_path / "b"),
+                     "--quiet"]) == 0

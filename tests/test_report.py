@@ -90,3 +90,20 @@ def test_a_large_sweep_shows_every_setting_in_the_table_and_grid_and_the_best_te
     text = page(runs)
     assert text.count("<tr") == 65 and len(re.findall(r'<rect class="(?:cell|best)"', text)) == 64
     assert text.count('class="curve"') == 10 * 3 and "the 10 best of 64 runs by HOTA" in text
+
+
+def test_captions_give_the_frames_scored_not_those_tracked(tmp_path, mot15):
+    """PETS09-S2L1 tracked whole (795 frames) is scored on its ground truth's 1-397: so says the page."""
+    from mptjax.report import read_runs
+
+    out = tmp_path / "run"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--out", str(out), "--quiet", "--eval"]) == 0
+    (run,) = read_runs([out])
+    assert run.frames == {"PETS09-S2L1": (1, 397)}
+    assert "frames scored: PETS09-S2L1 1-397." in page([run]) and "unlike things" not in page([run])
+    other = tmp_path / "other"
+    assert main(["track", str(mot15 / "PETS09-S2L1"), "--frames", "1-200", "--out", str(other), "--quiet",
+                 "--eval"]) == 0
+    with pytest.warns(UserWarning, match="scored on different sequences or frames: ranking them compares"):
+        runs = read_runs([out, other])
+    assert "The runs were scored on different sequences or frames" in page(runs)

@@ -80,6 +80,17 @@ class FrameSource:
         capture.release()
         return count or None
 
+    def frame_size(self) -> tuple[int, int] | None:
+        """(width, height) of the frames, as the video's container or the first image says;
+        None where that cannot be told."""
+        if self.video is None:
+            image = cv2.imread(str(self.images[0]), cv2.IMREAD_UNCHANGED) if self.images else None
+            return None if image is None else (image.shape[1], image.shape[0])
+        capture = cv2.VideoCapture(str(self.video))
+        size = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH) or 0), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
+        capture.release()
+        return size if all(size) else None
+
     def frame_rate(self, default: float = 25.0) -> float:
         """Frames per second of a video (as its container says), else `default`."""
         if self.video is None:

@@ -74,6 +74,19 @@ def frame_count(source, frames: tuple[int, int | None] | None = None, video=None
     return max(0, last - first + 1)
 
 
+def _check_video(video, images: FrameSource, info: mot.SeqInfo, ini: Path) -> None:
+    """A --video for a sequence folder must be its frames: of seqinfo.ini's size (else the
+    detections' boxes would crop other pixels: an error) and, said in one line, not shorter."""
+    size = images.frame_size()
+    if size and info.width and info.height and size != (info.width, info.height):
+        raise SequenceError(f"--video {video}: its frames are {size[0]}x{size[1]}, but {ini} says "
+                            f"{info.width}x{info.height}: the detections' boxes would not match its pixels")
+    length = images.length()
+    if length is not None and length < info.length:
+        warnings.warn(f"--video {video}: {length} frames, but {ini} says seqLength={info.length}: frames after "
+                      f"{length} have no pixels (appearance, drawing)", stacklevel=3)
+
+
 def _warn_if_larger_than_the_frame(path, dets: mot.Detections, info: mot.SeqInfo) -> None:
     """One line for detections more than twice the frame's width or height (seqinfo.ini's
     imWidth / imHeight): valid input, but probably not what was meant; they are kept."""
@@ -128,6 +141,8 @@ def load_sequence(seq_dir, frames=None, detections=None, video=None) -> MotSeque
         if video is not None:
             raise
         images = None   # motion-only tracking needs no frames
+    if video is not None:
+        _check_video(video, images, info, ini)
     gmc = seq_dir / "gmc.txt"
     motion = CameraMotion(mot.read_camera_motion(gmc, info.length), "file") if gmc.is_file() else None
     return MotSequence(info.name or seq_dir.name, info, dets, gt if gt.is_file() else None,
