@@ -110,8 +110,9 @@ def warn_if_nothing_to_track(seqs, cfg: Config) -> None:
         in_range = (d.frames >= s.first_frame) & (d.frames <= s.last_frame)
         scores = d.scores[in_range]
         # BYTE's low-score ones and those below the birth threshold never start a track
-        starts, key = max((cfg.detections.min_confidence, "min_confidence"),
-                          (cfg.detections.birth_confidence, "birth_confidence"))
+        births_from = cfg.detections.births_from
+        starts, key = ((cfg.detections.min_confidence, "min_confidence") if births_from is None else
+                       (births_from, "birth_confidence"))
         if not len(scores):
             warnings.warn(f"{s.name}: no detections in frames {s.first_frame}-{s.last_frame}: "
                           "nothing to track", stacklevel=2)

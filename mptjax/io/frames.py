@@ -75,10 +75,7 @@ class FrameSource:
         does not say)."""
         if self.video is None:
             return len(self.images)
-        capture = cv2.VideoCapture(str(self.video))
-        count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-        capture.release()
-        return count or None
+        return int(_container(self.video, cv2.CAP_PROP_FRAME_COUNT)[0]) or None
 
     def frame_size(self) -> tuple[int, int] | None:
         """(width, height) of the frames, as the video's container or the first image says;
@@ -86,19 +83,24 @@ class FrameSource:
         if self.video is None:
             image = cv2.imread(str(self.images[0]), cv2.IMREAD_UNCHANGED) if self.images else None
             return None if image is None else (image.shape[1], image.shape[0])
-        capture = cv2.VideoCapture(str(self.video))
-        size = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH) or 0), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
-        capture.release()
+        size = tuple(int(v) for v in _container(self.video, cv2.CAP_PROP_FRAME_WIDTH, cv2.CAP_PROP_FRAME_HEIGHT))
         return size if all(size) else None
 
     def frame_rate(self, default: float = 25.0) -> float:
         """Frames per second of a video (as its container says), else `default`."""
         if self.video is None:
             return default
-        capture = cv2.VideoCapture(str(self.video))
-        fps = capture.get(cv2.CAP_PROP_FPS)
-        capture.release()
-        return float(fps) if fps and fps > 0 else default
+        fps = _container(self.video, cv2.CAP_PROP_FPS)[0]
+        return float(fps) if fps > 0 else default
+
+
+def _container(video: Path, *properties: int) -> tuple[float, ...]:
+    """What a video's container says of ``properties`` (OpenCV's CAP_PROP_*), 0 where it says
+    nothing (NaN included)."""
+    capture = cv2.VideoCapture(str(video))
+    values = tuple(capture.get(p) for p in properties)
+    capture.release()
+    return tuple(v if v and v == v else 0.0 for v in values)
 
 
 def _video_frames(path: Path, first: int, last: int | None, every: int = 1):
