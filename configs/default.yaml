@@ -40,6 +40,7 @@ association:
   weight_motion: 1.0         # cascade cost = motion * d^2/gate + iou * (1 - IoU)
   weight_iou: 1.0
   weight_appearance: 0.0
+  weight_direction: 0.0      # OC-SORT's direction consistency: + weight * angle / pi (core/direction.py)
   min_iou: 0.05              # cascade gate: IoU with the predicted box > 0.05 (0: no gate)
   max_appearance_distance: 0.2
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)

@@ -52,7 +52,7 @@ def _validate(cfg):
         (a.motion in MODELS, f"association.motion: {a.motion!r} is not one of {', '.join(MODELS)}"),
         (0.0 <= a.max_iou_distance <= 1.0, "association.max_iou_distance must be in [0, 1]"),
         (0.0 <= a.min_iou < 1.0, "association.min_iou must be in [0, 1)"),
-        (min(a.weight_motion, a.weight_iou, a.weight_appearance) >= 0,
+        (min(a.weight_motion, a.weight_iou, a.weight_appearance, a.weight_direction) >= 0,
          "association.weight_* must be >= 0"),
         (a.kalman.min_height > 0, "association.kalman.min_height must be > 0"),
         (min(a.kalman.std_weight_position, a.kalman.std_weight_velocity, a.kalman.std_aspect,

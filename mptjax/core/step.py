@@ -67,6 +67,7 @@ class AssociationParams:
     weight_motion: float = 1.0                      # fused cascade cost = sum of weight * term
     weight_iou: float = 1.0
     weight_appearance: float = 0.0
+    weight_direction: float = 0.0                   # OC-SORT's direction consistency (0: off)
     min_iou: float = 0.05                           # cascade gate: IoU > this (0: no gate)
     max_appearance_distance: float = 0.2            # cascade gate when features are given
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
@@ -109,6 +110,11 @@ class Switches:
     def cues(self) -> tuple[str, ...]:
         """The hand-made cues computed (``core.cues``): the tracker is fed them."""
         return tuple(name for name in self.terms if terms.BY_NAME[name].needs == "cues")
+
+    @property
+    def stateful(self) -> tuple[str, ...]:
+        """The terms computed that keep per-track state (``core.terms.TermState``)."""
+        return tuple(name for name in self.terms if terms.BY_NAME[name].state is not None)
 
     @property
     def reid(self) -> bool:
@@ -178,6 +184,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     mean, cov, motion = state.mean, state.cov, MODELS[switches.motion]
     if warps is not None:
         mean, cov = motion.warp(mean, cov, warps, valid)
+        state = state.replace(terms={name: terms.BY_NAME[name].state.warp(kept, warps)
+                                     for name, kept in state.terms.items()})
     mean, cov = motion.predict(mean, cov, valid, frames, noise)
     state = state.replace(mean=mean, cov=cov)
     d2 = motion.gating_distance(mean, cov, motion.measure(det_tlwh), noise, switches.only_position)
@@ -224,7 +232,10 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(jnp.expand_dims(started, tuple(range(2, cov.ndim))), init_cov, cov)   # the model's shape
-    state = state.replace(mean=mean, cov=cov)
+    source = jnp.where(started, new_det, matched_det)                       # [S, T]: what each slot saw
+    seen = terms.Seen(gather(det_tlwh, source), matched, started)
+    state = state.replace(mean=mean, cov=cov, terms={name: terms.BY_NAME[name].state.update(kept, seen, values)
+                                                     for name, kept in state.terms.items()})
     embedding, det_cues = split_features(state, features, det_tlwh)
     if state.has_cues:
         m = _lifted(values.cues.momentum, 3)
@@ -235,7 +246,6 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
         return state
 
     # Galleries are ring buffers of the last B features; a new track starts an empty one.
-    source = jnp.where(started, new_det, matched_det)
     writes = source >= 0
     length = jnp.where(started, 0, state.gallery_len)
     pos = jnp.where(started, 0, state.gallery_pos)

@@ -5,6 +5,12 @@ order: cost = sum of weight * term) and gates by those whose gate applies. A new
 function ``(pairs, params) -> [S, T, D]`` and one ``Term`` in ``TERMS``; its numbers go in
 ``core.step.AssociationParams``. Which terms are computed is static (``core.step.Switches``),
 decided by ``on``: a number of 0 switches its computation off.
+
+A term may keep per-track state of its own (optax's protocol: it owns its state, the step only
+carries it): a ``TermState``'s ``init`` makes the free slots' state, ``update`` folds in what
+each slot was matched to or started from (``Seen``), ``warp`` moves it with the camera. The
+track state carries it under the term's name (``TrackState.terms``), only while the term is
+computed, and its cost reads it there (``Pairs.state.terms[name]``).
 """
 
 from collections.abc import Callable
@@ -13,8 +19,7 @@ from typing import Any, NamedTuple
 
 from jax import Array
 
-from mptjax.core import costs, cues
-from mptjax.core.state import TrackState
+from mptjax.core import costs, cues, direction
 
 
 def on(number: float) -> bool:
@@ -25,7 +30,7 @@ def on(number: float) -> bool:
 class Pairs(NamedTuple):
     """What a term may look at: the predicted tracks [S, T] against the detections [S, D]."""
 
-    state: TrackState          # predicted (galleries, running cues)
+    state: Any                 # ``core.state.TrackState``, predicted (galleries, cues, terms' state)
     det_tlwh: Array            # [S, D, 4] px
     d2: Array                  # [S, T, D] squared Mahalanobis distance (the motion model's)
     iou_cost: Array            # [S, T, D] 1 - IoU with the predicted box
@@ -34,12 +39,29 @@ class Pairs(NamedTuple):
     iou_gated: Array | None    # [S, T] bool: the tracks the IoU gate applies to (None: all)
 
 
+class Seen(NamedTuple):
+    """What the tracks [S, T] were corrected with, for the terms' ``update``."""
+
+    tlwh: Array             # [S, T, 4] px: the box each slot was matched to or started from
+    matched: Array          # [S, T] bool: slots matched (updated)
+    started: Array          # [S, T] bool: slots a new track started in (their state begins afresh)
+
+
+class TermState(NamedTuple):
+    """A term's per-track state: each function pure and jittable, the state a pytree of
+    [S, T, ...] arrays."""
+
+    init: Callable                                       # (S, T) -> state of T free slots
+    update: Callable                                     # (state, Seen, params) -> state
+    warp: Callable = lambda state, transform: state      # (state, camera motion [S, 2, 3]) -> state
+
+
 @dataclass(frozen=True)
 class Term:
     """One cost term: ``cost`` [S, T, D], its ``weight`` in the fused cost, the pairs its gate
     ``allows`` (given the term), and, from the association's numbers, whether it is computed
     and whether its gate applies (static). ``needs``: the state's part it reads ("gallery",
-    "cues"), without which it is skipped."""
+    "cues"), without which it is skipped; ``state``: its own per-track state, if any."""
 
     name: str
     cost: Callable[[Pairs, Any], Array]
@@ -48,6 +70,7 @@ class Term:
     computed: Callable[[Any], bool] = lambda p: True
     gated: Callable[[Any], bool] = lambda p: True
     needs: str | None = None
+    state: TermState | None = None
 
     def available(self, pairs: Pairs) -> bool:
         if self.needs == "gallery":
@@ -82,6 +105,10 @@ TERMS: tuple[Term, ...] = (
          lambda p: p.weight_appearance, lambda term, pairs, p: term <= p.max_appearance_distance,
          computed=lambda p: on(p.weight_appearance), needs="gallery"),
     *(_cue(name) for name in cues.COST_NAMES),
+    # OC-SORT's direction consistency: the angle to the track's own direction of motion, over pi
+    Term("direction", lambda pairs, p: direction.cost(pairs.state.terms["direction"], pairs.det_tlwh),
+         lambda p: p.weight_direction, lambda term, pairs, p: term <= 1.0, computed=lambda p: on(p.weight_direction),
+         gated=lambda p: False, state=TermState(direction.init, direction.update, direction.warp)),
 )
 BY_NAME = {term.name: term for term in TERMS}
 

@@ -99,7 +99,7 @@ class Tracker:
         # deferred: the last frame's correction, fused into the next frame's device call (None:
         # nothing to correct); the writer holds the rows that wait for it (filtered boxes).
         self.carry = Carry(self._place(track_state.empty_state(num_streams, capacity, budget, feature_dim, cue_dim,
-                                                               self.switches.motion)),
+                                                               self.switches.motion, self.switches.stateful)),
                            lifecycle.empty(num_streams, capacity), None)
         self.writer = RowWriter(self.params, per_stream, capacity)
 
