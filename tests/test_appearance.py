@@ -23,6 +23,7 @@ from mptjax.core import cues, step
 from mptjax.core import state as track_state
 from mptjax.core.costs import INFEASIBLE
 from mptjax.core.step import AssociationParams, CueParams, CueTerm, Switches
+from mptjax.core.terms import StateSizes
 
 
 @pytest.mark.slow
@@ -122,11 +123,11 @@ def test_area_and_neighbour_cues():
 def test_fused_cost_is_the_weighted_sum_of_its_terms():
     rng = np.random.default_rng(3)
     s, t, d = 1, 3, 2
-    state = track_state.empty_state(s, t, 0, 0, cues.CUE_DIM)
+    state = track_state.empty_state(s, t, StateSizes(cue_dim=cues.CUE_DIM), terms=("rgb",))
     boxes = np.array([[[100, 100, 30, 60], [108, 102, 30, 60]]], np.float32)
     track_cues = rng.uniform(0.01, 1, (s, t, cues.CUE_DIM)).astype(np.float32)
     det_cues = rng.uniform(0.01, 1, (s, d, cues.CUE_DIM)).astype(np.float32)
-    state = state.replace(cues=jnp.asarray(track_cues))
+    state = state.replace(terms={"cues": jnp.asarray(track_cues)})
     from mptjax.core.boxes import tlwh_to_xyah
 
     mean = np.zeros((s, t, 8), np.float32)
@@ -138,7 +139,7 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     with_cues = AssociationParams(min_iou=0.0, cues=CueParams(**{k: CueTerm(weight=w) for k, w in weights.items()}))
     _, plain, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, base, Switches.of(base))
     _, fused, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, with_cues, Switches.of(with_cues))
-    terms = cues.cue_costs(state.cues, jnp.asarray(det_cues))
+    terms = cues.cue_costs(state.terms["cues"], jnp.asarray(det_cues))
     expected = np.asarray(plain) + sum(w * np.asarray(terms[k]) for k, w in weights.items())
     feasible = np.asarray(plain) < INFEASIBLE
     assert feasible.any()

@@ -14,13 +14,14 @@ from mptjax.tracker import Tracker
 
 
 def _seen(tlwh, matched=True, started=False):
-    t = len(tlwh)
-    return terms.Seen(jnp.asarray([tlwh], jnp.float32), jnp.full((1, t), matched), jnp.full((1, t), started))
+    t, nothing = len(tlwh), jnp.zeros((1, len(tlwh), 0), jnp.float32)
+    return terms.Seen(jnp.asarray([tlwh], jnp.float32), nothing, nothing, jnp.full((1, t), matched),
+                      jnp.full((1, t), started))
 
 
 def _walked(xs):
     """One slot started at x = xs[0] (a 20x40 box at y 0) and matched at the others."""
-    state = direction.update(direction.init(1, 1), _seen([[xs[0], 0.0, 20.0, 40.0]], False, True))
+    state = direction.update(direction.init(1, 1, terms.StateSizes()), _seen([[xs[0], 0.0, 20.0, 40.0]], False, True))
     for x in xs[1:]:
         state = direction.update(state, _seen([[x, 0.0, 20.0, 40.0]]))
     return state
@@ -98,7 +99,7 @@ def test_a_stateful_term_from_outside_counts_its_tracks_matches(monkeypatch):
     """The seam: one ``Term`` with a ``TermState``, registered; no other file changes."""
     hits = terms.Term("hits", lambda pairs, p: jnp.zeros(pairs.iou_cost.shape), lambda p: 0.0,
                       lambda term, pairs, p: term <= 0.0,
-                      state=terms.TermState(lambda s, t: jnp.zeros((s, t), jnp.int32),
+                      state=terms.TermState(lambda s, t, sizes: jnp.zeros((s, t), jnp.int32),
                                             lambda kept, seen, p: jnp.where(seen.started, 1, kept + seen.matched)))
     monkeypatch.setattr(terms, "TERMS", terms.TERMS + (hits,))
     monkeypatch.setitem(terms.BY_NAME, "hits", hits)

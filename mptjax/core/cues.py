@@ -207,3 +207,17 @@ COST_NAMES = tuple(COSTS)
 def cue_costs(track: ArrayLike, det: ArrayLike, names: tuple[str, ...] = COST_NAMES) -> dict:
     """The named cues' cost terms: {name: [..., T, D]}."""
     return {name: COSTS[name](track, det) for name in names}
+
+
+def init_running(num_streams: int, capacity: int, sizes) -> Array | None:
+    """The running cues [S, T, C] of free slots (``sizes.cue_dim``, ``terms.StateSizes``); None
+    for C = 0 (the cue terms are then skipped)."""
+    return jnp.zeros((num_streams, capacity, sizes.cue_dim), jnp.float32) if sizes.cue_dim else None
+
+
+def update_running(running: ArrayLike, seen, p) -> Array:
+    """Matched slots' running cues follow their detection's (``seen.cues``, ``core.terms.Seen``)
+    at 1 - ``p.cues.momentum``; a started slot takes its detection's."""
+    m = p.cues.momentum
+    followed = jnp.where(seen.matched[..., None], m * running + (1 - m) * seen.cues, running)
+    return jnp.where(seen.started[..., None], seen.cues, followed)

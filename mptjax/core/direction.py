@@ -32,7 +32,7 @@ class Direction(NamedTuple):
     velocity: Array   # [S, T, 2] unit direction of motion (zero: none yet)
 
 
-def init(num_streams: int, capacity: int) -> Direction:
+def init(num_streams: int, capacity: int, sizes=None) -> Direction:
     """Free slots: nothing observed."""
     s, t = num_streams, capacity
     return Direction(jnp.zeros((s, t, DELTA, 2), jnp.float32), jnp.zeros((s, t), jnp.int32),

@@ -109,7 +109,7 @@ class Switches:
     @property
     def cues(self) -> tuple[str, ...]:
         """The hand-made cues computed (``core.cues``): the tracker is fed them."""
-        return tuple(name for name in self.terms if terms.BY_NAME[name].needs == "cues")
+        return tuple(name for name in self.terms if terms.BY_NAME[name].keeps == "cues")
 
     @property
     def stateful(self) -> tuple[str, ...]:
@@ -170,8 +170,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
-    features [S, D, F + C]: re-ID features (F = the gallery's, may be 0) then cues (C = the
-    state's cue size, may be 0), or None for neither; values: the association's numbers,
+    features [S, D, F + C]: re-ID features (F may be 0) then cues (C = ``state.sizes.cue_dim``,
+    may be 0), or None for neither; values: the association's numbers,
     each one value or [S] (``stream_values``); switches: what is computed
     (``Switches.of(params)``); frames [S]: frames since each stream's last step (None: 1);
     iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate applies to (None: all);
@@ -184,8 +184,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     mean, cov, motion = state.mean, state.cov, MODELS[switches.motion]
     if warps is not None:
         mean, cov = motion.warp(mean, cov, warps, valid)
-        state = state.replace(terms={name: terms.BY_NAME[name].state.warp(kept, warps)
-                                     for name, kept in state.terms.items()})
+        kept = terms.kept_states(state.stateful)
+        state = state.replace(terms={key: kept[key].warp(part, warps) for key, part in state.terms.items()})
     mean, cov = motion.predict(mean, cov, valid, frames, noise)
     state = state.replace(mean=mean, cov=cov)
     d2 = motion.gating_distance(mean, cov, motion.measure(det_tlwh), noise, switches.only_position)
@@ -207,7 +207,7 @@ def split_features(state: TrackState, features: ArrayLike | None, det_tlwh: Arra
     None (no features) counts as [..., D, 0]."""
     if features is None:
         features = jnp.zeros(det_tlwh.shape[:-1] + (0,), jnp.float32)
-    cue_dim = state.cues.shape[-1] if state.has_cues else 0
+    cue_dim = state.sizes.cue_dim
     split = features.shape[-1] - cue_dim
     return features[..., :split], features[..., split:]
 
@@ -232,32 +232,14 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(jnp.expand_dims(started, tuple(range(2, cov.ndim))), init_cov, cov)   # the model's shape
-    source = jnp.where(started, new_det, matched_det)                       # [S, T]: what each slot saw
-    seen = terms.Seen(gather(det_tlwh, source), matched, started)
-    state = state.replace(mean=mean, cov=cov, terms={name: terms.BY_NAME[name].state.update(kept, seen, values)
-                                                     for name, kept in state.terms.items()})
     embedding, det_cues = split_features(state, features, det_tlwh)
-    if state.has_cues:
-        m = _lifted(values.cues.momentum, 3)
-        seen = gather(det_cues, matched_det)
-        running = jnp.where(matched[..., None], m * state.cues + (1 - m) * seen, state.cues)
-        state = state.replace(cues=jnp.where(started[..., None], gather(det_cues, new_det), running))
-    if not state.has_gallery or embedding.shape[-1] == 0:
-        return state
-
-    # Galleries are ring buffers of the last B features; a new track starts an empty one.
-    writes = source >= 0
-    length = jnp.where(started, 0, state.gallery_len)
-    pos = jnp.where(started, 0, state.gallery_pos)
-    budget = state.gallery.shape[2]
-    row = gather(embedding, source)                                         # [S, T, F]
-    slot = jax.nn.one_hot(pos, budget, dtype=bool) & writes[..., None]      # [S, T, B]
-    gallery = jnp.where(slot[..., None], row[..., None, :], state.gallery)
-    return state.replace(
-        gallery=gallery,
-        gallery_len=jnp.where(writes, jnp.minimum(length + 1, budget), length),
-        gallery_pos=jnp.where(writes, (pos + 1) % budget, pos),
-    )
+    source = jnp.where(started, new_det, matched_det)                       # [S, T]: what each slot saw
+    seen = terms.Seen(gather(det_tlwh, source), gather(embedding, source), gather(det_cues, source),
+                      matched, started)
+    kept = terms.kept_states(state.stateful)
+    p = _lifted(values, 3)                                                  # against [S, T, ...]
+    return state.replace(mean=mean, cov=cov, terms={key: kept[key].update(part, seen, p)
+                                                    for key, part in state.terms.items()})
 
 
 @partial(jax.jit, static_argnames="switches")

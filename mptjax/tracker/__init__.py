@@ -23,6 +23,7 @@ import numpy as np
 from mptjax.core import state as track_state
 from mptjax.core import step
 from mptjax.core.step import AssociationParams
+from mptjax.core.terms import StateSizes
 from mptjax.tracker import frame as one_frame
 from mptjax.tracker import inputs, lifecycle
 from mptjax.tracker.frame import Carry, Deferred, FrameInputs
@@ -98,8 +99,9 @@ class Tracker:
         budget = self.params.budget if feature_dim else 0
         # deferred: the last frame's correction, fused into the next frame's device call (None:
         # nothing to correct); the writer holds the rows that wait for it (filtered boxes).
-        self.carry = Carry(self._place(track_state.empty_state(num_streams, capacity, budget, feature_dim, cue_dim,
-                                                               self.switches.motion, self.switches.stateful)),
+        sizes = StateSizes(budget, feature_dim, cue_dim)
+        self.carry = Carry(self._place(track_state.empty_state(num_streams, capacity, sizes, self.switches.motion,
+                                                               self.switches.stateful)),
                            lifecycle.empty(num_streams, capacity), None)
         self.writer = RowWriter(self.params, per_stream, capacity)
 
