@@ -27,10 +27,10 @@ from mptjax.config import Config, at_frame_rate
 from mptjax.core.step import Switches
 from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
-from mptjax.io.atomic import write_json
+from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
-from mptjax.io.live import ConnectionLost, LiveSource
+from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
 from mptjax.prefilter import prefilter
 from mptjax.records import run_summary, track_summary, write_run_record
 from mptjax.tracker import Tracker
@@ -197,27 +197,29 @@ def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
         warnings.warn("linking is offline (it rewrites finished rows): not applied to a live run", stacklevel=2)
     detect = frame_detector(spec)
     reader, stats = LiveSource(source), LiveStats()
-    written, shown, began, lost = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
-    with StopOnInterrupt() as stop, open(Path(out_dir) / f"{reader.name}.txt", "w") as results:
+    written, shown, began, ended = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
+    with StopOnInterrupt() as stop, LineAppender(Path(out_dir) / f"{reader.name}.txt") as results:
         try:
             for _, rows in track_source(reader, cfg, detect, spec.every, stats,
                                         should_stop=lambda: stop.requested):
                 if len(rows):
-                    results.write("".join(mot.result_lines(rows)))
-                    results.flush()
+                    results.append("".join(mot.result_lines(rows)))
                     written.append(rows)
                 shown.update()
-        except ConnectionLost as err:    # the rows so far stay; the record says why it ended
-            lost = err
+        except (ConnectionLost, WriteFailed) as err:    # the rows so far stay; the record says why it ended
+            ended = err
     shown.close()
+    if ended is None and reader.received == 0 and not stats.interrupted:
+        ended = LiveSourceError(f"{source}: the stream ended before a frame could be decoded "
+                                f"({reader.unreadable} reads failed)")
     record = _run_record(source, cfg, reader, stats, written, time.perf_counter() - began,
                          {"sources": [source], "live": True, "detector": dataclasses.asdict(spec)})
-    if lost is not None:
-        record["connection_lost"] = str(lost)
+    if ended is not None:
+        record["ended_by"] = str(ended.strerror if isinstance(ended, WriteFailed) else ended)
     write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record["live"]})
     write_run_record(out_dir, cfg, command or sys.argv, **record)
-    if lost is not None:
-        raise lost
+    if ended is not None:
+        raise ended
     return record
 
 
@@ -249,14 +251,14 @@ def _run_record(source: str, cfg: Config, reader: LiveSource, stats: LiveStats, 
 def live_record(reader: LiveSource, stats: LiveStats, wall: float) -> dict:
     """What summary.json says of a live run: frames received, detected and covered by the
     tracking (from the first detected frame on), rates, the lag of rows (median, 95th
-    percentile, max), reconnects."""
+    percentile, max), reconnects, reads that failed (corrupt parts skipped)."""
     lags = np.asarray(stats.lags) if stats.lags else np.zeros(1)
     return {"frames_received": reader.received, "frames_detected": stats.detected,
             "frames_skipped": reader.received - stats.detected,
             "in_fps": round(reader.received / wall, 3), "detected_fps": round(stats.detected / wall, 3),
             "lag_s": {"median": round(float(np.median(lags)), 3), "p95": round(float(np.percentile(lags, 95)), 3),
                       "max": round(float(lags.max()), 3)},
-            "reconnects": reader.reconnects}
+            "reconnects": reader.reconnects, "unreadable": reader.unreadable}
 
 
 class _LiveProgress:

@@ -175,3 +175,68 @@ def test_the_mjpeg_servers_help_is_whole():
                          text=True, check=True).stdout
     assert "at a fixed frame rate" in out and "frames a second (default 10)" in out
 
+
+
+GARBAGE = b"\xff\xd8\xff\xe0 not a JPEG " * 8      # a part that starts like a JPEG and is not one
+
+
+def test_a_stream_that_starts_with_corrupt_parts_is_read_from_its_first_good_frame(jpegs):
+    with MjpegServer([GARBAGE] * 3 + jpegs[:10], fps=40) as server, LiveSource(server.url, retry_wait=0.1) as source:
+        last = 0
+        while (got := source.newest(after=last, timeout=10)) is not None:
+            last = got[0]
+            assert got[1].shape == (576, 768, 3)
+    assert source.received == 10 and source.unreadable >= 3
+
+
+def test_a_stream_with_no_decodable_frame_is_one_line_and_exit_2(yolox_cache, tmp_path, capsys):
+    out = tmp_path / "live"
+    with MjpegServer([GARBAGE] * 40, fps=200) as server:
+        assert main(["track", server.url, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"{server.url}: the stream ended before a frame could be decoded" in err and "Traceback" not in err
+    record = json.loads((out / "run.json").read_text())
+    assert "before a frame could be decoded" in record["ended_by"]
+
+
+def test_a_results_file_that_fills_up_keeps_whole_rows(tmp_path):
+    """A file size limit (as a full disk would) cuts a write part-way: the file is cut back to
+    the rows before it and the error names it (in a child: the limit is the process's)."""
+    path = tmp_path / "stream.txt"
+    script = f"""
+import resource, signal
+from mptjax.io.atomic import LineAppender, WriteFailed
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (100, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+with LineAppender({str(path)!r}) as rows:
+    try:
+        for k in range(1, 50):
+            rows.append(f"{{k}},1,10.00,20.00,30.00,60.00,1,-1,-1,-1\\n")
+    except WriteFailed as err:
+        print(err.strerror)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    kept = path.read_text()
+    assert kept.endswith("\n") and len(kept) <= 100 and kept.count("\n") == 2
+    assert done.stdout.strip() == (f"{path}: writing failed after 2 lines (File too large); it holds those lines, "
+                                   "each complete")
+
+
+def test_a_write_failure_in_a_live_run_is_one_line_with_the_run_recorded(yolox_cache, jpegs, tmp_path, capsys,
+                                                                           monkeypatch):
+    from mptjax.io.atomic import LineAppender, WriteFailed
+
+    def full_disk(self, text):
+        raise WriteFailed(28, f"{self.path}: writing failed after {self.lines} lines (No space left on device)")
+
+    import cv2
+
+    live.warm_up(live.frame_detector(DetectorSpec()), config.load(defaults=config.VIDEO_DEFAULTS),
+                 cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))   # rows before the end
+    monkeypatch.setattr(LineAppender, "append", full_disk)
+    out = tmp_path / "live"
+    with MjpegServer(jpegs[:30], fps=10) as server:
+        assert main(["track", server.url, "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "stream.txt: writing failed after 0 lines (No space left on device)" in err and "Traceback" not in err
+    assert "No space left on device" in json.loads((out / "run.json").read_text())["ended_by"]

@@ -100,3 +100,40 @@ def check_writable(path, what: str = "--out") -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"{what} {path}: {parent} is not writable")
     return path
+
+
+class LineAppender:
+    """A file of complete lines, appended to as a live run goes (``append``): created empty
+    (replacing one there), each append written through to the OS at once. A write that fails
+    part-way (a full disk, a quota) is cut back to the lines before it -- the file never ends
+    in half a line -- and is a ``WriteFailed`` naming the file and the lines it keeps. A
+    context manager (closes the file)."""
+
+    def __init__(self, path):
+        self.path, self.lines, self._size = Path(path), 0, 0
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+
+    def append(self, text: str) -> None:
+        """Append ``text``: whole lines, each ending in a newline."""
+        data = memoryview(text.encode("utf-8"))
+        written = 0
+        try:
+            while written < len(data):
+                written += os.write(self._fd, data[written:])
+        except OSError as err:
+            os.ftruncate(self._fd, self._size)
+            raise WriteFailed(err.errno, f"{self.path}: writing failed after {self.lines} lines "
+                                         f"({err.strerror or err}); it holds those lines, each complete") from None
+        self._size += len(data)
+        self.lines += text.count("\n")
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "LineAppender":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -85,17 +85,21 @@ def _server_answers(source: str, timeout: float = 2.0) -> bool:
         return False
 
 
+BAD_READS = 25   # failed reads in a row before the source is taken to have ended (or reopened)
+
+
 class LiveSource:
     """A live source read on a thread. Use as a context manager (or ``start``/``close``);
     ``newest(after)`` waits for a frame numbered above ``after`` and returns the newest one,
     (number, BGR image [H, W, 3] uint8), or None once the stream has ended. Counters:
-    ``received`` frames, ``reconnects`` made; ``arrivals`` [received] the time.perf_counter()
+    ``received`` frames, ``reconnects`` made, ``unreadable`` reads that failed (corrupt parts
+    are skipped: ``BAD_READS`` failures in a row end it); ``arrivals`` [received] the time.perf_counter()
     of each frame's arrival (for the lag of rows behind their frames)."""
 
     def __init__(self, source: str, retries: int = 3, retry_wait: float = 1.0):
         self.source, self.name = source, live_name(source)
         self.retries, self.retry_wait = retries, retry_wait
-        self.received, self.reconnects = 0, 0
+        self.received, self.reconnects, self.unreadable = 0, 0, 0
         self.arrivals: list[float] = []
         self.frame_rate: float | None = None
         self._latest: tuple[int, np.ndarray] | None = None
@@ -149,13 +153,20 @@ class LiveSource:
             return None
 
     def _read(self) -> None:
+        bad = 0                               # failed reads in a row
         try:
             while not self._closing.is_set():
                 ok, image = self._capture.read()
                 if ok:
+                    bad = 0
                     self._publish(image)
-                elif not self._reopen():
+                    continue
+                bad, self.unreadable = bad + 1, self.unreadable + 1
+                # A corrupt part fails one read and the stream goes on (the decoder resyncs at
+                # the next part); an ended or broken one fails every read, at once.
+                if bad >= BAD_READS and not self._reopen():
                     return
+                bad = 0 if bad >= BAD_READS else bad
         except Exception as err:     # anything the decoder raises ends the stream with its message
             self._finish(f"{self.source}: reading failed after frame {self.received}: {type(err).__name__}: {err}")
         finally:
