@@ -9,10 +9,11 @@ itself.
 import socket
 from dataclasses import dataclass
 
+from mptjax.errors import UserError
 from mptjax.pipeline import Timing, track_sequences
 
 
-class ClusterError(RuntimeError):
+class ClusterError(UserError, RuntimeError):
     """Ray is missing or the cluster cannot be reached; the message says what to do."""
 
 

@@ -5,6 +5,7 @@ import os
 import jax
 
 from mptjax.detect.weights import cache_dir
+from mptjax.errors import UserError
 
 # Programs that compile faster than this are not worth a disk round trip.
 MIN_CACHED_COMPILE_S = 0.2
@@ -45,7 +46,7 @@ def use_one_cpu_core() -> int | None:
     return core
 
 
-class AcceleratorError(RuntimeError):
+class AcceleratorError(UserError, RuntimeError):
     """The environment asks JAX for a platform this machine does not have (``JAX_PLATFORMS``)."""
 
 

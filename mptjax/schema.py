@@ -16,8 +16,10 @@ from typing import Literal
 
 import yaml
 
+from mptjax.errors import UserError
 
-class ConfigError(ValueError):
+
+class ConfigError(UserError, ValueError):
     """A config file or override that does not fit the schema; the message names the key."""
 
 

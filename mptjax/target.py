@@ -13,13 +13,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mptjax.errors import UserError
 from mptjax.io.atomic import write_text
 from mptjax.rows import COLUMNS as FIELDS
 
 TARGET = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*,\s*(-?\d+(?:\.\d*)?)\s*@\s*(\d+)\s*$")
 
 
-class TargetError(ValueError):
+class TargetError(UserError, ValueError):
     """A target that is malformed or points at nobody."""
 
 

@@ -611,3 +611,37 @@ def test_a_video_for_a_sequence_must_be_its_frames(tmp_path, mot15, capsys):
     with pytest.warns(UserWarning, match=r"short.avi: 5 frames, but .*seqLength=795: frames after 5 have no pixels"):
         assert main(["track", str(seq), "--video", str(short), "--frames", "1-5", "--out", str(tmp_path / "b"),
                      "--quiet"]) == 0
+
+
+def test_a_bad_annotations_file_for_train_detector_is_one_line(tmp_path, capsys):
+    odgt = tmp_path / "bad.odgt"
+    odgt.write_text('{"ID": "a", "gtboxes": [{"tag": "person", "fbox": [1, 2, "wide", 4]}]}\n')
+    code = main(["train-detector", "--set", "data.sequence=''", "--set", f"data.crowdhuman={odgt}",
+                 "--set", f"data.crowdhuman_images={tmp_path}", "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and "bug" not in err
+    assert f"{odgt}:1 fbox: box [1, 2, 'wide', 4] is not four numbers" in err
+
+
+def test_every_error_about_what_a_user_gave_is_a_user_error():
+    """The command line catches one base (``errors.UserError``): an error class of the package
+    that is not one would reach the user as a bug report with a traceback."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import mptjax
+    from mptjax.errors import UserError
+    from mptjax.io.atomic import WriteFailed
+
+    found = {}
+    for info in pkgutil.walk_packages(mptjax.__path__, "mptjax."):
+        if info.name.endswith("__main__"):
+            continue
+        module = importlib.import_module(info.name)
+        for name, obj in vars(module).items():
+            if inspect.isclass(obj) and issubclass(obj, Exception) and obj.__module__ == info.name:
+                found[f"{info.name}.{name}"] = obj
+    machine = {WriteFailed}                    # the machine's (a full disk): exit 1, not 2
+    assert len(found) >= 20
+    assert [name for name, cls in found.items() if cls not in machine and not issubclass(cls, UserError)] == []

@@ -8,7 +8,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "mptjax"
 
 # Bottom to top; a module may import its own layer and the ones below it (lazy imports too).
 LAYERS = (
-    ("core", "io", "rows", "schema"),
+    ("core", "io", "rows", "schema", "errors"),
     ("assign", "prefilter"),
     ("tracker", "linking", "eval"),
     ("detect", "appearance", "training", "sim", "target", "viz", "viewer"),

@@ -19,13 +19,14 @@ from mptjax.appearance.crops import extract_crops
 from mptjax.appearance.train import _embed_apply, load_reid_weights
 from mptjax.core import cues
 from mptjax.core.arrays import padded_size
+from mptjax.errors import UserError
 from mptjax.io.frames import FrameSource
 from mptjax.io.progress import Progress
 
 BUILTIN_WEIGHTS = Path(__file__).parent / "weights" / "reid_pets09.msgpack"
 
 
-class AppearanceError(ValueError):
+class AppearanceError(UserError, ValueError):
     """Appearance asked for but not computable (no frames, missing weights)."""
 
 

@@ -1,5 +1,5 @@
 """The command line assembled: every command group's parser, the handlers run with one-line
-errors (``USER_ERRORS``: exit 2), stop signals (exit 128 + the signal) and pipes handled.
+errors (``errors.UserError``: exit 2), stop signals (exit 128 + the signal) and pipes handled.
 ``mptjax.cli.main`` imports this once stop signals are held (its own import is light)."""
 
 import argparse
@@ -14,27 +14,11 @@ os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
 
 from mptjax import __version__
-from mptjax.appearance.describe import AppearanceError
 from mptjax.cli import demo, detect, reproduce, score, track, train, view
-from mptjax.config import ConfigError
-from mptjax.detect import ImageError, WeightsError
-from mptjax.detect.graphdef import GraphDefError
-from mptjax.distributed import ClusterError
-from mptjax.eval.data import EvalInputError
+from mptjax.errors import UserError
 from mptjax.io import interrupt
-from mptjax.io.atomic import OutputError, WriteFailed
-from mptjax.io.frames import FrameSourceError
-from mptjax.io.mot import MotFormatError
-from mptjax.io.rundir import RunDirError
-from mptjax.io.sequence import SequenceError
-from mptjax.runtime import AcceleratorError, check_platforms, use_compilation_cache, use_synchronous_cpu_dispatch
-from mptjax.target import TargetError
-from mptjax.viewer.server import ViewerError
-
-# Errors in what the user gave (files, arguments, environment): one line, exit 2.
-USER_ERRORS = (ConfigError, MotFormatError, EvalInputError, SequenceError, ClusterError, WeightsError,
-               GraphDefError, FrameSourceError, ImageError, AppearanceError, TargetError, RunDirError,
-               OutputError, ViewerError, AcceleratorError)
+from mptjax.io.atomic import WriteFailed
+from mptjax.runtime import check_platforms, use_compilation_cache, use_synchronous_cpu_dispatch
 
 COMMAND_GROUPS = (demo, track, reproduce, view, detect, score, train)
 
@@ -105,7 +89,7 @@ def _run(args) -> int:
     except WriteFailed as err:      # the machine's, not the user's: exit 1
         print(f"mptjax {args.command}: error: {err.strerror}", file=sys.stderr)
         return 1
-    except USER_ERRORS as err:
+    except UserError as err:        # what the user gave: one line, exit 2
         print(f"mptjax {args.command}: error: {err}", file=sys.stderr)
         return 2
     except OSError as err:

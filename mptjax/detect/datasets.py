@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mptjax.errors import UserError
 from mptjax.io import mot
 from mptjax.io.frames import FrameSource, FrameSourceError
 
@@ -33,7 +34,7 @@ HEAD_SIZE = (0.13, 0.15)
 SHOULDER_SIZE = (0.30, 0.30)
 
 
-class AnnotationError(ValueError):
+class AnnotationError(UserError, ValueError):
     """A malformed annotation file; the message names file, line and field."""
 
 

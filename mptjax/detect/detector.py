@@ -28,9 +28,10 @@ from mptjax.detect.preprocess import to_model_input
 from mptjax.detect.ssdlite import SSDLite
 from mptjax.detect.yolox import YOLOX, YOLOXSpec, padded_input_size
 from mptjax.detect.yolox import decode as yolox_decode
+from mptjax.errors import UserError
 
 
-class ImageError(ValueError):
+class ImageError(UserError, ValueError):
     """Images of the wrong type or shape for a detector."""
 
 

@@ -19,9 +19,10 @@ from typing import Any
 import numpy as np
 
 from mptjax.detect.protobuf import WireError, fields, packed_or_scalar, signed
+from mptjax.errors import UserError
 
 
-class GraphDefError(ValueError):
+class GraphDefError(UserError, ValueError):
     """The file is not a readable TensorFlow GraphDef."""
 
 

@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from mptjax.detect.protobuf import WireError, fields, packed_or_scalar, signed
+from mptjax.errors import UserError
 
 
-class OnnxError(ValueError):
+class OnnxError(UserError, ValueError):
     """The file is not a readable ONNX model."""
 
 

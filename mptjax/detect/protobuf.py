@@ -8,8 +8,10 @@ length-delimited bytes decoded again by `fields`.
 import struct
 from collections.abc import Iterator
 
+from mptjax.errors import UserError
 
-class WireError(ValueError):
+
+class WireError(UserError, ValueError):
     """The bytes are not a well-formed protobuf message."""
 
 

@@ -15,8 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mptjax.errors import UserError
 
-class CheckpointError(ValueError):
+
+class CheckpointError(UserError, ValueError):
     """The file is not a PyTorch checkpoint this reader can read; the message says why."""
 
 

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from mptjax.errors import UserError
+
 EPS = np.finfo(float).eps
 PEDESTRIAN = 1
 # MOT16/17 distractors (TrackEval): person_on_vehicle, static_person, distractor, reflection;
@@ -18,7 +20,7 @@ VALID_CLASSES = set(range(1, 14))
 BENCHMARKS = ("MOT15", "MOT16", "MOT17", "MOT20")
 
 
-class EvalInputError(ValueError):
+class EvalInputError(UserError, ValueError):
     """Ground truth or results that cannot be scored; the message says which and why."""
 
 

@@ -11,6 +11,8 @@ import re
 import tempfile
 from pathlib import Path
 
+from mptjax.errors import UserError
+
 # .<target name>.<8 random characters>.tmp<the target's suffix>: the suffix kept last for
 # writers that choose a format by it (OpenCV's video writer).
 _TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp(\.[A-Za-z0-9]+)?$")
@@ -82,7 +84,7 @@ def write_json(path, data):
     write_text(path, json.dumps(data, indent=2, sort_keys=False, default=float) + "\n")
 
 
-class OutputError(ValueError):
+class OutputError(UserError, ValueError):
     """An output path that cannot be written; the message names it and says why."""
 
 

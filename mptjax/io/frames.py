@@ -15,13 +15,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mptjax.errors import UserError
 from mptjax.io.mot import read_seqinfo
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 VIDEO_SUFFIXES = (".avi", ".mp4", ".mkv", ".mov", ".webm", ".mpg", ".mpeg")
 
 
-class FrameSourceError(ValueError):
+class FrameSourceError(UserError, ValueError):
     """A source with no readable frames; the message names the file."""
 
 

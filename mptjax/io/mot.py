@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mptjax.errors import UserError
 from mptjax.io.atomic import write_text
 from mptjax.rows import ROW_WIDTH  # files hold at least the seven columns of a row
 
@@ -27,7 +28,7 @@ DET_FIELDS = ("frame", "id", "x", "y", "w", "h", "score", "x3d", "y3d", "z3d")
 GT_FIELDS = ("frame", "id", "x", "y", "w", "h", "zero_marked", "class", "visibility")
 
 
-class MotFormatError(ValueError):
+class MotFormatError(UserError, ValueError):
     """A MOTChallenge file that cannot be read; the message says where and why."""
 
 

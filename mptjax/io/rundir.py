@@ -8,6 +8,7 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+from mptjax.errors import UserError
 from mptjax.io.atomic import stale_temporaries
 
 LOCK = ".mptjax.lock"
@@ -17,7 +18,7 @@ RUN_FILES = ("run.json", "config.yaml", "summary.json", "metrics.json", "results
 SEQUENCE_SUFFIXES = (".txt", ".det.txt", ".partial.det.txt", ".target.csv", ".target.json")
 
 
-class RunDirError(ValueError):
+class RunDirError(UserError, ValueError):
     """An output folder that cannot take this run; the message says why and what to do."""
 
 

@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from mptjax.errors import UserError
 from mptjax.io import mot
 from mptjax.io.camera_motion import CameraMotion
 from mptjax.io.frames import FrameSource, FrameSourceError, open_source
 
 
-class SequenceError(ValueError):
+class SequenceError(UserError, ValueError):
     """A sequence folder that cannot be tracked; the message names the folder and file."""
 
 

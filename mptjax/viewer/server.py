@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from mptjax import viz
+from mptjax.errors import UserError
 from mptjax.eval.evaluate import frame_errors
 from mptjax.io.frames import FrameSource, FrameSourceError
 from mptjax.rows import ROW_WIDTH
@@ -33,7 +34,7 @@ from mptjax.target import trajectory, trajectory_csv, trajectory_json
 PAGE = Path(__file__).with_name("page.html")
 
 
-class ViewerError(ValueError):
+class ViewerError(UserError, ValueError):
     """The viewer cannot serve (a bad or busy port); the message says what to do."""
 
 
