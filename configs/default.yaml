@@ -46,6 +46,7 @@ association:
   max_iou_distance: 0.7      # IoU stage gate (Deep SORT)
   iou_buffer: 0.0            # IoUs of boxes grown by this x (w, h) on each side (C-BIoU; 0: plain IoU)
   iou_stage_appearance: false  # also apply max_appearance_distance in the IoU stage
+  fuse_score: false          # BoT-SORT's score fusion: IoU costs are 1 - IoU x the detection's score
   byte_max_iou_distance: 0.5   # BYTE's low-score stage gate (ByteTrack: 0.5)
   cues:                      # hand-made cues (need frames); weight 0 and gate 0: unused
     rgb: {weight: 0.0, gate: 0.0}         # Bhattacharyya distance of RGB histograms

@@ -80,3 +80,21 @@ def test_cascade_cost_equals_weighted_terms():
     d2 = kalman.gating_distance(pred.mean, pred.cov, tlwh_to_xyah(jnp.asarray(dets)))
     expected = 0.3 * d2[0, 0, 0] / params.gating_threshold + 2.0 * iou_stage[0, 0, 0]
     np.testing.assert_allclose(cascade[0, 0, 0], expected, rtol=1e-5)
+
+
+def test_score_fusion_costs_one_minus_iou_times_the_score_and_gates_on_the_iou():
+    state = _one_track_state([100.0, 100.0, 40.0, 100.0])
+    valid = np.array([[True, False, False, False]])
+    dets = np.zeros((1, 4, 4), np.float32)
+    dets[0, :2] = [[100, 100, 40, 100], [100, 100, 40, 100]]     # the same box, scored 0.9 and 0.3
+    det_mask = np.array([[True, True, False, False]])
+    scores = np.array([[0.9, 0.3, 0.0, 0.0]], np.float32)
+    fused = AssociationParams(fuse_score=True, weight_motion=0.0)
+    _, cascade, iou_stage = step.predict_and_cost(state, valid, dets, det_mask, None, fused, Switches.of(fused),
+                                                  det_scores=scores)
+    _, plain, _ = step.predict_and_cost(state, valid, dets, det_mask, None, AssociationParams(weight_motion=0.0),
+                                        Switches.of(AssociationParams(weight_motion=0.0)))
+    iou = 1.0 - np.asarray(plain)[0, 0, :2]
+    np.testing.assert_allclose(np.asarray(cascade)[0, 0, :2], 1.0 - iou * [0.9, 0.3], rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(iou_stage)[0, 0, :2], 1.0 - iou * [0.9, 0.3], rtol=1e-5)
+    assert iou[0] > 0.9             # gated on the IoU itself: a low score keeps the pair feasible

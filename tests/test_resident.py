@@ -136,3 +136,13 @@ def test_a_tracker_that_has_stepped_or_predicts_in_between_is_refused():
         resident.run(stepped, [])
     with pytest.raises(ValueError, match="between_detections"):
         resident.run(Tracker(TrackerParams(between_detections="predict")), [])
+
+
+@pytest.mark.slow
+def test_score_fusion_and_the_direction_term_give_identical_rows():
+    """Scores on the device (``fuse_score``) and a term with per-track state (direction)."""
+    scenes = [_scene(seed, frames=30 + 5 * seed) for seed in range(3)]
+    association = AssociationParams(fuse_score=True, weight_direction=0.5)
+    tracker = _assert_same(lambda: Tracker(TrackerParams(), association, num_streams=3, capacity=4),
+                           _batched(scenes), chunk=16)
+    assert tracker.capacity > 4 and "direction" in tracker.state.terms       # grown, state and all

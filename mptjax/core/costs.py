@@ -19,6 +19,12 @@ def iou_cost(track_tlwh: ArrayLike, det_tlwh: ArrayLike) -> Array:
     return 1.0 - iou_matrix(track_tlwh, det_tlwh)
 
 
+def score_fused(iou_cost: ArrayLike, det_scores: ArrayLike | None) -> Array:
+    """BoT-SORT's score-fused IoU cost: 1 - IoU x score. iou_cost [S, T, D], det_scores [S, D]
+    (None: iou_cost as it is)."""
+    return iou_cost if det_scores is None else 1.0 - (1.0 - iou_cost) * det_scores[:, None, :]
+
+
 def motion_cost(gating_d2: ArrayLike, gating_threshold: float) -> Array:
     """Squared Mahalanobis distance scaled so the gate sits at 1. [..., T, D]."""
     return gating_d2 / gating_threshold

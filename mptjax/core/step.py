@@ -73,6 +73,7 @@ class AssociationParams:
     max_iou_distance: float = 0.7                   # IoU stage gate: 1 - IoU at most this
     iou_buffer: float = 0.0                         # IoUs of boxes grown by this x (w, h) a side (C-BIoU)
     iou_stage_appearance: bool = False              # also apply the appearance gate there
+    fuse_score: bool = False                        # BoT-SORT: IoU terms use IoU x the detection's score
     byte_max_iou_distance: float = 0.5              # low-score stage (BYTE): 1 - IoU at most this
     cues: CueParams = field(default_factory=CueParams)
 
@@ -85,7 +86,7 @@ def _register(cls, meta=()):
 
 _register(CueTerm)
 _register(CueParams)
-_register(AssociationParams, meta=("motion", "only_position", "iou_stage_appearance"))
+_register(AssociationParams, meta=("motion", "only_position", "iou_stage_appearance", "fuse_score"))
 
 
 @dataclass(frozen=True)
@@ -97,13 +98,14 @@ class Switches:
     motion: str = "constant_velocity"            # the motion model (``core.motion.MODELS``)
     only_position: bool = False
     iou_stage_appearance: bool = False
+    fuse_score: bool = False
     terms: tuple[str, ...] = ("motion", "iou")   # the cost terms computed (``core.terms.TERMS``)
     gates: tuple[str, ...] = ("motion", "iou")   # those whose gate applies
 
     @classmethod
     def of(cls, params: AssociationParams) -> "Switches":
         computed = tuple(t.name for t in terms.TERMS if t.computed(params))
-        return cls(params.motion, params.only_position, params.iou_stage_appearance, computed,
+        return cls(params.motion, params.only_position, params.iou_stage_appearance, params.fuse_score, computed,
                    tuple(name for name in computed if terms.BY_NAME[name].gated(params)))
 
     @property
@@ -151,7 +153,7 @@ def stream_values(params: Sequence[AssociationParams]) -> np.ndarray:
 def unpacked(values: ArrayLike, switches: Switches) -> AssociationParams:
     """``stream_values``' array [S, P] -> ``AssociationParams`` whose leaves are [S]."""
     like = AssociationParams(motion=switches.motion, only_position=switches.only_position,
-                             iou_stage_appearance=switches.iou_stage_appearance)
+                             iou_stage_appearance=switches.iou_stage_appearance, fuse_score=switches.fuse_score)
     return jax.tree.unflatten(jax.tree.structure(like), [values[:, i] for i in range(values.shape[1])])
 
 
@@ -166,7 +168,8 @@ def _lifted(values, ndim: int):
 def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
                      features: ArrayLike | None, values: AssociationParams, switches: Switches,
                      frames: ArrayLike | None = None, iou_gated: ArrayLike | None = None,
-                     warps: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
+                     warps: ArrayLike | None = None, det_scores: ArrayLike | None = None
+                     ) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
     state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
@@ -194,12 +197,12 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, d
     pairs = costs.pair_mask(valid, det_mask)
     embedding, det_cues = split_features(state, features, det_tlwh)
     cascade, computed = terms.fused_and_gated(
-        terms.Pairs(state, det_tlwh, d2, iou_cost, embedding, det_cues, iou_gated), p,
+        terms.Pairs(state, det_tlwh, d2, iou_cost, embedding, det_cues, iou_gated, det_scores), p,
         switches.terms, switches.gates, pairs)
     iou_allowed = pairs & (iou_cost <= p.max_iou_distance)
     if switches.iou_stage_appearance and "appearance" in computed:
         iou_allowed &= computed["appearance"] <= p.max_appearance_distance
-    return state, cascade, costs.gate(iou_cost, iou_allowed)
+    return state, cascade, costs.gate(costs.score_fused(iou_cost, det_scores), iou_allowed)
 
 
 def split_features(state: TrackState, features: ArrayLike | None, det_tlwh: ArrayLike) -> tuple[Array, Array]:

@@ -47,6 +47,7 @@ class Pairs(NamedTuple):
     embedding: Array           # [S, D, F] unit re-ID features (F may be 0)
     det_cues: Array            # [S, D, C] hand-made cues (C may be 0)
     iou_gated: Array | None    # [S, T] bool: the tracks the IoU gate applies to (None: all)
+    det_scores: Array | None = None   # [S, D] detection scores, where the IoU term fuses them (else None)
 
     def kept(self, name: str) -> Any:
         """The per-track state kept under ``name`` (``Term.keeps``)."""
@@ -100,7 +101,7 @@ class Term:
 
 def _iou_allows(term, pairs, p):
     """IoU with the predicted box > min_iou, for the tracks the gate applies to."""
-    near = term < 1.0 - p.min_iou
+    near = pairs.iou_cost < 1.0 - p.min_iou                # the IoU itself, fused with scores or not
     return near if pairs.iou_gated is None else near | ~pairs.iou_gated[..., None]
 
 
@@ -120,9 +121,9 @@ TERMS: tuple[Term, ...] = (
     # squared Mahalanobis distance, scaled so that its gate sits at 1
     Term("motion", lambda pairs, p: costs.motion_cost(pairs.d2, p.gating_threshold), lambda p: p.weight_motion,
          lambda term, pairs, p: pairs.d2 <= p.gating_threshold),
-    # 1 - IoU with the predicted box
-    Term("iou", lambda pairs, p: pairs.iou_cost, lambda p: p.weight_iou, _iou_allows,
-         gated=lambda p: on(p.min_iou)),
+    # 1 - IoU with the predicted box (x the detection's score, with ``fuse_score``)
+    Term("iou", lambda pairs, p: costs.score_fused(pairs.iou_cost, pairs.det_scores), lambda p: p.weight_iou,
+         _iou_allows, gated=lambda p: on(p.min_iou)),
     # smallest cosine distance to the track's gallery of re-ID features
     Term("appearance", lambda pairs, p: gallery.cost(pairs.kept("gallery"), pairs.embedding),
          lambda p: p.weight_appearance, lambda term, pairs, p: term <= p.max_appearance_distance,

@@ -189,7 +189,7 @@ class Tracker:
         stacked, packed = self.pack_inputs(detections, features)
         active = None if active is None else np.asarray(active, bool)
         x = FrameInputs(packed.det_tlwh, stacked.counts, packed.low, packed.features, active,
-                        self._elapsed(frames), self.checked_warps(warps), packed.unborn)
+                        self._elapsed(frames), self.checked_warps(warps), packed.unborn, packed.scores)
         previous = self.carry if self.carry.deferred is not None else self.carry._replace(
             deferred=self.no_correction())
         self.carry, record, _ = one_frame.step(previous, x, partial(self._advance, values=self.values),
@@ -242,7 +242,7 @@ class Tracker:
             raise ValueError("features given, but this tracker was built with feature_dim=0, cue_dim=0")
         stacked = inputs.stack_detections(detections)
         return stacked, inputs.pack(stacked, features, self.feature_dim, self.cue_dim,
-                                    self.high_confidence, self.birth_confidence)
+                                    self.high_confidence, self.birth_confidence, self.switches.fuse_score)
 
     def _elapsed(self, frames):
         """frames [S] (or None) -> int32 [S], or None where every stream advances one frame

@@ -59,6 +59,7 @@ class FrameInputs(NamedTuple):
     elapsed: Any = None    # [S] int32 >= 1: frames since each stream's previous step (None: 1)
     warps: Any = None      # [S, 2, 3] float32: the camera's motion since then (None: static)
     unborn: Any = None     # [S, D] bool: detections below the birth threshold, or None
+    scores: Any = None     # [S, D] float32 scores, where the costs fuse them (``fuse_score``), or None
 
 
 class Carry(NamedTuple):
@@ -127,14 +128,15 @@ def advance(state: TrackState, deferred: Deferred, status: ArrayLike, x: FrameIn
     state, boxes = core_step.correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                              prev_det_tlwh, prev_features, values, switches)
     state, costs = frame_costs(state, status, x.det_tlwh, x.num_dets, x.features, values, switches, x.elapsed,
-                               x.warps)
+                               x.warps, x.scores)
     return state, boxes, costs
 
 
 @partial(jax.jit, static_argnames="switches")
 def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
                 features: ArrayLike | None, values: AssociationParams, switches: Switches,
-                frames: ArrayLike | None = None, warps: ArrayLike | None = None) -> tuple[TrackState, Array]:
+                frames: ArrayLike | None = None, warps: ArrayLike | None = None,
+                scores: ArrayLike | None = None) -> tuple[TrackState, Array]:
     """``core.step.predict_and_cost`` for the tracks of the slots' status [S, T] and num_dets [S]
     real detections. Returns (predicted state, costs [2, S, T, D]: the cascade cost, over
     confirmed tracks (all tracks, frames given), and the IoU-stage cost over all).
@@ -147,7 +149,7 @@ def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_d
     # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
     state, cascade, iou_stage = core_step.predict_and_cost(state, status != FREE, det_tlwh, det_mask, features,
                                                            values, switches, frames,
-                                                           None if frames is None else confirmed, warps)
+                                                           None if frames is None else confirmed, warps, scores)
     in_cascade = confirmed if frames is None else status != FREE
     cascade = gate(cascade, in_cascade[..., None])
     return state, jnp.stack([cascade, iou_stage])

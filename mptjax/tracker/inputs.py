@@ -25,6 +25,7 @@ class DeviceInputs(NamedTuple):
     features: np.ndarray | None    # [S, D, F + C] float32 (re-ID made unit norm), or None
     low: np.ndarray | None         # [S, D] bool: low-score detections (BYTE), or None
     unborn: np.ndarray | None = None  # [S, D] bool: detections that may not start a track, or None
+    scores: np.ndarray | None = None  # [S, D] float32 scores (0 padding), where the costs fuse them, or None
 
 
 class Step(NamedTuple):
@@ -76,7 +77,8 @@ def _check_detections(dets, counts):
 
 
 def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cue_dim: int,
-         high_confidence: float | np.ndarray | None, births_from: float | np.ndarray | None = None) -> DeviceInputs:
+         high_confidence: float | np.ndarray | None, births_from: float | np.ndarray | None = None,
+         with_scores: bool = False) -> DeviceInputs:
     """Stacked detections and their features (S arrays [D_s, F + C], or None) -> padded
     ``DeviceInputs`` for S = len(counts) streams.
 
@@ -103,9 +105,13 @@ def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cu
         return below
 
     low, unborn = scored_below(high_confidence), scored_below(births_from)
+    scores = None
+    if with_scores:
+        scores = np.zeros((num_streams, size), np.float32)
+        scores.reshape(-1)[target] = dets[:, 4]
     width = feature_dim + cue_dim
     if not width:
-        return DeviceInputs(det_tlwh, None, low, unborn)
+        return DeviceInputs(det_tlwh, None, low, unborn, scores)
     if len(features) != num_streams:
         raise ValueError(f"expected features for {num_streams} streams, got {len(features)}")
     rows = []
@@ -126,4 +132,4 @@ def pack(stacked: StackedDetections, features: list | None, feature_dim: int, cu
     flat = padded.reshape(-1, width)
     flat[target, :feature_dim] = embedding / np.maximum(norm, 1e-12)
     flat[target, feature_dim:] = rows[:, feature_dim:]
-    return DeviceInputs(det_tlwh, padded, low, unborn)
+    return DeviceInputs(det_tlwh, padded, low, unborn, scores)

@@ -164,6 +164,7 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
     low, unborn = (np.zeros((chunk, num_streams, slots), bool) if threshold is not None else None
                    for threshold in (tracker.high_confidence, tracker.birth_confidence))
     features = np.zeros((chunk, num_streams, slots, width), np.float32) if width else None
+    scores = np.zeros((chunk, num_streams, slots), np.float32) if tracker.switches.fuse_score else None
     active = np.zeros((chunk, num_streams), bool)
     elapsed = np.ones((chunk, num_streams), np.int32)
     moving = part[0][4] is not None
@@ -179,9 +180,11 @@ def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracke
             unborn[k, :, :d] = inputs.unborn
         if features is not None:
             features[k, :, :d] = inputs.features
+        if scores is not None:
+            scores[k, :, :d] = inputs.scores
         if warps is not None:
             warps[k] = warp
-    return FrameInputs(det_tlwh, num_dets, low, features, active, elapsed, warps, unborn)
+    return FrameInputs(det_tlwh, num_dets, low, features, active, elapsed, warps, unborn, scores)
 
 
 def _grown(carry: _Carry, capacity: int) -> _Carry:
