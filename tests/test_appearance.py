@@ -137,8 +137,9 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     weights = {"rgb": 0.3, "cbtf": 0.2, "area": 0.7, "neighbours": 0.1}
     base = AssociationParams(min_iou=0.0)
     with_cues = AssociationParams(min_iou=0.0, cues=CueParams(**{k: CueTerm(weight=w) for k, w in weights.items()}))
-    _, plain, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, base, Switches.of(base))
-    _, fused, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, with_cues, Switches.of(with_cues))
+    dets = step.Detections(boxes, mask, det_cues)
+    _, plain, _ = step.predict_and_cost(state, valid, dets, base, Switches.of(base))
+    _, fused, _ = step.predict_and_cost(state, valid, dets, with_cues, Switches.of(with_cues))
     terms = cues.cue_costs(state.terms["cues"], jnp.asarray(det_cues))
     expected = np.asarray(plain) + sum(w * np.asarray(terms[k]) for k, w in weights.items())
     feasible = np.asarray(plain) < INFEASIBLE
@@ -146,7 +147,7 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     np.testing.assert_allclose(np.asarray(fused)[feasible], expected[feasible], rtol=1e-5)
     # a gate turns pairs whose term exceeds it infeasible
     gated = AssociationParams(min_iou=0.0, cues=CueParams(area=CueTerm(gate=1e-9)))
-    _, cost, _ = step.predict_and_cost(state, valid, boxes, mask, det_cues, gated, Switches.of(gated))
+    _, cost, _ = step.predict_and_cost(state, valid, dets, gated, Switches.of(gated))
     assert (np.asarray(cost)[np.asarray(terms["area"]) > 1e-9] >= INFEASIBLE).all()
 
 

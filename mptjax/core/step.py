@@ -14,6 +14,7 @@ thresholds, weights and noise and get what they would alone).
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cache, partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -164,25 +165,32 @@ def _lifted(values, ndim: int):
                         values)
 
 
+class Detections(NamedTuple):
+    """One frame's detections of S streams, padded to D, as the jitted step reads them."""
+
+    tlwh: ArrayLike                    # [S, D, 4] px
+    mask: ArrayLike                    # [S, D] bool: real detections (the rest is padding)
+    features: ArrayLike | None = None  # [S, D, F + C]: re-ID features (F may be 0) then cues
+                                       #   (C = ``state.sizes.cue_dim``, may be 0); None: neither
+    scores: ArrayLike | None = None    # [S, D]: scores, where the IoU terms fuse them (``fuse_score``)
+
+
 @partial(jax.jit, static_argnames="switches")
-def predict_and_cost(state: TrackState, valid: ArrayLike, det_tlwh: ArrayLike, det_mask: ArrayLike,
-                     features: ArrayLike | None, values: AssociationParams, switches: Switches,
-                     frames: ArrayLike | None = None, iou_gated: ArrayLike | None = None,
-                     warps: ArrayLike | None = None, det_scores: ArrayLike | None = None
-                     ) -> tuple[TrackState, Array, Array]:
+def predict_and_cost(state: TrackState, valid: ArrayLike, dets: Detections, values: AssociationParams,
+                     switches: Switches, frames: ArrayLike | None = None, warps: ArrayLike | None = None,
+                     iou_gated: ArrayLike | None = None) -> tuple[TrackState, Array, Array]:
     """Predict and cost.
 
-    state: TrackState [S, T, ...]; valid [S, T] bool; det_tlwh [S, D, 4] px; det_mask [S, D];
-    features [S, D, F + C]: re-ID features (F may be 0) then cues (C = ``state.sizes.cue_dim``,
-    may be 0), or None for neither; values: the association's numbers,
-    each one value or [S] (``stream_values``); switches: what is computed
-    (``Switches.of(params)``); frames [S]: frames since each stream's last step (None: 1);
-    iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate applies to (None: all);
-    warps [S, 2, 3]: the camera's motion since each stream's last step, previous frame's
-    pixels to this frame's (None: a static camera), applied to the tracks before predicting.
-    Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]); disallowed
-    pairs are ``costs.INFEASIBLE``.
+    state: TrackState [S, T, ...]; valid [S, T] bool; dets: the frame's ``Detections``; values:
+    the association's numbers, each one value or [S] (``stream_values``); switches: what is
+    computed (``Switches.of(params)``); frames [S]: frames since each stream's last step
+    (None: 1); warps [S, 2, 3]: the camera's motion since each stream's last step, previous
+    frame's pixels to this frame's (None: a static camera), applied to the tracks before
+    predicting; iou_gated [S, T] bool: the tracks the cascade's ``min_iou`` gate applies to
+    (None: all). Returns (predicted state, cascade cost [S, T, D], IoU-stage cost [S, T, D]);
+    disallowed pairs are ``costs.INFEASIBLE``.
     """
+    det_tlwh, det_mask, features, det_scores = dets
     noise, p = _lifted(values.kalman, 2), _lifted(values, 3)     # against [S, T] and [S, T, D]
     mean, cov, motion = state.mean, state.cov, MODELS[switches.motion]
     if warps is not None:

@@ -127,29 +127,28 @@ def advance(state: TrackState, deferred: Deferred, status: ArrayLike, x: FrameIn
     assignment, prev_det_tlwh, prev_features = deferred
     state, boxes = core_step.correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                              prev_det_tlwh, prev_features, values, switches)
-    state, costs = frame_costs(state, status, x.det_tlwh, x.num_dets, x.features, values, switches, x.elapsed,
-                               x.warps, x.scores)
+    state, costs = frame_costs(state, status, x, values, switches)
     return state, boxes, costs
 
 
 @partial(jax.jit, static_argnames="switches")
-def frame_costs(state: TrackState, status: ArrayLike, det_tlwh: ArrayLike, num_dets: ArrayLike,
-                features: ArrayLike | None, values: AssociationParams, switches: Switches,
-                frames: ArrayLike | None = None, warps: ArrayLike | None = None,
-                scores: ArrayLike | None = None) -> tuple[TrackState, Array]:
-    """``core.step.predict_and_cost`` for the tracks of the slots' status [S, T] and num_dets [S]
-    real detections. Returns (predicted state, costs [2, S, T, D]: the cascade cost, over
+def frame_costs(state: TrackState, status: ArrayLike, x: FrameInputs, values: AssociationParams,
+                switches: Switches) -> tuple[TrackState, Array]:
+    """``core.step.predict_and_cost`` for the tracks of the slots' status [S, T] and the frame
+    ``x`` (its detections, features and scores; the frames since the last step and the
+    camera's motion). Returns (predicted state, costs [2, S, T, D]: the cascade cost, over
     confirmed tracks (all tracks, frames given), and the IoU-stage cost over all).
     """
-    det_mask = jnp.arange(det_tlwh.shape[1]) < num_dets[:, None]
+    frames = x.elapsed
+    det_mask = jnp.arange(x.det_tlwh.shape[1]) < x.num_dets[:, None]
     confirmed = status == CONFIRMED
     # The cascade is for confirmed tracks; detecting every n-th frame (frames given), tentative
     # ones join it, gated by the Mahalanobis distance alone: a new track has no velocity yet,
     # and n frames on its person has often left any IoU gate (a walker moves about a box width
     # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
-    state, cascade, iou_stage = core_step.predict_and_cost(state, status != FREE, det_tlwh, det_mask, features,
-                                                           values, switches, frames,
-                                                           None if frames is None else confirmed, warps, scores)
+    dets = core_step.Detections(x.det_tlwh, det_mask, x.features, x.scores)
+    state, cascade, iou_stage = core_step.predict_and_cost(state, status != FREE, dets, values, switches, frames,
+                                                           x.warps, None if frames is None else confirmed)
     in_cascade = confirmed if frames is None else status != FREE
     cascade = gate(cascade, in_cascade[..., None])
     return state, jnp.stack([cascade, iou_stage])
