@@ -503,6 +503,25 @@ def test_eval_det_scores_no_frame_past_the_ground_truth(tmp_path, capsys):
     assert "(2 detections, 2 gt boxes)" in capsys.readouterr().out
 
 
+def test_eval_det_of_detections_that_end_early_says_the_rest_is_scored_as_missed(tmp_path, capsys):
+    """A det file does not say which frames were run: detections ending before the gt (a part
+    run) would be scored as a detector that missed everyone after them; said, with the fix."""
+    gt = tmp_path / "gt.txt"
+    gt.write_text("".join(f"{f},1,10,10,20,40,1,-1,-1,-1\n" for f in range(1, 21)))
+    dets = tmp_path / "det.txt"
+    dets.write_text("".join(f"{f},-1,10,10,20,40,0.9,-1,-1,-1\n" for f in range(1, 6)))
+    with pytest.warns(UserWarning, match="the detections end at frame 5, the ground truth at 20: frames 6-20 are "
+                                         "scored with no detection .*--frames 1-5 scores the detected part"):
+        assert main(["eval-det", str(dets), "--gt", str(gt)]) == 0
+    assert "(5 detections, 20 gt boxes)" in capsys.readouterr().out
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")            # told the frames: no warning
+        assert main(["eval-det", str(dets), "--gt", str(gt), "--frames", "1-5"]) == 0
+    assert "AP50 1.000" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("name, written", [("../victim", "_._victim"), ("a/b", "a_b")])
 def test_a_sequence_name_from_seqinfo_never_writes_outside_out(tmp_path, seq, name, written):
     """seqinfo.ini's name is a file's word, not a path: results stay inside --out, warned."""

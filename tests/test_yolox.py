@@ -263,3 +263,73 @@ def test_yolox_options_are_refused_for_other_detectors(ssdlite_cache, pets_video
     assert main(["detect", str(pets_video), "--detector", "ssdlite", "--input-scale", "2",
                  "--out", str(tmp_path / "d.txt")]) == 2
     assert "options of the yolox detector" in capsys.readouterr().err
+
+
+HUMANART = ONNX.with_name("yolox_nano_humanart.onnx")
+
+
+@pytest.mark.external
+def test_the_importer_follows_the_graph_not_the_file_order(onnx_path, tmp_path):
+    """The official export with its nodes in a random order imports to the same weights."""
+    import jax
+    import onnx
+
+    model = onnx.load(str(onnx_path))
+    nodes = list(model.graph.node)
+    np.random.default_rng(0).shuffle(nodes)
+    del model.graph.node[:]
+    model.graph.node.extend(nodes)
+    onnx.save(model, tmp_path / "shuffled.onnx")
+    want, _ = import_yolox(onnx_path)
+    got, meta = import_yolox(tmp_path / "shuffled.onnx")
+    assert meta["spec"] == {"size": "nano", "num_classes": 80}
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, got, want)))
+
+
+@pytest.mark.external
+def test_an_mmdeploy_export_imports_and_equals_onnxruntime_at_the_head(pets_frames, tmp_path):
+    """OpenMMLab's person-trained YOLOX-Nano (mmdeploy end-to-end: Reshape/Transpose Focus,
+    CSP branches and head convolutions in another order, NMS in the graph): imported by the
+    graph, its raw head equals onnxruntime's on the graph cut at the prediction convolutions."""
+    import cv2
+    import jax
+    import onnx
+    import onnxruntime
+
+    if not HUMANART.is_file():
+        pytest.fail(f"shared person-trained YOLOX-Nano export not found at {HUMANART}")
+    params, meta = import_yolox(HUMANART)
+    assert meta["spec"] == {"size": "nano", "num_classes": 80}
+    model = onnx.load(str(HUMANART))
+    weights = {w.name: tuple(w.dims) for w in model.graph.initializer}
+    # the prediction convolutions: 1x1 with 4, 1 or 80 outputs (no other Nano layer has those widths)
+    heads = [node.output[0] for node in model.graph.node
+             if node.op_type == "Conv" and weights[node.input[1]][0] in (1, 4, 80) and weights[node.input[1]][2] == 1]
+    assert len(heads) == 9
+    onnx.utils.extract_model(str(HUMANART), str(tmp_path / "head.onnx"), ["input"], heads)
+    image = cv2.resize(pets_frames[0], (416, 416)).astype(np.float32)     # the export's fixed size
+    session = onnxruntime.InferenceSession(str(tmp_path / "head.onnx"))
+    outs = session.run(None, {"input": image.transpose(2, 0, 1)[None]})
+    sigmoid = lambda x: 1 / (1 + np.exp(-x))                                # noqa: E731
+    levels = {}
+    for out in outs:                                 # per level (by its cells): box 4, objectness 1, classes 80
+        levels.setdefault(out.shape[2] * out.shape[3], {})[out.shape[1]] = out.reshape(out.shape[1], -1).T
+    ref = np.concatenate([np.concatenate([p[4], sigmoid(p[1]), sigmoid(p[80])], 1)
+                          for _, p in sorted(levels.items(), reverse=True)])
+    raw = np.asarray(jax.jit(YOLOX(YOLOXSpec("nano", 80)).apply)({"params": params}, image[None]))[0]
+    assert ref.shape == raw.shape == (3549, 85)
+    np.testing.assert_allclose(raw, ref, atol=1e-4, rtol=0)
+
+
+def test_convolutions_the_graph_cannot_tell_apart_are_refused():
+    from mptjax.detect.conv_graph import ConvGraph, match
+
+    # two same-shaped convolutions on the same input, both feeding one concatenation: no
+    # structure says which is which (a swap would go unnoticed), so the match is refused
+    k, j = (8, 8, 1, 1, 1, 1), (8, 16, 1, 1, 1, 1)
+    model = ConvGraph((k, k, j), ((), (), (frozenset({0, 1}),)))
+    with pytest.raises(ValueError, match="2 convolutions that the graph cannot tell apart"):
+        match(model, model)
+    ordered = ConvGraph((k, k, j), ((), (frozenset({0}),), (frozenset({0}), frozenset({1}))))
+    shuffled = ConvGraph((k, k, j), ((frozenset({1}),), (), (frozenset({1}), frozenset({0}))))
+    assert match(shuffled, ordered) == [1, 0, 2]             # the concatenation's order tells them apart

@@ -61,7 +61,8 @@ def cmd_eval_det(args):
     if args.json:
         check_writable(args.json, "--json")
     dets, gt = mot.read_detections(args.detections), mot.read_ground_truth(args.gt)
-    first, last = args.frames or _detected_frames(args.detections) or (1, None)
+    told = args.frames or _detected_frames(args.detections)         # the frames scored, if said
+    first, last = told or (1, None)
     # As `mptjax eval` does, score up to the ground truth's last frame: later frames have no
     # people to match, and their detections would all count as false positives. Said so.
     covered = int(gt[:, 0].max()) if len(gt) else 0
@@ -71,6 +72,12 @@ def cmd_eval_det(args):
             warnings.warn(f"{past} detections on frames after {covered}, the ground truth's last, are not "
                           "scored", stacklevel=2)
         last = covered
+    detected_to = int(dets.frames.max()) if len(dets.frames) else 0
+    if told is None and detected_to < last:
+        # A det file does not say which frames were run; ending early is most often a part run.
+        warnings.warn(f"the detections end at frame {detected_to}, the ground truth at {last}: frames "
+                      f"{detected_to + 1}-{last} are scored with no detection (their people missed); "
+                      f"--frames {first}-{detected_to} scores the detected part", stacklevel=2)
     scores = score_frame_range(dets.frames, dets.tlwh, dets.scores, gt, first, last,
                                score_threshold=args.score_threshold)
     print(f"{args.detections}: AP50 {scores.ap50:.3f}  AP50:95 {scores.ap50_95:.3f}  "

@@ -3,9 +3,11 @@
 Both sources become one list of convolutions in the Flax model's execution order, each a
 PyTorch-layout kernel [O, I / groups, k, k] and bias [O] with batch norm folded in, checked
 against the model's shapes (`_assemble`):
-- ONNX: the graph's Conv nodes in file order, which is the order the exporter ran them, and
-  so the order of the model's layers; a BatchNormalization after a Conv (an export without
-  constant folding) is folded here. No node names are used.
+- ONNX: each Conv node mapped to the model's layer at its place in the network
+  (`conv_graph.match`: what feeds it and what it feeds, never its position in the file, which
+  exporters order differently), so official YOLOX exports and mmdeploy's end-to-end ones (a
+  Reshape/Transpose Focus, an NMS tail, which are ignored) both import; a BatchNormalization
+  after a Conv (an export without constant folding) is folded here. No node names are used.
 - PyTorch (the official `yolox_*.pth`, ByteTrack's `*.pth.tar`): the state dict's names,
   which are the official code's module paths (the Flax modules carry the same names).
 The model size and the number of classes are read from the source, never assumed.
@@ -26,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mptjax.detect.conv_graph import ConvGraph, jaxpr_conv_graph, match, onnx_conv_graph
 from mptjax.detect.layers import DepthwiseConv, PointwiseConv
 from mptjax.detect.onnx_graph import OnnxError, read_onnx
 from mptjax.detect.torch_checkpoint import CheckpointError, read_checkpoint
@@ -117,52 +120,98 @@ def _meta(spec: YOLOXSpec, source_format: str) -> dict:
             "classes": list(class_names(spec.num_classes)), "source_format": source_format}
 
 
-def _onnx_convs(path: Path) -> list[tuple[np.ndarray, np.ndarray, int, int]]:
-    """(kernel, bias, groups, stride) of each Conv node in file order, batch norm folded."""
-    graph = read_onnx(path)
+_MARKER = "mptjax_conv_"
+_CONVS = (DepthwiseConv, PointwiseConv, nn.Conv)
+
+
+def _normalised(hwio: tuple[int, ...], groups: int, stride: int) -> tuple[int, ...]:
+    """A Flax kernel shape HWIO -> ``conv_graph``'s (out, in / groups, kh, kw, groups, stride)."""
+    return (hwio[3], hwio[2], hwio[0], hwio[1], groups, stride)
+
+
+@cache
+def model_conv_graph(spec: YOLOXSpec) -> ConvGraph:
+    """The Flax model's convolutions as a ``conv_graph.ConvGraph`` (in ``conv_layers`` order):
+    traced once on a small input with every convolution's input and output marked."""
+    def marked(tag, index, x):
+        def identity(y):
+            return y
+        identity.__name__ = f"{_MARKER}{tag}_{index}"
+        return jax.jit(identity)(x)
+
+    calls = []
+
+    def mark(next_fun, args, kwargs, context):
+        if context.method_name != "__call__" or not isinstance(context.module, _CONVS):
+            return next_fun(*args, **kwargs)
+        index = len(calls)
+        calls.append(index)
+        return marked("out", index, next_fun(marked("in", index, args[0]), *args[1:], **kwargs))
+
+    model, image = YOLOX(spec), jnp.zeros((1, 64, 64, 3), jnp.float32)
+    variables = jax.eval_shape(model.init, jax.random.key(0), image)
+    with nn.intercept_methods(mark):
+        jaxpr = jax.make_jaxpr(model.apply)(variables, image).jaxpr
+    return jaxpr_conv_graph(jaxpr, [_normalised(k, g, s) for _, g, s, k in conv_layers(spec)], _MARKER)
+
+
+def _onnx_weights(node, weights: dict, consumers: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A Conv node's (kernel, bias), a batch norm after it folded in."""
+    if node.inputs[1] not in weights:
+        raise WeightsError(f"{path}: Conv node {node.name or node.outputs[0]} has no constant weights")
+    kernel = weights[node.inputs[1]].astype(np.float32)
+    bias = weights[node.inputs[2]].astype(np.float32) if len(node.inputs) > 2 and node.inputs[2] else None
+    after = consumers.get(node.outputs[0], [])
+    if len(after) == 1 and after[0].op == "BatchNormalization":
+        gamma, beta, mean, var = (weights[name].astype(np.float32) for name in after[0].inputs[1:5])
+        kernel, bias = _fold(kernel, bias, gamma, beta, mean, var, after[0].attrs.get("epsilon", 1e-5))
+    return kernel, np.zeros(kernel.shape[0], np.float32) if bias is None else bias
+
+
+def _class_count(graph: ConvGraph) -> int:
+    """The classes of a YOLOX head: of its 3 x 3 prediction convolutions (those feeding no
+    other), 4 outputs (box), 1 (objectness) and C (classes)."""
+    fed = {j for parts in graph.inputs for part in parts for j in part}
+    outs = sorted(graph.kernels[i][0] for i in range(len(graph.kernels)) if i not in fed)
+    if outs.count(1) == 6:
+        return 1
+    if outs.count(4) == 6:
+        return 4
+    return next((o for o in outs if o not in (1, 4)), 1)
+
+
+def import_onnx(path: str | Path) -> tuple[dict, dict]:
+    """A YOLOX ONNX export -> (params, metadata); the size is the one whose graph matches."""
+    path = Path(path)
+    try:
+        graph = read_onnx(path)
+    except OnnxError as err:
+        raise WeightsError(str(err)) from None
+    weights = graph.initializers
+
+    def kernel_of(node):
+        if node.inputs[1] not in weights:
+            raise WeightsError(f"{path}: Conv node {node.name or node.outputs[0]} has no constant weights")
+        shape = tuple(int(d) for d in weights[node.inputs[1]].shape)
+        return (*shape, int(node.attrs.get("group", 1)), int(node.attrs.get("strides", (1, 1))[0]))
+
+    source, nodes = onnx_conv_graph(graph.nodes, kernel_of)
     consumers: dict[str, list] = {}
     for node in graph.nodes:
         for name in node.inputs:
             consumers.setdefault(name, []).append(node)
-    weights = graph.initializers
-    out = []
-    for node in graph.nodes:
-        if node.op != "Conv":
-            continue
-        if node.inputs[1] not in weights:
-            raise WeightsError(f"{path}: Conv node {node.name or len(out)} has no constant weights")
-        kernel = weights[node.inputs[1]].astype(np.float32)
-        bias = weights[node.inputs[2]].astype(np.float32) if len(node.inputs) > 2 and node.inputs[2] else None
-        after = consumers.get(node.outputs[0], [])
-        if len(after) == 1 and after[0].op == "BatchNormalization":
-            gamma, beta, mean, var = (weights[name].astype(np.float32) for name in after[0].inputs[1:5])
-            kernel, bias = _fold(kernel, bias, gamma, beta, mean, var, after[0].attrs.get("epsilon", 1e-5))
-        if bias is None:
-            bias = np.zeros(kernel.shape[0], np.float32)
-        out.append((kernel, bias, int(node.attrs.get("group", 1)), int(node.attrs.get("strides", (1, 1))[0])))
-    return out
-
-
-def import_onnx(path: str | Path) -> tuple[dict, dict]:
-    """A YOLOX ONNX export -> (params, metadata); the size is the one whose layers match."""
-    path = Path(path)
-    try:
-        convs = _onnx_convs(path)
-    except OnnxError as err:
-        raise WeightsError(str(err)) from None
+    num_classes, why = _class_count(source), None
     for size in SIZES:
-        layers = conv_layers(YOLOXSpec(size, 1))
-        if len(layers) != len(convs):
+        spec = YOLOXSpec(size, num_classes)
+        try:
+            mapping = match(source, model_conv_graph(spec))
+        except ValueError as err:
+            why = why or (str(err) if len(conv_layers(spec)) == len(nodes) else None)
             continue
-        index = next(i for i, (p, *_) in enumerate(layers) if p == ("head", "cls_preds_0"))
-        spec = YOLOXSpec(size, convs[index][0].shape[0])
-        if all((g, s) == (cg, cs) for (_, g, s, _), (_, _, cg, cs) in zip(conv_layers(spec), convs, strict=True)):
-            try:
-                return _assemble(spec, [(k, b) for k, b, _, _ in convs], path), _meta(spec, "onnx")
-            except WeightsError:
-                continue
-    raise WeightsError(f"{path}: an ONNX model with {len(convs)} convolutions that match no YOLOX size "
-                       f"({', '.join(SIZES)}): not a YOLOX export")
+        convs = [_onnx_weights(nodes[j], weights, consumers, path) for j in mapping]
+        return _assemble(spec, convs, path), _meta(spec, "onnx")
+    raise WeightsError(f"{path}: an ONNX model with {len(nodes)} convolutions that map onto no YOLOX size "
+                       f"({', '.join(SIZES)}){f': {why}' if why else ''}: not a YOLOX export this reads")
 
 
 def _torch_name(path: tuple[str, ...]) -> str:
