@@ -113,6 +113,13 @@ def test_a_stateful_term_from_outside_counts_its_tracks_matches(monkeypatch):
     counted = np.asarray(tracker.flush().terms["hits"][0])
     live = tracker.carry.slots.track_id[0] > 0
     np.testing.assert_array_equal(counted[live], [len(steps)] * 2)
+    # the device-resident loop carries it the same way
+    from mptjax.tracker import resident
+
+    on_device = Tracker()
+    _, done = resident.run(on_device, [([dets], None, None, None) for dets in steps], chunk=8)
+    assert done == len(steps)
+    np.testing.assert_array_equal(np.asarray(on_device.flush().terms["hits"][0])[live], counted[live])
 
 
 def test_a_negative_direction_weight_is_a_config_error():

@@ -2,7 +2,7 @@
 
 A ``MotionModel`` bundles the functions the step calls on track moments, the two that turn
 boxes (tlwh px) into its measurements and its means back into boxes, and the one that makes
-the moments of free slots: the model owns the shape of its state (``core.kalman``'s: means
+the moments of free slots (``init``): the model owns the shape of its state (``core.kalman``'s: means
 [S, T, 8], covariances [S, T, 3, 4]; another model's may differ), and ``core.state`` asks it. A
 new model (another state, another filter) is a new ``MotionModel``; the step's costs, gates and
 life cycle do not change. ``MODELS`` names them for the config (``association.motion``): a new
@@ -29,7 +29,7 @@ class MotionModel(NamedTuple):
 
     measure: Callable           # boxes tlwh [..., 4] -> measurements [..., 4]
     box: Callable               # means' first four [..., 4] (or measurements) -> boxes tlwh [..., 4]
-    empty: Callable             # (S, T) -> (mean, cov) of free slots: the state's shapes, well-posed
+    init: Callable              # (S, T) -> (mean, cov) of T free slots: the state's shapes, well-posed
     initiate: Callable          # (measurement [..., 4], noise) -> (mean, cov)
     predict: Callable           # (mean, cov, mask [S, T], frames [S] or None, noise) -> (mean, cov)
     warp: Callable              # (mean, cov, transform [S, 2, 3], mask [S, T]) -> (mean, cov)

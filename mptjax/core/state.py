@@ -41,10 +41,10 @@ class TrackState:
 
 def empty_state(num_streams: int, capacity: int, sizes: StateSizes = StateSizes(),
                 motion: str = "constant_velocity", terms: tuple[str, ...] = ()) -> "TrackState":
-    """All slots free: their moments the motion model's free ones (``MotionModel.empty``), the
+    """All slots free: their moments the motion model's free ones (``MotionModel.init``), the
     states the named ``terms`` keep (``Switches.stateful``) their ``TermState.init``'s."""
     s, t = num_streams, capacity
-    mean, cov = MODELS[motion].empty((s, t))
+    mean, cov = MODELS[motion].init((s, t))
     kept = {key: state.init(s, t, sizes) for key, state in cost_terms.kept_states(terms).items()}
     return TrackState(mean=mean, cov=cov, terms={k: v for k, v in kept.items() if v is not None},
                       motion=motion, stateful=tuple(terms), sizes=sizes)
