@@ -539,8 +539,30 @@ def test_the_annotated_video_never_replaces_the_video_tracked(tmp_path, pets_vid
     video.write_bytes(pets_video.read_bytes())
     before = video.read_bytes()
     assert main(["track", str(video), "--out", str(tmp_path / "run"), "--quiet", "--video-out", str(video)]) == 2
-    assert "is the video being tracked: it would be overwritten" in _error(capsys)
+    assert "is an input of this command; it would be overwritten" in _error(capsys)
     assert video.read_bytes() == before and not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("command", [
+    ["eval-det", "{det}", "--gt", "{gt}", "--json", "{gt}"],
+    ["eval-det", "{det}", "--gt", "{gt}", "--json", "{det}"],
+    ["eval", "{run}", "--gt", "{root}", "--json", "{run}/SEQ.txt"],
+    ["eval", "{run}", "--gt", "{root}", "--json", "{root}/SEQ/gt/gt.txt"],
+    ["detect", "{video}", "--out", "{video}", "--frames", "1-2"],
+])
+def test_no_output_option_replaces_an_input(command, tmp_path, seq, pets_video, capsys):
+    """--json, --out: a path that is one of the command's inputs is refused before any work."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "SEQ.txt").write_text((seq / "gt" / "gt.txt").read_text())
+    video = tmp_path / "clip.avi"
+    video.write_bytes(pets_video.read_bytes())
+    names = {"det": seq / "det" / "det.txt", "gt": seq / "gt" / "gt.txt", "run": run, "root": tmp_path,
+             "video": video}
+    before = {p: p.read_bytes() for p in (names["det"], names["gt"], run / "SEQ.txt", video)}
+    assert main([part.format(**names) for part in command]) == 2
+    assert "it would be overwritten: name another file" in _error(capsys)
+    assert {p: p.read_bytes() for p in before} == before
 
 
 @pytest.mark.parametrize("batch", ["0", "-3"])

@@ -15,7 +15,7 @@ from mptjax.io.progress import Progress
 def cmd_detect(args):
     from mptjax.detect.run import DetectionTiming, detect_frames, detection_count, write_det_file
 
-    check_writable(args.out)              # before the first frame is decoded
+    check_writable(args.out, inputs=[args.source, *([args.video] if args.video else [])])   # before decoding
     source = open_source(args.source, video=args.video)
     first, last = args.frames or (1, None)
     detector = load_detector(args.detector or detector_for_weights(args.weights), tiles=args.tiles,

@@ -17,8 +17,9 @@ from mptjax.io.atomic import check_writable, write_json, write_text
 
 
 def cmd_eval(args):
-    if args.json:
-        check_writable(args.json, "--json")
+    if args.json:                # the folders' result and ground-truth files are the inputs
+        check_writable(args.json, "--json", inputs=[*Path(args.results).glob("*.txt"),
+                                                     *Path(args.gt).glob("*/gt/gt.txt")])
     tracked = None
     if args.frames is None and (run := _run_frames(args.results)) is not None:
         tracked, chosen = run
@@ -59,7 +60,7 @@ def _detected_frames(det_path: Path) -> tuple[int, int] | None:
 
 def cmd_eval_det(args):
     if args.json:
-        check_writable(args.json, "--json")
+        check_writable(args.json, "--json", inputs=[args.detections, args.gt])
     dets, gt = mot.read_detections(args.detections), mot.read_ground_truth(args.gt)
     told = args.frames or _detected_frames(args.detections)         # the frames scored, if said
     first, last = told or (1, None)

@@ -56,11 +56,7 @@ def cmd_track(args):
         if args.video_out.suffix.lower() != ".avi":
             raise SequenceError(f"--video-out {args.video_out}: the annotated video is an MJPG AVI; "
                                 "name it NAME.avi")
-        sources = [Path(args.seq_dirs[0])] + ([Path(args.video)] if args.video else [])
-        if any(src.exists() and args.video_out.exists() and args.video_out.samefile(src) for src in sources):
-            raise SequenceError(f"--video-out {args.video_out} is the video being tracked: it would be "
-                                "overwritten; name another file")
-        check_writable(args.video_out, "--video-out")
+        check_writable(args.video_out, "--video-out", inputs=[args.seq_dirs[0], *([args.video] if args.video else [])])
         open_source(args.seq_dirs[0], video=args.video)   # frames to draw on, before any work
     detector = _detector_spec(args)
     video_defaults = config.video_defaults(detector.every) if detector is not None and args.config is None else None

@@ -88,10 +88,16 @@ class OutputError(UserError, ValueError):
     """An output path that cannot be written; the message names it and says why."""
 
 
-def check_writable(path, what: str = "--out") -> Path:
+def check_writable(path, what: str = "--out", inputs=()) -> Path:
     """Fail now, naming ``path``, if a file cannot be written there (before any long work):
-    a folder in the way, a file above it, or a folder that is not writable."""
+    a folder in the way, a file above it, a folder that is not writable, or one of the files
+    the command reads (``inputs``: paths, any that do not exist skipped), which it would replace."""
     path = Path(path)
+    if path.exists():
+        for source in map(Path, inputs):
+            if source.is_file() and path.samefile(source):
+                raise OutputError(f"{what} {path}: is {'an input' if source == path else f'the input {source}'} "
+                                  "of this command; it would be overwritten: name another file")
     if path.is_dir():
         raise OutputError(f"{what} {path}: is a folder; name a file")
     parent = path.parent
