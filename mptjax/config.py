@@ -18,10 +18,10 @@ from mptjax.core.cues import COST_NAMES
 from mptjax.core.motion import MODELS
 from mptjax.core.step import AssociationParams, Switches
 from mptjax.io.camera_motion import CameraMotionParams
-from mptjax.linking import LinkingParams
-from mptjax.prefilter import DetectionsParams
 from mptjax.schema import ConfigError, dump, to_dict
+from mptjax.tracker.linking import LinkingParams
 from mptjax.tracker.params import TrackerParams, without_limits
+from mptjax.tracker.prefilter import DetectionsParams
 
 __all__ = ["Config", "ConfigError", "VIDEO_DEFAULTS", "VIDEO_SPARSE_DEFAULTS", "at_frame_rate", "dump", "load",
            "to_dict", "shared_part", "video_defaults"]

@@ -31,9 +31,9 @@ from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
-from mptjax.prefilter import prefilter
 from mptjax.records import run_summary, track_summary, write_run_record
 from mptjax.tracker import Tracker
+from mptjax.tracker.prefilter import prefilter
 
 Detect = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]   # BGR image -> (tlwh [N, 4], scores [N])
 

@@ -19,10 +19,10 @@ from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, estimate
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence, SequenceError
-from mptjax.linking import link
-from mptjax.prefilter import prefilter_frames
 from mptjax.tracker import Tracker, resident
 from mptjax.tracker.inputs import Step
+from mptjax.tracker.linking import link
+from mptjax.tracker.prefilter import prefilter_frames
 
 
 @dataclass

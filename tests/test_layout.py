@@ -9,9 +9,9 @@ PACKAGE = Path(__file__).resolve().parents[1] / "mptjax"
 # Bottom to top; a module may import its own layer and the ones below it (lazy imports too).
 LAYERS = (
     ("core", "io", "rows", "schema", "errors"),
-    ("assign", "prefilter"),
-    ("tracker", "linking", "eval"),
-    ("detect", "appearance", "training", "sim", "target", "viz", "viewer"),
+    ("assign",),
+    ("tracker", "eval"),
+    ("detect", "appearance", "training", "target", "viz", "viewer"),
     ("config",),
     ("pipeline", "sinks"),
     ("distributed", "records"),

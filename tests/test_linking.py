@@ -3,7 +3,7 @@
 import numpy as np
 
 from mptjax import config
-from mptjax.linking import LinkingParams, link
+from mptjax.tracker.linking import LinkingParams, link
 
 
 def walk(track_id, frames, x0, vx, y=100.0, h=100.0):

@@ -3,7 +3,7 @@
 
 import numpy as np
 
-from mptjax.prefilter import DetectionsParams, prefilter, prefilter_frames
+from mptjax.tracker.prefilter import DetectionsParams, prefilter, prefilter_frames
 
 # Frame 1: two overlapping boxes and a small one; frame 2: an overlapping pair again; then a
 # row of frame 3, past the sequence's two frames (offsets: frame f is rows offsets[f-1]:offsets[f]).

@@ -15,7 +15,7 @@ MIN_FRAMES = 4   # the scene starts people in its first half and keeps them a th
 
 
 def cmd_demo(args):
-    from mptjax.sim import SceneSpec, simulated_sequence
+    from mptjax.io.sim import SceneSpec, simulated_sequence
 
     cfg = config.load(args.config, args.overrides)
     spec = SceneSpec(num_people=args.people, num_frames=args.frames)
