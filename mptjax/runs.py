@@ -10,7 +10,7 @@ import warnings
 from pathlib import Path
 from typing import TextIO
 
-from mptjax import config, sinks
+from mptjax import config
 from mptjax.appearance.faces import restore_sequences
 from mptjax.config import Config
 from mptjax.detect.run import DetectorSpec, detected_sequences
@@ -21,6 +21,7 @@ from mptjax.io.atomic import WriteFailed, write_json
 from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.io.rundir import RUN_FILES, claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
+from mptjax.outputs import sinks
 from mptjax.pipeline import Timing, track_sequences
 from mptjax.records import (
     METRICS,

@@ -11,12 +11,12 @@ LAYERS = (
     ("core", "io", "rows", "schema", "errors"),
     ("assign",),
     ("tracker", "eval"),
-    ("detect", "appearance", "training", "target", "viz", "viewer"),
+    ("detect", "appearance", "training"),
     ("config",),
-    ("pipeline", "sinks"),
+    ("pipeline", "outputs"),
     ("distributed", "records"),
     ("runs", "live"),
-    ("sweep", "report"),
+    ("sweep", "view"),
     ("runtime", "cli"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

@@ -10,7 +10,7 @@ import pytest
 
 from mptjax.cli import main
 from mptjax.eval.hota import ALPHAS
-from mptjax.report import ReportRun, grid_axes, page
+from mptjax.view.report import ReportRun, grid_axes, page
 
 
 def _metrics(hota, sequences=("A", "B")):
@@ -94,7 +94,7 @@ def test_a_large_sweep_shows_every_setting_in_the_table_and_grid_and_the_best_te
 
 def test_captions_give_the_frames_scored_not_those_tracked(tmp_path, mot15):
     """PETS09-S2L1 tracked whole (795 frames) is scored on its ground truth's 1-397: so says the page."""
-    from mptjax.report import read_runs
+    from mptjax.view.report import read_runs
 
     out = tmp_path / "run"
     assert main(["track", str(mot15 / "PETS09-S2L1"), "--out", str(out), "--quiet", "--eval"]) == 0

@@ -7,12 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from mptjax import runs, sinks
+from mptjax import runs
 from mptjax.cli import main
 from mptjax.detect import REGISTRY, WeightsError, detector_for_weights, load_detector
 from mptjax.io import mot
 from mptjax.io.rundir import RUN_FILES
 from mptjax.io.sequence import SequenceError
+from mptjax.outputs import sinks
 
 
 def test_exports_hold_the_rows_of_the_mot_files(tmp_path, mot15, capsys):

@@ -7,10 +7,10 @@ import cv2
 import numpy as np
 import pytest
 
-from mptjax import viz
 from mptjax.cli import main
 from mptjax.io import mot
 from mptjax.io.frames import open_source
+from mptjax.outputs import video as viz
 from mptjax.rows import fill_between_steps
 
 

@@ -15,7 +15,7 @@ import pytest
 from mptjax.cli import main
 from mptjax.io import mot
 from mptjax.io.frames import open_source
-from mptjax.viewer.server import Viewer
+from mptjax.view.server import Viewer
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",

@@ -3,9 +3,9 @@
 import argparse
 from pathlib import Path
 
-from mptjax import sinks
 from mptjax.io.live import is_live
 from mptjax.io.sequence import SequenceError, parse_frame_range
+from mptjax.outputs import sinks
 
 
 def frames(text):

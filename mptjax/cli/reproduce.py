@@ -26,7 +26,7 @@ def cmd_rerun(args):
 
 
 def cmd_report(args):
-    from mptjax import report
+    from mptjax.view import report
 
     if args.html is not None:
         check_writable(args.html, "--html")       # before reading the runs

@@ -3,7 +3,7 @@
 import sys
 from pathlib import Path
 
-from mptjax import config, runs, sinks
+from mptjax import config, runs
 from mptjax.cli import args as common
 from mptjax.detect import DETECTORS, detector_for_weights
 from mptjax.eval import format_table
@@ -14,9 +14,10 @@ from mptjax.io.live import ConnectionLost, is_live
 from mptjax.io.progress import RunProgress
 from mptjax.io.rundir import claim
 from mptjax.io.sequence import SequenceError, frame_count
+from mptjax.outputs import sinks
+from mptjax.outputs.target import TargetError, parse_target
 from mptjax.records import phase_seconds, run_summary
 from mptjax.runtime import use_one_cpu_core
-from mptjax.target import TargetError, parse_target
 
 
 def _detector_spec(args):

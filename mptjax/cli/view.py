@@ -37,7 +37,7 @@ def ground_truth(results: Path, gt_root: Path | None):
 
 
 def cmd_view(args):
-    from mptjax.viewer.server import Viewer
+    from mptjax.view.server import Viewer
 
     rows = mot.read_results(args.results)
     gt = ground_truth(args.results, args.gt)

@@ -110,7 +110,7 @@ class TargetFiles:
     name = "target"
 
     def write(self, run: RunResults) -> dict:
-        from mptjax import target as target_mode
+        from mptjax.outputs import target as target_mode
 
         (seq, (first, last)), = run.frames.items()
         frame = target_mode.parse_target(self.target)[2]
@@ -135,7 +135,7 @@ class AnnotatedVideo:
     name = "video"
 
     def write(self, run: RunResults) -> dict:
-        from mptjax import viz
+        from mptjax.outputs import video as viz
 
         (seq, (first, last)), = run.frames.items()
         rows = run.results[seq]

@@ -24,12 +24,12 @@ from urllib.parse import parse_qs, urlparse
 import cv2
 import numpy as np
 
-from mptjax import viz
 from mptjax.errors import UserError
 from mptjax.eval.evaluate import frame_errors
 from mptjax.io.frames import FrameSource, FrameSourceError
+from mptjax.outputs import video as viz
+from mptjax.outputs.target import trajectory, trajectory_csv, trajectory_json
 from mptjax.rows import ROW_WIDTH
-from mptjax.target import trajectory, trajectory_csv, trajectory_json
 
 PAGE = Path(__file__).with_name("page.html")
 
