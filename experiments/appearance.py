@@ -26,7 +26,7 @@ from mptjax.core.step import Switches
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"

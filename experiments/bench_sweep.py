@@ -31,7 +31,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from mptjax import config, records, runs, sweep
+from mptjax import config, runs
+from mptjax.runs import record as records
+from mptjax.runs import sweep
 from mptjax.runtime import use_synchronous_cpu_dispatch
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"

@@ -15,9 +15,11 @@ import time
 
 from bench_sweep import DATA, GRID, SEQUENCES  # beside this script
 
-from mptjax import config, records, sweep
+from mptjax import config
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs import record as records
+from mptjax.runs import sweep
+from mptjax.runs.batch import track_sequences
 from mptjax.runtime import use_synchronous_cpu_dispatch
 
 

@@ -33,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mptjax import config, records
+from mptjax import config
 from mptjax.io import mot
+from mptjax.runs import record as records
 from mptjax.runtime import use_one_cpu_core, use_synchronous_cpu_dispatch
 from mptjax.tracker import Tracker, resident
 

@@ -6,7 +6,7 @@ from pathlib import Path
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mot15"
 

@@ -35,7 +35,7 @@ from mptjax.eval import score_tables
 from mptjax.eval.data import box_iou
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 PETS = DATA / "mot15" / "PETS09-S2L1"

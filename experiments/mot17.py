@@ -24,7 +24,7 @@ from mptjax import config
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 
 MOT17 = DATA.parent / "mot17"
 SEQUENCES = ("MOT17-02", "MOT17-04", "MOT17-05", "MOT17-09", "MOT17-10", "MOT17-11", "MOT17-13")

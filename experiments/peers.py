@@ -265,7 +265,7 @@ def mptjax_rows(root: Path, case: Case, cfg_file=None, overrides=()):
     """Track the case with mptjax (one batch): {sequence name: rows [N, 7]}."""
     from mptjax import config
     from mptjax.io.sequence import load_sequence
-    from mptjax.pipeline import track_sequences
+    from mptjax.runs.batch import track_sequences
 
     # What ``mptjax track VIDEO`` runs: the video defaults, camera motion estimated from the frames.
     defaults = {**config.VIDEO_DEFAULTS, "camera_motion": {"source": "frames"}} if case.video else None

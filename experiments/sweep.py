@@ -16,7 +16,8 @@ from pathlib import Path
 
 from common import SPLITS, run_split
 
-from mptjax import config, sweep
+from mptjax import config
+from mptjax.runs import sweep
 
 FIELDS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 

@@ -7,10 +7,10 @@ The package is split the way the data flows (DESIGN.md maps every module):
 * ``mptjax.assign`` and ``mptjax.tracker``: the thin host loop (Hungarian assignment, the frame
   written once for both loops, life cycle, IDs, output rows) and the device-resident loop.
 * ``mptjax.detect`` and ``mptjax.appearance``: the detectors (a registry by name) and re-ID.
-* ``mptjax.pipeline``, ``mptjax.runs``, ``mptjax.sweep``, ``mptjax.live``: a batch of sequences
-  tracked, run directories, grid searches, live sources; ``mptjax.outputs``: what a run writes
-  (result files, exports, the annotated video, a followed person); ``mptjax.view``: what reads
-  run directories back (the report page, the viewer).
+* ``mptjax.runs``: the run layer (a batch of sequences tracked, groups of them, run
+  directories and their records, grid searches, the online loop for live sources);
+  ``mptjax.outputs``: what a run writes (result files, exports, the annotated video, a followed
+  person); ``mptjax.view``: what reads run directories back (the report page, the viewer).
 * ``mptjax.io``, ``mptjax.eval``, ``mptjax.config``, ``mptjax.cli``: files, scoring,
   configuration and the command line.
 """

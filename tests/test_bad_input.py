@@ -576,7 +576,7 @@ def test_a_batch_that_is_not_positive_is_one_line_before_any_work(tmp_path, seq,
 def test_a_clip_shorter_than_the_confirmation_says_every_frame_in_english(tmp_path, seq):
     with pytest.warns(UserWarning, match=r"detecting every frame of 2 detects only 2, fewer than tracker.n_init"):
         assert main(["track", str(seq), "--frames", "1-2", "--out", str(tmp_path / "run"), "--quiet"]) == 0
-    from mptjax.runs import every_nth
+    from mptjax.runs.directory import every_nth
 
     assert [every_nth(n) for n in (2, 3, 4, 11, 12, 21, 22, 23, 101)] == [
         "every 2nd frame", "every 3rd frame", "every 4th frame", "every 11th frame", "every 12th frame",

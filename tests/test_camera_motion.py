@@ -15,7 +15,7 @@ from mptjax.io import mot
 from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, FrameMotion, estimate
 from mptjax.io.frames import open_source
 from mptjax.io.sequence import MotSequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 from mptjax.tracker import Tracker, resident
 from mptjax.tracker.inputs import Step
 
@@ -280,8 +280,8 @@ def test_asking_for_a_camera_motion_a_sequence_lacks_is_one_line(tmp_path, mot15
 def test_a_sweeps_copies_of_a_sequence_share_one_estimate_from_frames(tmp_path, monkeypatch):
     import dataclasses
 
-    from mptjax import pipeline
     from mptjax.io.camera_motion import CameraMotionParams
+    from mptjax.runs import batch as pipeline
 
     rng = np.random.default_rng(4)
     scene = _textured(rng)

@@ -5,8 +5,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mptjax import config, schema, sweep
+from mptjax import config, schema
 from mptjax.config import ConfigError
+from mptjax.runs import sweep
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

@@ -76,7 +76,7 @@ def test_the_tracker_carries_a_terms_state_only_while_the_term_is_on():
 def test_the_direction_term_agrees_on_both_loops():
     from mptjax.io import mot
     from mptjax.io.sequence import MotSequence
-    from mptjax.pipeline import track_sequences
+    from mptjax.runs.batch import track_sequences
 
     # two walkers in opposite directions whose paths cross, one of them missed now and then
     rows = []

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from mptjax.cli import main
-from mptjax.distributed import ClusterError, split_groups
+from mptjax.runs.groups import ClusterError, split_groups
 
 SEQS = ("TUD-Campus", "TUD-Stadtmitte", "PETS09-S2L1")
 

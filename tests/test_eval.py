@@ -12,7 +12,7 @@ from mptjax.eval.data import EvalInputError
 from mptjax.eval.evaluate import SequenceInput, crop_frames, score_results_folder
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 
 DATA = Path(__file__).parent / "data"
 

@@ -13,10 +13,9 @@ LAYERS = (
     ("tracker", "eval"),
     ("detect", "appearance", "training"),
     ("config",),
-    ("pipeline", "outputs"),
-    ("distributed", "records"),
-    ("runs", "live"),
-    ("sweep", "view"),
+    ("outputs",),
+    ("runs",),
+    ("view",),
     ("runtime", "cli"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

@@ -65,7 +65,7 @@ def test_settings_that_differ_in_linking_track_as_one_batch_equal_to_separate_ru
     import dataclasses
 
     from mptjax.io.sequence import load_sequence
-    from mptjax.pipeline import track_sequences
+    from mptjax.runs.batch import track_sequences
 
     seqs = [load_sequence(mot15 / "TUD-Stadtmitte"), load_sequence(mot15 / "PETS09-S2L1", (1, 150))]
     cfgs = [config.load(None, o) for o in ([], ["linking.enabled=true", "linking.max_gap=5"],

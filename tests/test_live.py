@@ -13,15 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mptjax import config, live
+from mptjax import config
 from mptjax.cli import main
 from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError, is_live, live_name
 from mptjax.io.mjpeg_server import MjpegServer, jpeg_frames
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
 from mptjax.rows import StepFiller, fill_between_steps
+from mptjax.runs import online as live
+from mptjax.runs.batch import track_sequences
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 CONFIGS = README.parent / "configs"

@@ -10,7 +10,7 @@ from mptjax.core.boxes import tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.motion import MODELS, MotionModel
 from mptjax.io import mot
 from mptjax.io.sequence import MotSequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 
 
 def _variances(x, p):

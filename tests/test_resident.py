@@ -9,7 +9,7 @@ import pytest
 from mptjax.config import Config
 from mptjax.core.step import AssociationParams
 from mptjax.io.sequence import load_sequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 from mptjax.tracker import Tracker, TrackerParams, resident
 
 

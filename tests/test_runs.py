@@ -9,10 +9,11 @@ import time
 
 import pytest
 
-from mptjax import config, runs, sweep
+from mptjax import config, runs
 from mptjax.cli import main
 from mptjax.config import ConfigError
 from mptjax.io.sequence import SequenceError
+from mptjax.runs import sweep
 
 
 def test_rerun_reproduces_metrics_and_files_bit_for_bit(tmp_path, mot15, capsys):

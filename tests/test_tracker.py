@@ -10,7 +10,7 @@ from mptjax import config
 from mptjax.core.step import AssociationParams
 from mptjax.io import mot
 from mptjax.io.sequence import MotSequence
-from mptjax.pipeline import track_sequences
+from mptjax.runs.batch import track_sequences
 from mptjax.tracker import Tracker, TrackerParams
 
 

@@ -3,13 +3,14 @@
 import sys
 from pathlib import Path
 
-from mptjax import config, records
+from mptjax import config
 from mptjax.cli import args as common
 from mptjax.eval import evaluate_sequences, format_table
 from mptjax.eval.evaluate import SequenceInput
 from mptjax.io import mot
 from mptjax.io.atomic import write_json
-from mptjax.pipeline import track_sequences
+from mptjax.runs import record as records
+from mptjax.runs.batch import track_sequences
 
 MIN_FRAMES = 4   # the scene starts people in its first half and keeps them a third of it
 

@@ -3,11 +3,12 @@
 import sys
 from pathlib import Path
 
-from mptjax import runs, sweep
+from mptjax import runs
 from mptjax.cli import args as common
 from mptjax.eval import format_table
 from mptjax.eval.evaluate import format_report
 from mptjax.io.atomic import check_writable
+from mptjax.runs import sweep
 
 
 def cmd_rerun(args):

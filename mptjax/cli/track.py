@@ -16,7 +16,7 @@ from mptjax.io.rundir import claim
 from mptjax.io.sequence import SequenceError, frame_count
 from mptjax.outputs import sinks
 from mptjax.outputs.target import TargetError, parse_target
-from mptjax.records import phase_seconds, run_summary
+from mptjax.runs.record import phase_seconds, run_summary
 from mptjax.runtime import use_one_cpu_core
 
 
@@ -92,8 +92,8 @@ def cmd_track(args):
 
 
 def _track_live(args):
-    """``mptjax track SOURCE`` on a live source (``mptjax.live.live_run``)."""
-    from mptjax.live import live_run
+    """``mptjax track SOURCE`` on a live source (``mptjax.runs.online.live_run``)."""
+    from mptjax.runs.online import live_run
 
     if len(args.seq_dirs) != 1:
         raise SequenceError("a live source is tracked alone: give one SOURCE")

@@ -3,12 +3,12 @@
 import time
 from pathlib import Path
 
-from mptjax import records
 from mptjax.cli import args as common
 from mptjax.io import mot
 from mptjax.io.frames import open_source
 from mptjax.io.rundir import RECORD
 from mptjax.io.sequence import SequenceError
+from mptjax.runs import record as records
 
 
 def frames_to_show(rows, asked: tuple[int, int | None] | None) -> tuple[int, int | None]:

@@ -19,13 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mptjax import records
 from mptjax.eval.evaluate import cell
 from mptjax.eval.hota import ALPHAS, CURVES
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.sequence import SequenceError
-from mptjax.sweep import sweep_run_name
+from mptjax.runs import record as records
+from mptjax.runs.sweep import sweep_run_name
 
 TABLE = ("HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 BARS = ("HOTA", "IDF1", "MOTA")

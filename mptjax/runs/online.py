@@ -31,7 +31,7 @@ from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
-from mptjax.records import run_summary, track_summary, write_run_record
+from mptjax.runs.record import run_summary, track_summary, write_run_record
 from mptjax.tracker import Tracker
 from mptjax.tracker.prefilter import prefilter
 

@@ -10,7 +10,7 @@ import socket
 from dataclasses import dataclass
 
 from mptjax.errors import UserError
-from mptjax.pipeline import Timing, track_sequences
+from mptjax.runs.batch import Timing, track_sequences
 
 
 class ClusterError(UserError, RuntimeError):

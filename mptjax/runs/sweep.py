@@ -16,8 +16,8 @@ from mptjax.appearance.prepass import appearance_inputs, from_frames
 from mptjax.config import Config, ConfigError
 from mptjax.io.atomic import write_json
 from mptjax.io.sequence import SequenceError
-from mptjax.pipeline import track_sequences
-from mptjax.runs import RunSpec, Tracked, load_sequences, track_run, warn_if_nothing_to_track
+from mptjax.runs.batch import track_sequences
+from mptjax.runs.directory import RunSpec, Tracked, load_sequences, track_run, warn_if_nothing_to_track
 from mptjax.schema import override_value
 
 

@@ -14,7 +14,6 @@ from mptjax import config
 from mptjax.appearance.faces import restore_sequences
 from mptjax.config import Config
 from mptjax.detect.run import DetectorSpec, detected_sequences
-from mptjax.distributed import track_groups
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.atomic import WriteFailed, write_json
@@ -22,8 +21,9 @@ from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.io.rundir import RUN_FILES, claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
 from mptjax.outputs import sinks
-from mptjax.pipeline import Timing, track_sequences
-from mptjax.records import (
+from mptjax.runs.batch import Timing, track_sequences
+from mptjax.runs.groups import track_groups
+from mptjax.runs.record import (
     METRICS,
     differing_results,
     read_metrics,
