@@ -82,6 +82,16 @@ def jpegs(pets_video):
     return jpeg_frames(pets_video, 40, quality=70)
 
 
+@pytest.fixture
+def warm(yolox_cache, jpegs):
+    """The default detector and tracker compiled once in this process first, so that a short
+    stream is not over before the first detections (the order of tests must not matter)."""
+    import cv2
+
+    live.warm_up(live.frame_detector(DetectorSpec()), config.load(defaults=config.VIDEO_DEFAULTS),
+                 cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))
+
+
 def test_a_slow_reader_gets_the_newest_frame_and_the_end(jpegs):
     with MjpegServer(jpegs, fps=40) as server, LiveSource(server.url, retry_wait=0.1) as source:
         taken = []
@@ -110,12 +120,7 @@ def test_a_source_that_never_opens_is_a_one_line_error():
         LiveSource("http://127.0.0.1:9/none.mjpg", retries=1, retry_wait=0.05)
 
 
-def test_track_a_served_stream_from_the_command_line(yolox_cache, jpegs, tmp_path, capsys):
-    import cv2
-
-    # compiled once in this process first, so that the stream is not over before the first detection
-    live.warm_up(live.frame_detector(DetectorSpec()), config.load(defaults=config.VIDEO_DEFAULTS),
-                 cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))
+def test_track_a_served_stream_from_the_command_line(warm, jpegs, tmp_path, capsys):
     out = tmp_path / "live"
     with MjpegServer(jpegs[:30], fps=5) as server:
         assert main(["track", server.url, "--out", str(out), "--quiet"]) == 0
@@ -160,7 +165,7 @@ def test_live_source_rejects_offline_options(tmp_path, capsys):
     assert "--eval, --frames: not for a live source" in capsys.readouterr().err
 
 
-def test_readme_live_example_runs(yolox_cache, jpegs):
+def test_readme_live_example_runs(warm, jpegs):
     text = README.read_text()
     section = text[text.index("### From a live source"):]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
@@ -223,17 +228,11 @@ with LineAppender({str(path)!r}) as rows:
                                    "each complete")
 
 
-def test_a_write_failure_in_a_live_run_is_one_line_with_the_run_recorded(yolox_cache, jpegs, tmp_path, capsys,
-                                                                           monkeypatch):
+def test_a_write_failure_in_a_live_run_is_one_line_with_the_run_recorded(warm, jpegs, tmp_path, capsys, monkeypatch):
     from mptjax.io.atomic import LineAppender, WriteFailed
 
     def full_disk(self, text):
         raise WriteFailed(28, f"{self.path}: writing failed after {self.lines} lines (No space left on device)")
-
-    import cv2
-
-    live.warm_up(live.frame_detector(DetectorSpec()), config.load(defaults=config.VIDEO_DEFAULTS),
-                 cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR))   # rows before the end
     monkeypatch.setattr(LineAppender, "append", full_disk)
     out = tmp_path / "live"
     with MjpegServer(jpegs[:30], fps=10) as server:
