@@ -586,14 +586,14 @@ def test_a_clip_shorter_than_the_confirmation_says_every_frame_in_english(tmp_pa
 def test_a_run_stopped_while_scoring_is_marked_and_never_taken_over(tmp_path, seq, monkeypatch, capsys):
     """Ctrl-C while --eval scores (after the results are written): run.json says the run is
     incomplete, unscored, and the next run into the folder needs --overwrite."""
-    import mptjax.runs
+    from mptjax.runs import directory
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
     out = tmp_path / "run"
     with monkeypatch.context() as m:
-        m.setattr(mptjax.runs, "score_tables", interrupted)
+        m.setattr(directory, "score_tables", interrupted)
         assert main(["track", str(seq), "--out", str(out), "--quiet", "--eval"]) == 130
     record = json.loads((out / "run.json").read_text())
     assert record["interrupted"]["while"] == "writing or scoring" and "metrics" not in record

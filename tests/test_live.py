@@ -233,6 +233,7 @@ def test_a_write_failure_in_a_live_run_is_one_line_with_the_run_recorded(warm, j
 
     def full_disk(self, text):
         raise WriteFailed(28, f"{self.path}: writing failed after {self.lines} lines (No space left on device)")
+
     monkeypatch.setattr(LineAppender, "append", full_disk)
     out = tmp_path / "live"
     with MjpegServer(jpegs[:30], fps=10) as server:
