@@ -61,8 +61,7 @@ def update(state: Direction, seen, p=None) -> Direction:
     centre = _centre(seen.tlwh)
     moved = jnp.where((matched & (state.count > 0))[..., None], _unit(centre - _oldest(state)), state.velocity)
     shifted = jnp.concatenate([state.centres[..., 1:, :], centre[..., None, :]], axis=2)
-    seen = (matched | started)[..., None, None]
-    centres = jnp.where(seen, shifted, state.centres)
+    centres = jnp.where((matched | started)[..., None, None], shifted, state.centres)
     count = jnp.where(started, 1, jnp.where(matched, jnp.minimum(state.count + 1, DELTA), state.count))
     return Direction(centres, count, jnp.where(started[..., None], 0.0, moved))
 

@@ -155,10 +155,9 @@ def model_conv_graph(spec: YOLOXSpec) -> ConvGraph:
     return jaxpr_conv_graph(jaxpr, [_normalised(k, g, s) for _, g, s, k in conv_layers(spec)], _MARKER)
 
 
-def _onnx_weights(node, weights: dict, consumers: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """A Conv node's (kernel, bias), a batch norm after it folded in."""
-    if node.inputs[1] not in weights:
-        raise WeightsError(f"{path}: Conv node {node.name or node.outputs[0]} has no constant weights")
+def _onnx_weights(node, weights: dict, consumers: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A Conv node's (kernel, bias; its weights constant: checked by ``import_onnx``'s
+    ``kernel_of``), a batch norm after it folded in."""
     kernel = weights[node.inputs[1]].astype(np.float32)
     bias = weights[node.inputs[2]].astype(np.float32) if len(node.inputs) > 2 and node.inputs[2] else None
     after = consumers.get(node.outputs[0], [])
@@ -208,7 +207,7 @@ def import_onnx(path: str | Path) -> tuple[dict, dict]:
         except ValueError as err:
             why = why or (str(err) if len(conv_layers(spec)) == len(nodes) else None)
             continue
-        convs = [_onnx_weights(nodes[j], weights, consumers, path) for j in mapping]
+        convs = [_onnx_weights(nodes[j], weights, consumers) for j in mapping]
         return _assemble(spec, convs, path), _meta(spec, "onnx")
     raise WeightsError(f"{path}: an ONNX model with {len(nodes)} convolutions that map onto no YOLOX size "
                        f"({', '.join(SIZES)}){f': {why}' if why else ''}: not a YOLOX export this reads")

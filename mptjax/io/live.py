@@ -164,9 +164,10 @@ class LiveSource:
                 bad, self.unreadable = bad + 1, self.unreadable + 1
                 # A corrupt part fails one read and the stream goes on (the decoder resyncs at
                 # the next part); an ended or broken one fails every read, at once.
-                if bad >= BAD_READS and not self._reopen():
-                    return
-                bad = 0 if bad >= BAD_READS else bad
+                if bad >= BAD_READS:
+                    if not self._reopen():
+                        return
+                    bad = 0
         except Exception as err:     # anything the decoder raises ends the stream with its message
             self._finish(f"{self.source}: reading failed after frame {self.received}: {type(err).__name__}: {err}")
         finally:
