@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mptjax.detect import load_detector
-from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer
+from mptjax.detect.models.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer
 from mptjax.io.atomic import write_text
 
 DEPTHS = (30, 34, 50, 101, 152)

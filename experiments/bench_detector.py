@@ -22,10 +22,10 @@ import jax
 import numpy as np
 
 from mptjax.detect import load_detector
-from mptjax.detect.run import detect_frames
 from mptjax.eval.detection import score_detections
 from mptjax.io import mot
 from mptjax.io.frames import open_source
+from mptjax.runs.detection import detect_frames
 
 DATA = Path(os.environ.get("MPTJAX_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 LAST_FRAME = 397

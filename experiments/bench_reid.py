@@ -15,7 +15,7 @@ import numpy as np
 
 from mptjax.appearance.crops import extract_crops
 from mptjax.appearance.describe import reid_variables
-from mptjax.appearance.train import _embed_apply
+from mptjax.appearance.reid import embed_uint8
 from mptjax.core import cues
 
 REPEATS = 10
@@ -39,12 +39,12 @@ def main():
 
     def per_frame():
         c = extract_crops(frame, boxes)
-        return _embed_apply(variables, (c * 255).astype(jnp.uint8)), cues.describe(c, jnp.asarray(boxes), mask)
+        return embed_uint8(variables, (c * 255).astype(jnp.uint8)), cues.describe(c, jnp.asarray(boxes), mask)
 
     report = {
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                     "jax": jax.__version__},
-        "reid_crops_per_s_batch_32": rate(lambda: _embed_apply(variables, crops), 32),
+        "reid_crops_per_s_batch_32": rate(lambda: embed_uint8(variables, crops), 32),
         "cues_crops_per_s_batch_32": rate(lambda: cues.describe(crops / 255.0, jnp.asarray(np.tile(boxes, (4, 1))),
                                                                 jnp.ones(32, bool)), 32),
         "frame_of_8_people_per_s": rate(per_frame, 1),

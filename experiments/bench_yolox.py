@@ -26,12 +26,12 @@ import numpy as np
 
 from mptjax.detect import load_detector
 from mptjax.detect.detector import YOLOXDetector
-from mptjax.detect.import_yolox import class_names
-from mptjax.detect.run import detect_frames
-from mptjax.detect.yolox import YOLOX, YOLOXSpec
+from mptjax.detect.importers.yolox import class_names
+from mptjax.detect.models.yolox import YOLOX, YOLOXSpec
 from mptjax.eval.detection import score_detections
 from mptjax.io import mot
 from mptjax.io.frames import open_source
+from mptjax.runs.detection import detect_frames
 
 DATA = Path(os.environ.get("MPTJAX_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 ONNX = DATA.parent / "models" / "yolox_nano.onnx"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from mptjax import config, runs
 from mptjax.appearance import prepass
-from mptjax.detect.run import DetectorSpec
+from mptjax.runs.detection import DetectorSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"

@@ -8,22 +8,21 @@ import pytest
 from conftest import killed_then_resumed
 
 from mptjax.appearance.crops import extract_crops
-from mptjax.appearance.data import IdentityCrops
-from mptjax.appearance.metrics import rank1_and_map, split_by_time
 from mptjax.appearance.reid import ReIDNet
-from mptjax.appearance.train import (
-    ReIDOptim,
-    ReIDTrainConfig,
-    load_reid_weights,
-    net_variables,
-    save_reid_weights,
-    train,
-)
 from mptjax.core import cues, step
 from mptjax.core import state as track_state
 from mptjax.core.costs import INFEASIBLE
 from mptjax.core.step import AssociationParams, CueParams, CueTerm, Switches
 from mptjax.core.terms import StateSizes
+from mptjax.eval.reid import rank1_and_map, split_by_time
+from mptjax.io.half_weights import load_half_weights, save_half_weights
+from mptjax.training.reid import (
+    ReIDOptim,
+    ReIDTrainConfig,
+    net_variables,
+    train,
+)
+from mptjax.training.reid_data import IdentityCrops
 
 
 @pytest.mark.slow
@@ -177,7 +176,7 @@ def test_training_lowers_the_loss_and_is_deterministic(tmp_path, loss):
 
 @pytest.mark.slow
 def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatch):
-    from mptjax.appearance import train as train_module
+    from mptjax.training import reid as train_module
 
     data = _toy_identities()
     cfg = ReIDTrainConfig(train=ReIDOptim(steps=4, identities_per_batch=4, crops_per_identity=2,
@@ -198,8 +197,8 @@ def test_weights_round_trip_in_half_precision(tmp_path):
     net = ReIDNet()
     crops = jax.random.uniform(jax.random.key(1), (3, 128, 64, 3))
     variables = net.init(jax.random.key(0), crops)
-    save_reid_weights(tmp_path / "w.msgpack", variables, {"note": "test"})
-    loaded, meta = load_reid_weights(tmp_path / "w.msgpack")
+    save_half_weights(tmp_path / "w.msgpack", variables, {"note": "test"})
+    loaded, meta = load_half_weights(tmp_path / "w.msgpack")
     assert meta == {"note": "test"}
     np.testing.assert_allclose(net.apply(loaded, crops), net.apply(variables, crops), atol=2e-3)
 
@@ -239,8 +238,8 @@ def test_track_with_appearance_needs_frames_and_uses_the_video(tmp_path, mot15, 
 def test_identity_sources_market_folder_and_tracklets(tmp_path, pets_video):
     import cv2
 
-    from mptjax.appearance.data import from_market_folder, from_tracklets
     from mptjax.io.frames import open_source
+    from mptjax.training.reid_data import from_market_folder, from_tracklets
 
     for name, colour in (("0002_c1s1_000451_03.jpg", 40), ("0002_c2s1_000301_01.jpg", 60),
                          ("0007_c1s1_000551_01.jpg", 200), ("-1_c1s1_000401_03.jpg", 90)):
@@ -268,5 +267,5 @@ def test_train_reid_cli_writes_a_run_directory(tmp_path, mot15, pets_video):
         assert (out / name).is_file(), name
     result = json.loads((out / "eval.json").read_text())
     assert 0.0 <= result["rank1"] <= 1.0 and result["queries"] > 0
-    variables, meta = load_reid_weights(out / "reid.msgpack")
+    variables, meta = load_half_weights(out / "reid.msgpack")
     assert meta["steps"] == 2 and "net" not in variables["params"]

@@ -10,12 +10,12 @@ from mptjax import config
 from mptjax.cli import main
 from mptjax.core import kalman
 from mptjax.detect.detector import FrameDetections
-from mptjax.detect.run import detect_frames
 from mptjax.io import mot
 from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, FrameMotion, estimate
 from mptjax.io.frames import open_source
 from mptjax.io.sequence import MotSequence
 from mptjax.runs.batch import track_sequences
+from mptjax.runs.detection import detect_frames
 from mptjax.tracker import Tracker, resident
 from mptjax.tracker.inputs import Step
 

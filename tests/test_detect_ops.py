@@ -11,9 +11,9 @@ import pytest
 from mptjax.core.boxes import greedy_nms
 from mptjax.detect.anchors import SSDAnchorSpec, ssd_anchors
 from mptjax.detect.boxcoder import decode, encode
-from mptjax.detect.graphdef import GraphDefError, read_graphdef
-from mptjax.detect.import_ssdlite import import_ssdlite
-from mptjax.detect.layers import DepthwiseConv
+from mptjax.detect.importers.graphdef import GraphDefError, read_graphdef
+from mptjax.detect.importers.ssdlite import import_ssdlite
+from mptjax.detect.models.layers import DepthwiseConv
 from mptjax.detect.nms import non_max_suppression
 from mptjax.detect.preprocess import resize_bilinear_tf1
 from mptjax.detect.tiling import tile_windows

@@ -20,8 +20,8 @@ from mptjax.detect import (
 )
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
+from mptjax.detect.models.ssdlite import SSDLite
 from mptjax.detect.preprocess import to_model_input
-from mptjax.detect.ssdlite import SSDLite
 from mptjax.io import mot
 from mptjax.io.frames import FrameSourceError, open_source
 

@@ -14,10 +14,9 @@ from conftest import killed_then_resumed
 
 from mptjax.core.boxes import corner_iou
 from mptjax.detect import WeightsError, load_detector
-from mptjax.detect import datasets as ds
 from mptjax.detect.anchors import rpn_anchors
 from mptjax.detect.boxcoder import decode, encode
-from mptjax.detect.faster_rcnn import (
+from mptjax.detect.models.faster_rcnn import (
     HEAD_SCALES,
     RPN_SCALES,
     FasterRCNN,
@@ -25,22 +24,24 @@ from mptjax.detect.faster_rcnn import (
     infer,
     normalise,
 )
-from mptjax.detect.resnet import ResNet
+from mptjax.detect.models.resnet import ResNet
 from mptjax.detect.roi_align import roi_align
-from mptjax.detect.targets import (
+from mptjax.io.half_weights import load_half_weights, save_half_weights
+from mptjax.training import detection_data as ds
+from mptjax.training.anchor_targets import (
     IGNORE,
     label_anchors,
     roi_targets,
     sample_labels,
 )
-from mptjax.detect.train import (
+from mptjax.training.detector import (
     DetectorOptim,
     DetectorTrainConfig,
     create_state,
     model_variables,
     train,
 )
-from mptjax.training import load_half_weights, restore_checkpoint, save_half_weights
+from mptjax.training.loop import restore_checkpoint
 
 TINY = FasterRCNNSpec(width=0.125, input_size=(64, 96), anchor_scales=(8.0, 16.0, 32.0), rpn_channels=16,
                       head_dim=32, pre_nms=100, post_nms=20, max_per_class=10)
@@ -195,7 +196,7 @@ def test_training_on_a_tiny_scene_lowers_the_loss_and_is_deterministic(tmp_path)
 
 @pytest.mark.slow
 def test_a_resumed_detector_run_ends_where_an_uninterrupted_one_does(tmp_path, monkeypatch):
-    from mptjax.detect import train as train_module
+    from mptjax.training import detector as train_module
 
     data = _synthetic_scene(4)
     cfg = _tiny_config(steps=4, checkpoint_every=2)
@@ -337,7 +338,7 @@ def test_cli_trains_from_a_csv_folder_and_detects_with_the_weights(tmp_path, cap
 
 def test_shipped_weights_find_the_people_of_held_out_pets_frames(mot15, pets_video):
     from mptjax.detect import FASTER_RCNN_WEIGHTS
-    from mptjax.detect.train import DetectorData, evaluate
+    from mptjax.training.detector import DetectorData, evaluate
 
     scores = evaluate(FASTER_RCNN_WEIGHTS, DetectorData(sequence=str(mot15 / "PETS09-S2L1"), video=str(pets_video),
                                                         eval_frames="301-320"))

@@ -11,10 +11,11 @@ LAYERS = (
     ("core", "io", "rows", "schema", "errors"),
     ("assign",),
     ("tracker", "eval"),
-    ("detect", "appearance", "training"),
+    ("detect", "appearance"),
     ("config",),
     ("outputs",),
     ("runs",),
+    ("training",),
     ("view",),
     ("runtime", "cli"),
 )
@@ -87,3 +88,23 @@ def test_modules_and_functions_stay_small_and_say_what_they_hold():
                 if length > MAX_FUNCTION_LINES:
                     problems.append(f"{name}:{node.lineno} {node.name}: {length} lines")
     assert not problems, "\n".join(problems)
+
+
+def _imported_modules(tree):
+    """Every mptjax module an import names (``from mptjax.a import b`` -> mptjax.a and mptjax.a.b)."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("mptjax"):
+            yield node.module
+            yield from (f"{node.module}.{alias.name}" for alias in node.names)
+        elif isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names if alias.name.startswith("mptjax"))
+
+
+def test_the_networks_import_no_importer_and_the_root_holds_the_vocabulary_only():
+    models = sorted((PACKAGE / "detect" / "models").glob("*.py"))
+    assert models
+    upward = [f"{p.relative_to(PACKAGE.parent)} imports {m}" for p in models
+              for m in _imported_modules(ast.parse(p.read_text())) if m.startswith("mptjax.detect.importers")]
+    assert not upward, "\n".join(upward)
+    root = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__")
+    assert len(root) <= 5, f"the package root should hold the vocabulary only: {root}"

@@ -15,7 +15,6 @@ import pytest
 
 from mptjax import config
 from mptjax.cli import main
-from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError, is_live, live_name
 from mptjax.io.mjpeg_server import MjpegServer, jpeg_frames
@@ -23,6 +22,7 @@ from mptjax.io.sequence import load_sequence
 from mptjax.rows import StepFiller, fill_between_steps
 from mptjax.runs import online as live
 from mptjax.runs.batch import track_sequences
+from mptjax.runs.detection import DetectorSpec
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 CONFIGS = README.parent / "configs"

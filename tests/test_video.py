@@ -27,8 +27,8 @@ def test_fill_between_steps_interpolates_a_track_between_detected_frames():
 def test_frames_passed_over_come_without_pixels_and_the_rest_unchanged(pets_video, tmp_path):
     import cv2
 
-    from mptjax.detect.run import ReadAhead
     from mptjax.io.frames import open_source
+    from mptjax.runs.detection import ReadAhead
 
     video = open_source(pets_video)
     every = list(video.frames(2, 9))

@@ -17,8 +17,8 @@ import pytest
 
 from mptjax.cli import main
 from mptjax.detect import WeightsError, load_detector
-from mptjax.detect.import_yolox import import_yolox
-from mptjax.detect.yolox import SIZES, YOLOX, YOLOXSpec
+from mptjax.detect.importers.yolox import import_yolox
+from mptjax.detect.models.yolox import SIZES, YOLOX, YOLOXSpec
 from mptjax.io.frames import open_source
 
 DATA = Path(os.environ.get("MPTJAX_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
@@ -322,7 +322,7 @@ def test_an_mmdeploy_export_imports_and_equals_onnxruntime_at_the_head(pets_fram
 
 
 def test_convolutions_the_graph_cannot_tell_apart_are_refused():
-    from mptjax.detect.conv_graph import ConvGraph, match
+    from mptjax.detect.importers.conv_graph import ConvGraph, match
 
     # two same-shaped convolutions on the same input, both feeding one concatenation: no
     # structure says which is which (a swap would go unnoticed), so the match is refused

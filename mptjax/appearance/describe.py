@@ -16,11 +16,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from mptjax.appearance.crops import extract_crops
-from mptjax.appearance.train import _embed_apply, load_reid_weights
+from mptjax.appearance.reid import embed_uint8
 from mptjax.core import cues
 from mptjax.core.arrays import padded_size
 from mptjax.errors import UserError
 from mptjax.io.frames import FrameSource
+from mptjax.io.half_weights import load_half_weights
 from mptjax.io.progress import Progress
 
 BUILTIN_WEIGHTS = Path(__file__).parent / "weights" / "reid_pets09.msgpack"
@@ -36,7 +37,7 @@ def reid_variables(name: str) -> dict:
     if not path.is_file():
         raise AppearanceError(f"re-ID weights not found: {path}"
                               + (" (train them with `mptjax train-reid`)" if name != "builtin" else ""))
-    variables, _ = load_reid_weights(path)
+    variables, _ = load_half_weights(path)
     return variables
 
 
@@ -79,8 +80,8 @@ def describe_frame(image: np.ndarray, tlwh: np.ndarray, variables: dict | None, 
     crops = extract_crops(image, boxes)
     parts = []
     if variables is not None:
-        # the net was trained on uint8 crops: round the same way (data._to_uint8)
-        parts.append(_embed_apply(variables, jnp.clip(crops * 255.0 + 0.5, 0, 255).astype(jnp.uint8)))
+        # the net was trained on uint8 crops: round the same way (training.reid_data._to_uint8)
+        parts.append(embed_uint8(variables, jnp.clip(crops * 255.0 + 0.5, 0, 255).astype(jnp.uint8)))
     if with_cues:
         mask = jnp.arange(size) < len(tlwh)
         parts.append(cues.describe(crops, jnp.asarray(boxes), mask))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 CROP_HEIGHT, CROP_WIDTH = 128, 64
 # (channels, stride) of the six residual blocks.
@@ -65,3 +66,17 @@ class ReIDNet(nn.Module):
         x = nn.Dense(self.feature_dim, name="dense_10")(x)
         x = norm("bn_dense")(x)
         return x / jnp.maximum(jnp.linalg.norm(x, axis=-1, keepdims=True), 1e-12)
+
+
+@jax.jit
+def embed_uint8(variables: dict, crops: jax.Array) -> jax.Array:
+    """uint8 RGB crops [N, 128, 64, 3] -> unit features [N, 128] (inference mode; the net
+    is trained on uint8 crops scaled to [0, 1])."""
+    return ReIDNet().apply(variables, crops.astype(jnp.float32) / 255.0, train=False)
+
+
+def embed_crops(variables: dict, crops: np.ndarray, batch: int = 64) -> np.ndarray:
+    """uint8 RGB crops [N, 128, 64, 3] -> unit features [N, 128], `batch` crops per call."""
+    out = [np.asarray(embed_uint8(variables, jnp.asarray(crops[i : i + batch])))
+           for i in range(0, len(crops), batch)]
+    return np.concatenate(out) if out else np.zeros((0, FEATURE_DIM), np.float32)

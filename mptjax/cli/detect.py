@@ -13,7 +13,7 @@ from mptjax.io.progress import Progress
 
 
 def cmd_detect(args):
-    from mptjax.detect.run import DetectionTiming, detect_frames, detection_count, write_det_file
+    from mptjax.runs.detection import DetectionTiming, detect_frames, detection_count, write_det_file
 
     check_writable(args.out, inputs=[args.source, *([args.video] if args.video else [])])   # before decoding
     source = open_source(args.source, video=args.video)
@@ -47,7 +47,7 @@ def cmd_weights(args):
     from mptjax.detect.weights import cached_weights, save_weights
 
     if args.what == "import-yolox":
-        from mptjax.detect.import_yolox import download_release, import_yolox
+        from mptjax.detect.importers.yolox import download_release, import_yolox
 
         if (args.file is None) == (args.download is None):
             raise WeightsError("import-yolox takes FILE or --download NAME (one of them)")
@@ -58,7 +58,7 @@ def cmd_weights(args):
         print(f"converted {source} (YOLOX-{meta['spec']['size']}, {meta['spec']['num_classes']} classes)\n"
               f"     -> {path}")
         return 0
-    from mptjax.detect.import_ssdlite import import_ssdlite
+    from mptjax.detect.importers.ssdlite import import_ssdlite
     from mptjax.detect.weights import find_ssdlite_pb
 
     pb = find_ssdlite_pb(args.pb or args.file, download=args.download is not None)

@@ -7,7 +7,7 @@ from mptjax.cli import args as common
 
 
 def cmd_train_reid(args):
-    from mptjax.appearance import train as reid_train
+    from mptjax.training import reid as reid_train
 
     cfg = schema.load(reid_train.ReIDTrainConfig, args.config, args.overrides)
     meta = reid_train.train_and_save(cfg, args.out, progress=None if args.quiet else sys.stderr, log=sys.stderr)
@@ -18,7 +18,7 @@ def cmd_train_reid(args):
 
 
 def cmd_train_detector(args):
-    from mptjax.detect import train as det_train
+    from mptjax.training import detector as det_train
 
     cfg = schema.load(det_train.DetectorTrainConfig, args.config, args.overrides)
     done = det_train.train_and_save(cfg, args.out, progress=None if args.quiet else sys.stderr, log=sys.stderr)

@@ -22,12 +22,12 @@ from mptjax import schema
 from mptjax.core.arrays import padded_size
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
-from mptjax.detect.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normalise
+from mptjax.detect.models.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normalise
+from mptjax.detect.models.ssdlite import SSDLite
+from mptjax.detect.models.yolox import YOLOX, YOLOXSpec, padded_input_size
+from mptjax.detect.models.yolox import decode as yolox_decode
 from mptjax.detect.nms import batched_nms
 from mptjax.detect.preprocess import to_model_input
-from mptjax.detect.ssdlite import SSDLite
-from mptjax.detect.yolox import YOLOX, YOLOXSpec, padded_input_size
-from mptjax.detect.yolox import decode as yolox_decode
 from mptjax.errors import UserError
 
 

@@ -28,7 +28,7 @@ class MotSequence:
     first_frame: int = 1
     last_frame: int = 0          # inclusive; 0 until set from the sequence length
     images: FrameSource | None = None   # the frames (img1/ or a video), when there are any
-    frame_step: int = 1          # detections every frame_step-th frame (``detect.run``)
+    frame_step: int = 1          # detections every frame_step-th frame (``runs.detection``)
     camera_motion: CameraMotion | None = None   # from gmc.txt or the frames; None: not known
 
     @property

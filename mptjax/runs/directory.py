@@ -13,7 +13,6 @@ from typing import TextIO
 from mptjax import config
 from mptjax.appearance.faces import restore_sequences
 from mptjax.config import Config
-from mptjax.detect.run import DetectorSpec, detected_sequences
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.atomic import WriteFailed, write_json
@@ -22,6 +21,7 @@ from mptjax.io.rundir import RUN_FILES, claim
 from mptjax.io.sequence import MotSequence, SequenceError, load_sequence
 from mptjax.outputs import sinks
 from mptjax.runs.batch import Timing, track_sequences
+from mptjax.runs.detection import DetectorSpec, detected_sequences
 from mptjax.runs.groups import track_groups
 from mptjax.runs.record import (
     METRICS,
@@ -77,7 +77,7 @@ def load_sequences(spec: RunSpec, out_dir: Path | None, progress: TextIO | None 
                    camera_motion: CameraMotionParams | None = None) -> tuple[list[MotSequence], dict | None]:
     """The spec's sequences, read or detected (a detector's detections are kept in out_dir;
     camera_motion: the config's section, for the detection pass to estimate it as it decodes);
-    -> (sequences, each one's ``detect.run.DetectionTiming`` by name, or None)."""
+    -> (sequences, each one's ``runs.detection.DetectionTiming`` by name, or None)."""
     if spec.detector is None:
         seqs, detection_timing = [load_sequence(d, spec.frames, video=spec.video) for d in spec.sources], None
     else:

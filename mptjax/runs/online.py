@@ -25,12 +25,12 @@ import numpy as np
 from mptjax import rows as row_ops
 from mptjax.config import Config, at_frame_rate
 from mptjax.core.step import Switches
-from mptjax.detect.run import DetectorSpec
 from mptjax.io import mot
 from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
+from mptjax.runs.detection import DetectorSpec
 from mptjax.runs.record import run_summary, track_summary, write_run_record
 from mptjax.tracker import Tracker
 from mptjax.tracker.prefilter import prefilter

@@ -28,12 +28,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mptjax.detect.conv_graph import ConvGraph, jaxpr_conv_graph, match, onnx_conv_graph
-from mptjax.detect.layers import DepthwiseConv, PointwiseConv
-from mptjax.detect.onnx_graph import OnnxError, read_onnx
-from mptjax.detect.torch_checkpoint import CheckpointError, read_checkpoint
+from mptjax.detect.importers.conv_graph import ConvGraph, jaxpr_conv_graph, match, onnx_conv_graph
+from mptjax.detect.importers.onnx_graph import OnnxError, read_onnx
+from mptjax.detect.importers.torch_checkpoint import CheckpointError, read_checkpoint
+from mptjax.detect.models.layers import DepthwiseConv, PointwiseConv
+from mptjax.detect.models.yolox import BN_EPS, SIZES, YOLOX, YOLOXSpec
 from mptjax.detect.weights import WeightsError, cache_dir
-from mptjax.detect.yolox import BN_EPS, SIZES, YOLOX, YOLOXSpec
 from mptjax.io.atomic import write_bytes
 
 COCO_CLASSES = (

@@ -25,24 +25,26 @@ from jax import Array
 from jax.typing import ArrayLike
 
 from mptjax import schema
-from mptjax.detect import datasets, load_detector
+from mptjax.detect import load_detector
 from mptjax.detect.boxcoder import encode
-from mptjax.detect.datasets import DetectionData
-from mptjax.detect.faster_rcnn import (
+from mptjax.detect.models.faster_rcnn import (
     RPN_SCALES,
     FasterRCNN,
     FasterRCNNSpec,
     pool_rois,
     propose,
 )
-from mptjax.detect.run import detect_frames
-from mptjax.detect.targets import label_anchors, roi_targets, sample_labels
 from mptjax.eval.detection import score_frame_range
 from mptjax.io import mot
 from mptjax.io.atomic import write_json, write_text
 from mptjax.io.frames import open_source
+from mptjax.io.half_weights import save_half_weights
 from mptjax.io.sequence import parse_frame_range
-from mptjax.training import TrainState, run_steps, save_half_weights, warmup_cosine
+from mptjax.runs.detection import detect_frames
+from mptjax.training import detection_data as datasets
+from mptjax.training.anchor_targets import label_anchors, roi_targets, sample_labels
+from mptjax.training.detection_data import DetectionData
+from mptjax.training.loop import TrainState, run_steps, warmup_cosine
 
 
 @dataclasses.dataclass(frozen=True)

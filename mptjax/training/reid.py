@@ -23,16 +23,11 @@ import numpy as np
 import optax
 
 from mptjax import schema
-from mptjax.appearance.data import IdentityCrops
-from mptjax.appearance.reid import FEATURE_DIM, ReIDNet
+from mptjax.appearance.reid import ReIDNet, embed_crops
 from mptjax.io.atomic import write_json, write_text
-from mptjax.training import (
-    TrainState,
-    load_half_weights,
-    run_steps,
-    save_half_weights,
-    warmup_cosine,
-)
+from mptjax.io.half_weights import save_half_weights
+from mptjax.training.loop import TrainState, run_steps, warmup_cosine
+from mptjax.training.reid_data import IdentityCrops
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,22 +169,6 @@ def net_variables(state: TrainState) -> dict:
     return {"params": state.params["net"], "batch_stats": state.batch_stats["net"]}
 
 
-@jax.jit
-def _embed_apply(variables, crops):
-    return ReIDNet().apply(variables, crops.astype(jnp.float32) / 255.0, train=False)
-
-
-def embed_crops(variables: dict, crops: np.ndarray, batch: int = 64) -> np.ndarray:
-    """uint8 RGB crops [N, 128, 64, 3] -> unit features [N, 128] (inference mode)."""
-    out = [np.asarray(_embed_apply(variables, jnp.asarray(crops[i : i + batch])))
-           for i in range(0, len(crops), batch)]
-    return np.concatenate(out) if out else np.zeros((0, FEATURE_DIM), np.float32)
-
-
-# The re-ID weights file is the shared half-precision format (features change < 1e-3).
-save_reid_weights, load_reid_weights = save_half_weights, load_half_weights
-
-
 def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.stderr) -> TrainState:
     """Trains (or resumes) into `out`; returns the final state. Writes metrics as it goes."""
     out.mkdir(parents=True, exist_ok=True)
@@ -209,10 +188,10 @@ def train(cfg: ReIDTrainConfig, data: IdentityCrops, out: Path, progress=sys.std
 def training_crops(cfg: ReIDTrainConfig) -> tuple[IdentityCrops, IdentityCrops | None]:
     """The identity crops the data section names, and the held-out ones (its sequence's gt
     on `eval_frames`, when both exist) for rank-1 / mAP; None when there are none."""
-    from mptjax.appearance import data as reid_data
     from mptjax.io import mot
     from mptjax.io.frames import open_source
     from mptjax.io.sequence import parse_frame_range
+    from mptjax.training import reid_data as reid_data
 
     d = cfg.data
     if d.market:
@@ -235,7 +214,7 @@ def training_crops(cfg: ReIDTrainConfig) -> tuple[IdentityCrops, IdentityCrops |
 def held_out_scores(variables: dict, held_out: IdentityCrops, eval_frames: str) -> dict:
     """Rank-1 and mAP on held-out crops, queries from the first half of `eval_frames` and the
     gallery from the second (so a query never finds itself a frame away)."""
-    from mptjax.appearance.metrics import rank1_and_map, split_by_time
+    from mptjax.eval.reid import rank1_and_map, split_by_time
     from mptjax.io.sequence import parse_frame_range
 
     first, last = parse_frame_range(eval_frames)
@@ -260,6 +239,6 @@ def train_and_save(cfg: ReIDTrainConfig, out: Path, progress: TextIO | None = No
             "steps": cfg.train.steps, "seed": cfg.seed}
     if held_out is not None:
         meta.update(held_out_scores(variables, held_out, d.eval_frames))
-    save_reid_weights(out / "reid.msgpack", variables, meta)
+    save_half_weights(out / "reid.msgpack", variables, meta)
     write_json(out / "eval.json", meta)
     return meta

@@ -1,5 +1,5 @@
 """Maps the constants of the TF Object Detection API's SSDLite-MobileNetV2 frozen graph onto
-the parameters of `mptjax.detect.ssdlite.SSDLite`, folding each batch norm into its conv.
+the parameters of `mptjax.detect.models.ssdlite.SSDLite`, folding each batch norm into its conv.
 
 The graph must be the API's `ssdlite_mobilenet_v2` export (node names
 `FeatureExtractor/MobilenetV2/...`, `BoxPredictor_<i>/...`); anything else is refused with
@@ -14,8 +14,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mptjax.detect.graphdef import GraphDefError, Node, read_graphdef
-from mptjax.detect.ssdlite import EXTRA_LAYERS, MOBILENET_V2_BLOCKS, SSDLite
+from mptjax.detect.importers.graphdef import GraphDefError, Node, read_graphdef
+from mptjax.detect.models.ssdlite import EXTRA_LAYERS, MOBILENET_V2_BLOCKS, SSDLite
 
 MOBILENET = "FeatureExtractor/MobilenetV2"
 POSTPROCESS_NMS = ("Postprocessor/BatchMultiClassNonMaxSuppression/map/while/MultiClassNonMaxSuppression/"

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from mptjax.detect.protobuf import WireError, fields, packed_or_scalar, signed
+from mptjax.detect.importers.protobuf import WireError, fields, packed_or_scalar, signed
 from mptjax.errors import UserError
 
 

@@ -1,5 +1,5 @@
-"""What every training run here shares: the `TrainState`, the resumable loop with its metrics
-log and checkpoints, and half-precision weight files.
+"""What every training run here shares: the `TrainState` and the resumable loop with its
+metrics log and checkpoints (weights are saved with `io.half_weights`).
 
 A run directory holds `config.yaml`, `metrics.jsonl` (one JSON object per logged step) and
 `checkpoint.msgpack` (step, params, batch statistics, optimiser state). The loop resumes from
@@ -15,8 +15,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
-import jax
-import numpy as np
 import optax
 from flax import serialization
 from flax.training import train_state
@@ -46,18 +44,6 @@ def restore_checkpoint(path: Path, state: TrainState) -> tuple[TrainState, int]:
     state = state.replace(params=payload["params"], batch_stats=payload["batch_stats"],
                           opt_state=payload["opt_state"], step=int(payload["step"]))
     return state, int(payload["step"])
-
-
-def save_half_weights(path: Path, variables: dict, meta: dict):
-    """Variables as float16 msgpack with a metadata dict (half the size of float32)."""
-    half = jax.tree.map(lambda a: np.asarray(a, np.float16), variables)
-    write_bytes(path, serialization.msgpack_serialize({"variables": half, "meta": meta}))
-
-
-def load_half_weights(path: Path) -> tuple[dict, dict]:
-    """-> (float32 variables, metadata) of a `save_half_weights` file."""
-    payload = serialization.msgpack_restore(Path(path).read_bytes())
-    return jax.tree.map(lambda a: np.asarray(a, np.float32), payload["variables"]), payload["meta"]
 
 
 StepFn = Callable[[TrainState, int], tuple[TrainState, dict]]

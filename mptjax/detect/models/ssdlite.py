@@ -3,7 +3,7 @@
 The layout is that of the TensorFlow Object Detection API's `ssdlite_mobilenet_v2` (depth
 multiplier 1, 300x300 input, six feature maps of 19, 10, 5, 3, 2 and 1 cells), so that the
 frozen pedestrian graph's constants map one to one onto these parameters
-(`mptjax.detect.import_ssdlite`). Batch norm is folded into the convolutions at import:
+(`mptjax.detect.importers.ssdlite`). Batch norm is folded into the convolutions at import:
 this is an inference model, and a folded conv is one op instead of two.
 
 Shapes: images `[B, 300, 300, 3]` float in [-1, 1] -> box encodings `[B, A, 4]`
@@ -18,7 +18,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from mptjax.detect.layers import DepthwiseConv, PointwiseConv
+from mptjax.detect.models.layers import DepthwiseConv, PointwiseConv
 
 # (expansion factor, output channels, stride) of MobileNetV2's 17 inverted residual blocks.
 MOBILENET_V2_BLOCKS = (

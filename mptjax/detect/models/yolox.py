@@ -3,8 +3,9 @@
 One module builds every size through its depth and width multipliers and the depthwise
 switch (`SIZES`). Module names follow the official PyTorch code (`backbone.backbone.dark3.1
 .conv1`, `head.cls_preds.0`; a list index `i` becomes `_i`), so that a checkpoint maps onto
-the parameters by name and an ONNX export by execution order (`import_yolox`). Batch norm is
-folded into each convolution at import: this is an inference model.
+the parameters by name and an ONNX export by each convolution's place in the graph
+(`mptjax.detect.importers.yolox`). Batch norm is folded into each convolution at import: this
+is an inference model.
 
 Shapes: images `[B, H, W, 3]` float32, BGR 0-255 (no normalisation; H, W multiples of 32)
 -> `[B, N, 5 + C]`, N = sum over strides 8, 16, 32 of (H / s)(W / s), cells row-major per
@@ -21,7 +22,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from mptjax.detect.layers import DepthwiseConv, PointwiseConv
+from mptjax.detect.models.layers import DepthwiseConv, PointwiseConv
 
 STRIDES = (8, 16, 32)
 # Official model sizes: (depth multiplier, width multiplier, depthwise convolutions).

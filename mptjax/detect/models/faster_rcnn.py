@@ -24,8 +24,8 @@ from jax.typing import ArrayLike
 
 from mptjax.detect.anchors import rpn_anchors
 from mptjax.detect.boxcoder import decode
+from mptjax.detect.models.resnet import ResNet
 from mptjax.detect.nms import non_max_suppression
-from mptjax.detect.resnet import ResNet
 from mptjax.detect.roi_align import roi_align
 
 CLASSES = ("head", "shoulder", "body")
