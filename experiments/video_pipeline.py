@@ -32,9 +32,9 @@ KEYS = ("HOTA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 
 
 def row(record):
-    m = record["metrics"]["COMBINED"]
+    m = record.metrics["COMBINED"]
     out = {k: round(100 * m[k], 2) if k in ("HOTA", "MOTA", "IDF1") else int(m[k]) for k in KEYS}
-    out["pipeline_fps"] = round(record["timing"].get("pipeline_fps", record["timing"]["tracker_fps"]), 2)
+    out["pipeline_fps"] = round(record.timing.get("pipeline_fps", record.timing["tracker_fps"]), 2)
     return out
 
 

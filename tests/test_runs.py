@@ -13,7 +13,9 @@ from mptjax import config, runs
 from mptjax.cli import main
 from mptjax.config import ConfigError
 from mptjax.io.sequence import SequenceError
+from mptjax.runs import record as records
 from mptjax.runs import sweep
+from mptjax.view.report import read_runs
 
 
 def test_rerun_reproduces_metrics_and_files_bit_for_bit(tmp_path, mot15, capsys):
@@ -44,6 +46,10 @@ def test_sweep_and_report(tmp_path, mot15, capsys):
     assert main(["report", *map(str, dirs)]) == 0
     table = capsys.readouterr().out
     assert all(d.name in table for d in dirs) and "HOTA" in table
+    # each run's record holds its setting: the report needs neither sweep.json nor the folder names
+    (out / "sweep.json").unlink()
+    moved = [d.rename(tmp_path / f"run{k}") for k, d in enumerate(dirs)]
+    assert [r.overrides for r in read_runs(moved)] == [tuple(s["overrides"]) for s in summary]
 
 
 def test_a_sweep_over_life_cycle_detection_and_association_numbers_is_one_batch_equal_to_separate_runs(
@@ -218,7 +224,19 @@ def test_rerun_reruns_a_sharded_run_sharded(tmp_path, mot15):
 def test_run_spec_round_trips_through_its_record():
     spec = runs.RunSpec(("/data/A",), (1, 9), "/v/a.avi", runs.DetectorSpec("yolox", (2, 2), 3),
                         faces=True, group_size=2, score=True, exports=("csv",))
-    assert runs.RunSpec.from_record(json.loads(json.dumps({"spec": spec.to_record()}))) == spec
+    assert runs.RunSpec.from_record(json.loads(json.dumps(spec.to_record()))) == spec
+
+
+def test_the_run_record_round_trips_through_run_json_and_names_a_malformed_field(tmp_path):
+    record = records.RunRecord(command=("mptjax", "track"), seed=3, config={"seed": 3}, spec={"sources": ["/a"]},
+                               sweep=("tracker.max_age=5",), sequences={"A": records.SequenceEntry("/a", (1, 9))},
+                               output_boxes="filtered", timing={"tracker_fps": 1.0}, metrics={"COMBINED": {}})
+    (tmp_path / "run.json").write_text(json.dumps(record.to_json()))
+    assert records.read_run(tmp_path) == record
+    assert "faces" not in record.to_json() and "interrupted" not in record.to_json()   # None: not written
+    (tmp_path / "run.json").write_text(json.dumps({**record.to_json(), "sequences": {"A": {"dir": "/a"}}}))
+    with pytest.raises(SequenceError, match=r"run.json: sequences: each needs a dir and frames"):
+        records.read_run(tmp_path)
 
 
 def test_a_rerun_compares_the_metrics_the_old_run_has():

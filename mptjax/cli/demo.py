@@ -34,7 +34,7 @@ def cmd_demo(args):
     print(f"tracker: {timing.fps:.0f} frames/s (including JIT compilation)", file=sys.stderr)
     if args.out:
         write_json(args.out / "metrics.json", metrics)
-        records.write_run_record(args.out, cfg, sys.argv, scene=vars(spec))
+        records.write_run_record(args.out, cfg, records.new_record(cfg, sys.argv, scene=vars(spec)))
     return 0
 
 

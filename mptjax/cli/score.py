@@ -14,6 +14,8 @@ from mptjax.eval.detection import score_frame_range
 from mptjax.eval.evaluate import score_results_folder
 from mptjax.io import mot
 from mptjax.io.atomic import check_writable, write_json, write_text
+from mptjax.io.sequence import SequenceError
+from mptjax.runs import record as records
 
 
 def cmd_eval(args):
@@ -38,11 +40,10 @@ def _run_frames(run_dir: Path) -> tuple[dict, bool] | None:
     """The frames each sequence of a run directory was tracked on ({name: (first, last)}, from
     its run.json) and whether the run chose them (--frames); None for a folder that is no run."""
     try:
-        record = json.loads((run_dir / "run.json").read_text())
-        tracked = {name: tuple(s["frames"]) for name, s in record["sequences"].items()}
-    except (OSError, ValueError, KeyError, TypeError):
+        record = records.read_run(run_dir)
+    except SequenceError:     # no run.json, or not one
         return None
-    return tracked, bool((record.get("spec") or {}).get("frames"))
+    return {name: s.frames for name, s in record.sequences.items()}, bool((record.spec or {}).get("frames"))
 
 
 def _detected_frames(det_path: Path) -> tuple[int, int] | None:

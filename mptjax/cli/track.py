@@ -1,5 +1,6 @@
 """`mptjax track` (one batch of streams, here) and `mptjax batch` (in groups, or on Ray)."""
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -71,21 +72,21 @@ def cmd_track(args):
     with RunProgress(_passes(args, detector, cfg), None if args.quiet else sys.stderr):
         record = runs.track_run(spec, cfg, args.out, progress=None if args.quiet else sys.stderr,
                                 overwrite=args.overwrite)
-    t = record["timing"]
+    t = record.timing
     frames = t["frames_written"]
     detected = f", {t['stream_frames']} of them detected" if t["stream_frames"] != frames else ""
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/ ({frames} frames{detected}, "
           f"tracker {t['tracker_fps']:.0f} detected frames/s with JIT compilation; boxes: "
-          f"{record['output_boxes']})", file=sys.stderr)
+          f"{record.output_boxes})", file=sys.stderr)
     print(_where_the_time_went(phase_seconds(t)), file=sys.stderr)
     if args.target or args.video_out:
         _target_and_video(args, record)
-    if "interrupted" in record:
-        print(f"interrupted after {record['interrupted']['after_steps']} frames: partial "
+    if record.interrupted is not None:
+        print(f"interrupted after {record.interrupted['after_steps']} frames: partial "
               f"results written, not scored", file=sys.stderr)
         return interrupt.exit_status()
-    if "metrics" in record:
-        print(format_table(record["metrics"]))
+    if record.metrics is not None:
+        print(format_table(record.metrics))
     elif args.eval:
         print("no ground truth in these sequences: nothing to score", file=sys.stderr)
     return 0
@@ -117,11 +118,11 @@ def _track_live(args):
         except ConnectionLost as err:
             print(f"mptjax track: error: {err}; the rows so far are in {args.out}/", file=sys.stderr)
             return 1
-    live = record["live"]
-    print(f"wrote {args.out}/{next(iter(record['sequences']))}.txt: {live['frames_received']} frames received, "
+    live = record.live
+    print(f"wrote {args.out}/{next(iter(record.sequences))}.txt: {live['frames_received']} frames received, "
           f"{live['frames_detected']} detected, lag {live['lag_s']['median']:.2f} s (median)", file=sys.stderr)
-    print(_where_the_time_went(phase_seconds(record["timing"])), file=sys.stderr)
-    if "interrupted" in record:
+    print(_where_the_time_went(phase_seconds(record.timing)), file=sys.stderr)
+    if record.interrupted is not None:
         print("interrupted: the rows so far are written", file=sys.stderr)
         return interrupt.exit_status()
     return 0
@@ -145,7 +146,7 @@ def _passes(args, detector, cfg) -> list[tuple[str, int | None]]:
 def _target_and_video(args, record):
     """--target: keep the clicked person's trajectory; --video-out: draw the results (the
     target's alone with --target). Both are sinks on the written run (``sinks``)."""
-    run = sinks.RunResults.read(args.out, record)
+    run = sinks.RunResults.read(args.out, record.sequences)
     only = None
     if args.target:
         try:
@@ -157,8 +158,8 @@ def _target_and_video(args, record):
     if args.video_out:
         video = sinks.AnnotatedVideo(args.video_out, open_source(args.seq_dirs[0], video=args.video), only,
                                      None if args.quiet else sys.stderr, args.video_legend).write(run)
-        record["timing"]["video_s"] = video["seconds"]
-        write_json(args.out / "summary.json", run_summary(record))      # with the video's time
+        with_video = dataclasses.replace(record, timing={**record.timing, "video_s": video["seconds"]})
+        write_json(args.out / "summary.json", run_summary(with_video))      # with the video's time
         print(f"annotated video: {video['frames']} frames -> {args.video_out} ({video['seconds']:.1f} s)",
               file=sys.stderr)
 
@@ -178,8 +179,8 @@ def cmd_batch(args):
                         ray_address=args.ray, score=args.eval, exports=tuple(args.export))
     record = runs.track_run(spec, cfg, args.out, overwrite=args.overwrite)
     print(f"wrote {len(args.seq_dirs)} result file(s) to {args.out}/", file=sys.stderr)
-    if "metrics" in record:
-        print(format_table(record["metrics"]))
+    if record.metrics is not None:
+        print(format_table(record.metrics))
     return 0
 
 

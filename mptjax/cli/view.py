@@ -29,8 +29,8 @@ def ground_truth(results: Path, gt_root: Path | None):
             raise SequenceError(f"--gt {gt_root}: no ground truth for {name} ({path} does not exist)")
         return mot.read_ground_truth(path)
     if (results.parent / RECORD).is_file():
-        entry = records.read_run(results.parent).get("sequences", {}).get(name)
-        path = Path(entry["dir"]) / "gt" / "gt.txt" if entry else None
+        entry = records.read_run(results.parent).sequences.get(name)
+        path = Path(entry.dir) / "gt" / "gt.txt" if entry else None
         if path is not None and path.is_file():
             return mot.read_ground_truth(path)
     return None

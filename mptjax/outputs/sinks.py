@@ -29,12 +29,12 @@ class RunResults(NamedTuple):
     frames: dict           # {name: (first, last)}: the frames tracked
 
     @classmethod
-    def read(cls, out_dir: Path | str, record: dict) -> "RunResults":
-        """The results a run directory's MOT files hold (``record``: its run record)."""
+    def read(cls, out_dir: Path | str, sequences: dict) -> "RunResults":
+        """The results a run directory's MOT files hold (``sequences``: its run record's
+        ``runs.record.SequenceEntry`` by name)."""
         out_dir = Path(out_dir)
-        return cls(out_dir, {name: mot.read_results(out_dir / f"{name}.txt")[:, :ROW_WIDTH]
-                             for name in record["sequences"]},
-                   {name: tuple(entry["frames"]) for name, entry in record["sequences"].items()})
+        return cls(out_dir, {name: mot.read_results(out_dir / f"{name}.txt")[:, :ROW_WIDTH] for name in sequences},
+                   {name: tuple(entry.frames) for name, entry in sequences.items()})
 
 
 class Sink(Protocol):

@@ -25,7 +25,10 @@ from mptjax.runs.detection import DetectorSpec, detected_sequences
 from mptjax.runs.groups import track_groups
 from mptjax.runs.record import (
     METRICS,
+    RunRecord,
+    SequenceEntry,
     differing_results,
+    new_record,
     read_metrics,
     read_run,
     run_summary,
@@ -64,9 +67,8 @@ class RunSpec:
         return record
 
     @classmethod
-    def from_record(cls, record: dict) -> RunSpec:
-        """The spec of a run.json."""
-        spec = record["spec"]
+    def from_record(cls, spec: dict) -> RunSpec:
+        """A run record's spec (``to_record``'s) -> RunSpec."""
         frames, detector = spec.get("frames"), spec.get("detector")
         return cls(**dict(spec, sources=tuple(spec["sources"]), frames=tuple(frames) if frames else None,
                           detector=DetectorSpec.from_record(detector) if detector else None,
@@ -138,8 +140,8 @@ def _track(seqs, cfg: Config, spec: RunSpec, progress) -> tuple[dict, Timing]:
 
 def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO | None = None,
               command: list[str] | None = None, overwrite: bool = False,
-              tracked: Tracked | None = None) -> dict:
-    """Track ``spec``'s sources with ``cfg`` and write a run directory; returns the run record.
+              tracked: Tracked | None = None, sweep: list[str] | None = None) -> RunRecord:
+    """Track ``spec``'s sources with ``cfg`` and write a run directory; returns its record.
 
     Writes OUT/<sequence>.txt, OUT/config.yaml, OUT/run.json, OUT/summary.json and, with
     ``spec.score`` and ground truth present, OUT/metrics.json (scored from the written files).
@@ -148,10 +150,12 @@ def track_run(spec: RunSpec, cfg: Config, out_dir: Path | str, progress: TextIO 
     (``io.rundir.claim``): a folder with another run's results is refused unless
     ``overwrite``, which removes exactly that run's files first. tracked: this run's results when
     they were tracked already, in a batch with other settings (``sweep``); they are then written.
+    sweep: the overrides of the sweep setting this run is (kept in its record).
     """
     with claim(out_dir, overwrite):
         try:
-            return _write_run(spec, cfg, Path(out_dir), progress, command, tracked)
+            return _write_run(spec, cfg, Path(out_dir), progress, command, tracked,
+                              tuple(sweep) if sweep is not None else None)
         except WriteFailed as err:
             removed = _remove_run_files(Path(out_dir))
             said = f"; the run's {removed} file(s) written before were removed, so that no incomplete " \
@@ -181,7 +185,7 @@ class Tracked:
     batch_streams: int       # the streams of the batch it was tracked in (timing is the batch's)
 
 
-def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
+def _write_run(spec, cfg, out_dir, progress, command, tracked=None, sweep=None) -> RunRecord:
     if tracked is None:
         seqs, detection_timing = load_sequences(spec, out_dir, progress, cfg.camera_motion)
         warn_if_nothing_to_track(seqs, cfg)
@@ -194,39 +198,38 @@ def _write_run(spec, cfg, out_dir, progress, command, tracked=None):
     start = time.perf_counter()
     face_record = restore_sequences(seqs, results) if spec.faces else None
     wall += time.perf_counter() - start
-    record = {"spec": spec.to_record(),
-              "sequences": {s.name: {"dir": str(Path(d).resolve()), "frames": [s.first_frame, s.last_frame],
-                                     "video": str(Path(spec.video).resolve()) if spec.video else None}
-                            for s, d in zip(seqs, spec.sources)},
-              "output_boxes": cfg.tracker.output_boxes}
+    video = str(Path(spec.video).resolve()) if spec.video else None
+    record = new_record(cfg, command or sys.argv, spec=spec.to_record(), sweep=sweep,
+                        sequences={s.name: SequenceEntry(str(Path(d).resolve()), (s.first_frame, s.last_frame), video)
+                                   for s, d in zip(seqs, spec.sources)},
+                        output_boxes=cfg.tracker.output_boxes)
     stopped_detecting = [n for n, t in (detection_timing or {}).items() if t.interrupted]
     # The folder is marked as this run's before its first result is written, and the mark says
     # "incomplete" until the record below replaces it: a run stopped while writing or scoring
     # (Ctrl-C there is not deferred) is never taken for a complete one, nor written over unasked.
-    write_run_record(out_dir, cfg, command or sys.argv, **record, interrupted={
-        "after_steps": timing.steps, "detection_stopped": stopped_detecting, "while": "writing or scoring"})
+    write_run_record(out_dir, cfg, dataclasses.replace(record, interrupted={
+        "after_steps": timing.steps, "detection_stopped": stopped_detecting, "while": "writing or scoring"}))
     start = time.perf_counter()
     run = sinks.RunResults(out_dir, {s.name: results[s.name] for s in seqs},
                            {s.name: (s.first_frame, s.last_frame) for s in seqs})
-    record["outputs"] = sinks.write_all([sinks.MotFiles(), *(sinks.FORMATS[name]() for name in spec.exports)], run)
-    record["timing"] = {**_timing_record(timing, wall, seqs, detection_timing),
-                        "write_s": time.perf_counter() - start}
+    outputs = sinks.write_all([sinks.MotFiles(), *(sinks.FORMATS[name]() for name in spec.exports)], run)
+    timing_record = {**_timing_record(timing, wall, seqs, detection_timing), "write_s": time.perf_counter() - start}
     if tracked is not None:
-        record["timing"]["batch_streams"] = tracked.batch_streams
-    record["tracks"] = {s.name: track_summary(results[s.name]) for s in seqs}
+        timing_record["batch_streams"] = tracked.batch_streams
+    record = dataclasses.replace(record, outputs=outputs, timing=timing_record, faces=face_record,
+                                 tracks={s.name: track_summary(results[s.name]) for s in seqs})
     write_json(out_dir / "summary.json", run_summary(record))
-    if face_record is not None:
-        record["faces"] = face_record
     if timing.interrupted or stopped_detecting:
         # Partial results: valid files up to the last full step, never scored as complete.
-        record["interrupted"] = {"after_steps": timing.steps, "detection_stopped": stopped_detecting}
+        record = dataclasses.replace(record, interrupted={"after_steps": timing.steps,
+                                                          "detection_stopped": stopped_detecting})
     elif spec.score:
         scored = [(s.name, mot.read_ground_truth(s.gt_path), mot.read_results(out_dir / f"{s.name}.txt"),
                    s.first_frame, s.last_frame) for s in seqs if s.gt_path is not None]
         if scored:
-            record["metrics"] = score_tables(scored)
-            write_json(out_dir / METRICS, record["metrics"])
-    write_run_record(out_dir, cfg, command or sys.argv, **record)
+            record = dataclasses.replace(record, metrics=score_tables(scored))
+            write_json(out_dir / METRICS, record.metrics)
+    write_run_record(out_dir, cfg, record)
     return record
 
 
@@ -273,19 +276,19 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     into ``out_dir``, and compare: the metrics (RUN/metrics.json) when it has them, the result
     files always."""
     old = read_run(run_dir)
-    if old.get("spec", {}).get("live"):
-        raise SequenceError(f"{run_dir}: a live run ({old['spec']['sources'][0]}) cannot be rerun: its frames "
+    if old.is_live:
+        raise SequenceError(f"{run_dir}: a live run ({old.spec['sources'][0]}) cannot be rerun: its frames "
                             "were not kept (record the stream to a file and track that)")
-    if "interrupted" in old:      # its partial results are no run's whole result: nothing to reproduce
-        stopped = old["interrupted"]
+    if old.interrupted is not None:   # its partial results are no run's whole result: nothing to reproduce
+        stopped = old.interrupted
         when = f"while {stopped['while']}" if "while" in stopped else f"after {stopped['after_steps']} frames"
         raise SequenceError(f"{run_dir}: this run was interrupted ({when}); its results are partial, so a rerun "
                             "cannot reproduce them: track its sources again with mptjax track")
     cfg = config.load(Path(run_dir) / "config.yaml")
-    spec = RunSpec.from_record(old)
+    spec = RunSpec.from_record(old.spec)
     old_metrics = read_metrics(run_dir, old)
     new = track_run(dataclasses.replace(spec, score=spec.score or old_metrics is not None), cfg, out_dir,
                     progress=progress, command=sys.argv, overwrite=overwrite)
-    return Rerun(old_metrics, new.get("metrics"), differing_results(run_dir, out_dir, old))
+    return Rerun(old_metrics, new.metrics, differing_results(run_dir, out_dir, old))
 
 

@@ -31,7 +31,7 @@ from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
 from mptjax.runs.detection import DetectorSpec
-from mptjax.runs.record import run_summary, track_summary, write_run_record
+from mptjax.runs.record import RunRecord, SequenceEntry, new_record, run_summary, track_summary, write_run_record
 from mptjax.tracker import Tracker
 from mptjax.tracker.prefilter import prefilter
 
@@ -186,7 +186,7 @@ def frame_detector(spec: DetectorSpec) -> Detect:
 
 
 def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
-             progress: TextIO | None = sys.stderr, command: list[str] | None = None) -> dict:
+             progress: TextIO | None = sys.stderr, command: list[str] | None = None) -> RunRecord:
     """``mptjax track SOURCE`` for a live source, into a claimed ``out_dir``: rows appended to
     OUT/<name>.txt as they become final (complete lines, flushed after every detected frame),
     then OUT/run.json, OUT/summary.json and OUT/config.yaml; returns the run record. Ctrl-C or
@@ -212,40 +212,34 @@ def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
     if ended is None and reader.received == 0 and not stats.interrupted:
         ended = LiveSourceError(f"{source}: the stream ended before a frame could be decoded "
                                 f"({reader.unreadable} reads failed)")
-    record = _run_record(source, cfg, reader, stats, written, time.perf_counter() - began,
-                         {"sources": [source], "live": True, "detector": dataclasses.asdict(spec)})
-    if ended is not None:
-        record["ended_by"] = str(ended.strerror if isinstance(ended, WriteFailed) else ended)
-    write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record["live"]})
-    write_run_record(out_dir, cfg, command or sys.argv, **record)
+    record = _run_record(source, cfg, command or sys.argv, reader, stats, written, time.perf_counter() - began,
+                         {"sources": [source], "live": True, "detector": dataclasses.asdict(spec)},
+                         None if ended is None else str(ended.strerror if isinstance(ended, WriteFailed) else ended))
+    write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record.live})
+    write_run_record(out_dir, cfg, record)
     if ended is not None:
         raise ended
     return record
 
 
-def _run_record(source: str, cfg: Config, reader: LiveSource, stats: LiveStats, written: list, wall: float,
-                spec: dict) -> dict:
-    """A live run's record, shaped as an offline run's (``runs.track_run``) plus "live"."""
+def _run_record(source: str, cfg: Config, command, reader: LiveSource, stats: LiveStats, written: list,
+                wall: float, spec: dict, ended_by: str | None) -> RunRecord:
+    """A live run's record, shaped as an offline run's (``runs.track_run``) plus ``live``."""
     rows = np.concatenate(written) if written else row_ops.empty()
     end = stats.last_frame if stats.interrupted else reader.received
     covered = 0 if stats.first_frame is None else end - stats.first_frame + 1
     name = reader.name
-    record = {"spec": spec,
-              "sequences": {name: {"dir": source, "frames": [stats.first_frame or 0, end], "video": None}},
-              "output_boxes": cfg.tracker.output_boxes,
-              "timing": {"stream_frames": stats.detected, "frames_written": covered,
-                         "tracker_s": stats.seconds["track"],
-                         "tracker_fps": stats.detected / max(stats.seconds["track"], 1e-9),
-                         "appearance_s": stats.seconds["appearance"], "linking_s": 0.0, "wall_s": wall,
-                         "camera_motion": {name: stats.motion.result().record()} if stats.motion else {},
-                         "detection": {name: {"decode": 0.0, "detect": stats.seconds["detect"],
-                                              "frames": stats.detected}},
-                         "pipeline_fps": covered / wall},
-              "tracks": {name: track_summary(rows)},
-              "live": live_record(reader, stats, wall)}
-    if stats.interrupted:
-        record["interrupted"] = {"after_steps": stats.detected, "detection_stopped": [name]}
-    return record
+    timing = {"stream_frames": stats.detected, "frames_written": covered, "tracker_s": stats.seconds["track"],
+              "tracker_fps": stats.detected / max(stats.seconds["track"], 1e-9),
+              "appearance_s": stats.seconds["appearance"], "linking_s": 0.0, "wall_s": wall,
+              "camera_motion": {name: stats.motion.result().record()} if stats.motion else {},
+              "detection": {name: {"decode": 0.0, "detect": stats.seconds["detect"], "frames": stats.detected}},
+              "pipeline_fps": covered / wall}
+    return new_record(cfg, command, spec=spec, sequences={name: SequenceEntry(source, (stats.first_frame or 0, end))},
+                      output_boxes=cfg.tracker.output_boxes, timing=timing, tracks={name: track_summary(rows)},
+                      live=live_record(reader, stats, wall), ended_by=ended_by,
+                      interrupted={"after_steps": stats.detected, "detection_stopped": [name]}
+                      if stats.interrupted else None)
 
 
 def live_record(reader: LiveSource, stats: LiveStats, wall: float) -> dict:

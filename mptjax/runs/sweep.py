@@ -63,11 +63,11 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
             tracked[k] = done
     for k, (combo, cfg) in enumerate(zip(combos, cfgs)):
         record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite,
-                           tracked=tracked[k])
-        if "metrics" not in record:
+                           tracked=tracked[k], sweep=combo)
+        if record.metrics is None:
             raise SequenceError("sweep needs ground truth (SEQ_DIR/gt/gt.txt) to score")
-        rows.append({"overrides": combo, "metrics": record["metrics"]["COMBINED"],
-                     "tracker_fps": record["timing"]["tracker_fps"]})
+        rows.append({"overrides": combo, "metrics": record.metrics["COMBINED"],
+                     "tracker_fps": record.timing["tracker_fps"]})
         if progress is not None:
             print(f"[{k + 1}/{len(combos)}] {' '.join(combo)}", file=progress)
     write_json(Path(out_dir) / "sweep.json", rows)

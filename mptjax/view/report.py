@@ -11,7 +11,6 @@ extra dependency, and the page stays one file that opens anywhere.
 
 import html
 import itertools
-import json
 import warnings
 from dataclasses import dataclass
 from functools import cache
@@ -25,7 +24,7 @@ from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.sequence import SequenceError
 from mptjax.runs import record as records
-from mptjax.runs.sweep import sweep_run_name
+from mptjax.runs.record import SequenceEntry
 
 TABLE = ("HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 BARS = ("HOTA", "IDF1", "MOTA")
@@ -53,7 +52,7 @@ class ReportRun:
 
 def read_runs(run_dirs: list) -> list[ReportRun]:
     """The run directories with metrics (the others left out, with a warning), each with its
-    sweep setting when it is one of a sweep's (OUT/sweep.json beside it)."""
+    sweep setting when it is one of a sweep's (its record's ``sweep``)."""
     found = []
     for run_dir in map(Path, run_dirs):
         record = records.read_run(run_dir)
@@ -62,8 +61,8 @@ def read_runs(run_dirs: list) -> list[ReportRun]:
             warnings.warn(f"{run_dir}: no metrics, left out (track with --eval, or `mptjax eval {run_dir} "
                           f"--gt ROOT --json {run_dir}/metrics.json`)", stacklevel=2)
             continue
-        found.append(ReportRun(run_dir, metrics, {n: _scored_frames(s) for n, s in record["sequences"].items()},
-                               record["timing"]["tracker_fps"], _sweep_setting(run_dir)))
+        found.append(ReportRun(run_dir, metrics, {n: _scored_frames(s) for n, s in record.sequences.items()},
+                               record.timing["tracker_fps"], record.sweep or ()))
     if not found:
         raise SequenceError("no run has metrics to report (track with --eval)")
     if unlike_runs(found):
@@ -72,11 +71,11 @@ def read_runs(run_dirs: list) -> list[ReportRun]:
     return found
 
 
-def _scored_frames(sequence: dict) -> tuple[int, int]:
-    """The frames a run's sequence (its run.json entry) was scored on: those it tracked, up to
-    its ground truth's last frame, as scoring stops there (MOT17's first halves: 1-301 of 600)."""
-    first, last = sequence["frames"]
-    gt_last = _gt_last_frame(str(Path(sequence["dir"]) / "gt" / "gt.txt"))
+def _scored_frames(sequence: SequenceEntry) -> tuple[int, int]:
+    """The frames a run's sequence was scored on: those it tracked, up to its ground truth's
+    last frame, as scoring stops there (MOT17's first halves: 1-301 of 600)."""
+    first, last = sequence.frames
+    gt_last = _gt_last_frame(str(Path(sequence.dir) / "gt" / "gt.txt"))
     return first, last if gt_last is None or gt_last < first else min(last, gt_last)
 
 
@@ -87,17 +86,6 @@ def _gt_last_frame(path: str) -> int | None:
         return None
     gt = mot.read_ground_truth(path)
     return int(gt[:, 0].max()) if len(gt) else None
-
-
-def _sweep_setting(run_dir: Path) -> tuple:
-    """The overrides of the sweep setting run_dir holds (``sweep.sweep_run_name``), or ()."""
-    index = run_dir.resolve().parent / "sweep.json"
-    if not index.is_file():
-        return ()
-    for k, row in enumerate(json.loads(index.read_text())):
-        if sweep_run_name(k, row["overrides"]) == run_dir.resolve().name:
-            return tuple(row["overrides"])
-    return ()
 
 
 def best(runs: list[ReportRun]) -> ReportRun:
