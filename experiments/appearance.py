@@ -21,8 +21,8 @@ from pathlib import Path
 
 from mptjax import config
 from mptjax.appearance.prepass import NO_APPEARANCE, AppearanceInputs, appearance_inputs
+from mptjax.core.association import Switches
 from mptjax.core.cues import CUE_DIM
-from mptjax.core.step import Switches
 from mptjax.eval import score_tables
 from mptjax.io import mot
 from mptjax.io.sequence import load_sequence

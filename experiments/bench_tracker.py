@@ -58,7 +58,7 @@ def time_batched(cfg, streams, num_frames, loop="host"):
     batches = [[s[k % len(s)] for s in streams] for k in range(num_frames)]
     start = time.perf_counter()
     if loop == "device":
-        resident.run(tracker, [(batch, None, None, None) for batch in batches])
+        resident.run(tracker.program, [(batch, None, None, None) for batch in batches]).finished()
     else:
         for batch in batches:
             tracker.step(batch)

@@ -2,7 +2,7 @@
 
 ``Config`` assembles the parameter classes, each defined beside the code that reads it and
 named like its section: ``detections`` (``prefilter.DetectionsParams``), ``tracker``
-(``tracker.TrackerParams``), ``association`` (``core.step.AssociationParams``), ``linking``
+(``tracker.TrackerParams``), ``association`` (``core.association.AssociationParams``), ``linking``
 (``linking.LinkingParams``), ``appearance`` (``appearance.prepass.AppearanceParams``),
 ``camera_motion`` (``io.camera_motion.CameraMotionParams``). The
 dataclasses are the single source of the defaults; ``configs/default.yaml`` spells them out
@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 from mptjax import schema
 from mptjax.appearance.prepass import AppearanceParams
+from mptjax.core.association import AssociationParams, Switches
 from mptjax.core.cues import COST_NAMES
 from mptjax.core.motion import MODELS
-from mptjax.core.step import AssociationParams, Switches
 from mptjax.io.camera_motion import CameraMotionParams
 from mptjax.schema import ConfigError, dump, to_dict
 from mptjax.tracker.linking import LinkingParams
@@ -109,7 +109,7 @@ def shared_part(cfg: Config) -> tuple[Config, Switches]:
     """What the streams of one batch share: cfg without what may differ between them -- the
     detections section (the host's prefilter and BYTE's threshold), the tracker's life-cycle
     limits, the association's numbers and the linking section (run per stream afterwards) --
-    and what those numbers switch on (``core.step.Switches``: gates, cues, re-ID). Configs
+    and what those numbers switch on (``core.association.Switches``: gates, cues, re-ID). Configs
     with equal shared parts can track as one batch (``pipeline.track_sequences``)."""
     return (dataclasses.replace(cfg, detections=DetectionsParams(), tracker=without_limits(cfg.tracker),
                                 association=AssociationParams(), linking=LinkingParams()),

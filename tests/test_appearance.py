@@ -9,10 +9,10 @@ from conftest import killed_then_resumed
 
 from mptjax.appearance.crops import extract_crops
 from mptjax.appearance.reid import ReIDNet
-from mptjax.core import cues, step
+from mptjax.core import association, cues
 from mptjax.core import state as track_state
+from mptjax.core.association import AssociationParams, CueParams, CueTerm, Switches
 from mptjax.core.costs import INFEASIBLE
-from mptjax.core.step import AssociationParams, CueParams, CueTerm, Switches
 from mptjax.core.terms import StateSizes
 from mptjax.eval.reid import rank1_and_map, split_by_time
 from mptjax.io.half_weights import load_half_weights, save_half_weights
@@ -136,9 +136,9 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     weights = {"rgb": 0.3, "cbtf": 0.2, "area": 0.7, "neighbours": 0.1}
     base = AssociationParams(min_iou=0.0)
     with_cues = AssociationParams(min_iou=0.0, cues=CueParams(**{k: CueTerm(weight=w) for k, w in weights.items()}))
-    dets = step.Detections(boxes, mask, det_cues)
-    _, plain, _ = step.predict_and_cost(state, valid, dets, base, Switches.of(base))
-    _, fused, _ = step.predict_and_cost(state, valid, dets, with_cues, Switches.of(with_cues))
+    dets = association.Detections(boxes, mask, det_cues)
+    _, plain, _ = association.predict_and_cost(state, valid, dets, base, Switches.of(base))
+    _, fused, _ = association.predict_and_cost(state, valid, dets, with_cues, Switches.of(with_cues))
     terms = cues.cue_costs(state.terms["cues"], jnp.asarray(det_cues))
     expected = np.asarray(plain) + sum(w * np.asarray(terms[k]) for k, w in weights.items())
     feasible = np.asarray(plain) < INFEASIBLE
@@ -146,7 +146,7 @@ def test_fused_cost_is_the_weighted_sum_of_its_terms():
     np.testing.assert_allclose(np.asarray(fused)[feasible], expected[feasible], rtol=1e-5)
     # a gate turns pairs whose term exceeds it infeasible
     gated = AssociationParams(min_iou=0.0, cues=CueParams(area=CueTerm(gate=1e-9)))
-    _, cost, _ = step.predict_and_cost(state, valid, dets, gated, Switches.of(gated))
+    _, cost, _ = association.predict_and_cost(state, valid, dets, gated, Switches.of(gated))
     assert (np.asarray(cost)[np.asarray(terms["area"]) > 1e-9] >= INFEASIBLE).all()
 
 

@@ -17,7 +17,7 @@ from mptjax.io.sequence import MotSequence
 from mptjax.runs.batch import track_sequences
 from mptjax.runs.detection import detect_frames
 from mptjax.tracker import Tracker, resident
-from mptjax.tracker.inputs import Step
+from mptjax.tracker.inputs import DetectedFrame
 
 warp = jax.jit(kalman.warp)
 
@@ -202,7 +202,7 @@ def test_host_and_device_loops_agree_with_camera_motion():
         seen = rng.random((streams, 6)) > 0.15
         dets = [np.c_[p[s], np.full((s.sum(), 2), [40.0, 100.0]), rng.uniform(0.5, 1, s.sum())]
                 for p, s in zip(people, seen)]
-        steps.append(Step(dets, warps=warps.astype(np.float32)))
+        steps.append(DetectedFrame(dets, warps=warps.astype(np.float32)))
     host = Tracker(num_streams=streams)
     host_rows = [[] for _ in range(streams)]
     for step in steps:
@@ -210,9 +210,9 @@ def test_host_and_device_loops_agree_with_camera_motion():
             host_rows[s].append(out)
     for s, out in enumerate(host.finish()):
         host_rows[s].append(out)
-    device_rows, done = resident.run(Tracker(num_streams=streams), steps, chunk=16)
-    assert done == len(steps)
-    for want, got in zip(host_rows, device_rows, strict=True):
+    ran = resident.run(Tracker(num_streams=streams).program, steps, chunk=16)
+    assert ran.steps == len(steps)
+    for want, got in zip(host_rows, ran.finished(), strict=True):
         assert len(np.concatenate(want))
         np.testing.assert_array_equal(got, np.concatenate(want))
 

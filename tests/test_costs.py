@@ -3,10 +3,10 @@
 import jax.numpy as jnp
 import numpy as np
 
-from mptjax.core import costs, step
+from mptjax.core import association, costs
+from mptjax.core.association import AssociationParams, Detections, Switches
 from mptjax.core.boxes import iou_matrix, tlwh_to_xyah, xyah_to_tlwh
 from mptjax.core.state import empty_state
-from mptjax.core.step import AssociationParams, Switches
 
 
 def test_iou_matrix_hand_values():
@@ -56,8 +56,8 @@ def test_predict_and_cost_gates_far_pairs_and_padding():
     dets[0, 0] = [102, 101, 40, 100]      # near the track
     dets[0, 1] = [400, 100, 40, 100]      # far away: outside the Mahalanobis gate
     det_mask = np.array([[True, True, False, False]])
-    _, cascade, iou_stage = step.predict_and_cost(state, valid,
-                                                  step.Detections(dets, det_mask, np.zeros((1, 4, 0), np.float32)),
+    _, cascade, iou_stage = association.predict_and_cost(state, valid,
+                                                  Detections(dets, det_mask, np.zeros((1, 4, 0), np.float32)),
                                                   AssociationParams(), Switches.of(AssociationParams()))
     cascade, iou_stage = np.asarray(cascade), np.asarray(iou_stage)
     assert cascade[0, 0, 0] < 1.0
@@ -72,7 +72,7 @@ def test_cascade_cost_equals_weighted_terms():
     valid = np.array([[True, False, False, False]])
     dets = np.array([[[104, 102, 40, 100]]], np.float32)
     params = AssociationParams(weight_motion=0.3, weight_iou=2.0)
-    pred, cascade, iou_stage = step.predict_and_cost(state, valid, step.Detections(dets, np.ones((1, 1), bool)),
+    pred, cascade, iou_stage = association.predict_and_cost(state, valid, Detections(dets, np.ones((1, 1), bool)),
                                                      params, Switches.of(params))
     from mptjax.core import kalman
 
@@ -89,10 +89,10 @@ def test_score_fusion_costs_one_minus_iou_times_the_score_and_gates_on_the_iou()
     det_mask = np.array([[True, True, False, False]])
     scores = np.array([[0.9, 0.3, 0.0, 0.0]], np.float32)
     fused = AssociationParams(fuse_score=True, weight_motion=0.0)
-    _, cascade, iou_stage = step.predict_and_cost(state, valid, step.Detections(dets, det_mask, scores=scores),
+    _, cascade, iou_stage = association.predict_and_cost(state, valid, Detections(dets, det_mask, scores=scores),
                                                   fused, Switches.of(fused))
     plain_params = AssociationParams(weight_motion=0.0)
-    _, plain, _ = step.predict_and_cost(state, valid, step.Detections(dets, det_mask), plain_params,
+    _, plain, _ = association.predict_and_cost(state, valid, Detections(dets, det_mask), plain_params,
                                         Switches.of(plain_params))
     iou = 1.0 - np.asarray(plain)[0, 0, :2]
     np.testing.assert_allclose(np.asarray(cascade)[0, 0, :2], 1.0 - iou * [0.9, 0.3], rtol=1e-5)

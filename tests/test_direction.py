@@ -9,7 +9,7 @@ import pytest
 
 from mptjax import config
 from mptjax.core import direction, terms
-from mptjax.core.step import AssociationParams, Switches
+from mptjax.core.association import AssociationParams, Switches
 from mptjax.tracker import Tracker
 
 
@@ -106,7 +106,7 @@ def test_a_stateful_term_from_outside_counts_its_tracks_matches(monkeypatch):
     switches = Switches.of(AssociationParams())
     assert "hits" in switches.stateful
     tracker = Tracker()
-    assert tracker.switches == switches
+    assert tracker.program.switches == switches
     steps = _crossing(12)
     for dets in steps:
         tracker.step([dets])
@@ -116,10 +116,9 @@ def test_a_stateful_term_from_outside_counts_its_tracks_matches(monkeypatch):
     # the device-resident loop carries it the same way
     from mptjax.tracker import resident
 
-    on_device = Tracker()
-    _, done = resident.run(on_device, [([dets], None, None, None) for dets in steps], chunk=8)
-    assert done == len(steps)
-    np.testing.assert_array_equal(np.asarray(on_device.flush().terms["hits"][0])[live], counted[live])
+    ran = resident.run(Tracker().program, [([dets], None, None, None) for dets in steps], chunk=8)
+    assert ran.steps == len(steps)
+    np.testing.assert_array_equal(np.asarray(ran.tracker.flush().terms["hits"][0])[live], counted[live])
 
 
 def test_a_negative_direction_weight_is_a_config_error():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mptjax.config import Config
-from mptjax.core.step import AssociationParams
+from mptjax.core.association import AssociationParams
 from mptjax.io.sequence import load_sequence
 from mptjax.runs.batch import track_sequences
 from mptjax.tracker import Tracker, TrackerParams, resident
@@ -31,13 +31,13 @@ def _assert_same(make_tracker, steps, chunk=resident.CHUNK):
     """The host loop and the resident one on the same steps: the same rows, in the same
     order. Returns the resident loop's tracker."""
     host = _host_rows(make_tracker(), steps)
-    tracker = make_tracker()
-    device, done = resident.run(tracker, steps, chunk=chunk)
-    assert done == len(steps)
-    for want, got in zip(host, device, strict=True):
+    new = make_tracker()
+    ran = resident.run(new.program, steps, chunk=chunk, capacity=new.capacity)
+    assert ran.steps == len(steps)
+    for want, got in zip(host, ran.finished(), strict=True):
         assert len(want), "a scene with rows"
         np.testing.assert_array_equal(got, want)
-    return tracker
+    return ran.tracker
 
 
 def _scene(seed, frames=40, people=6, features=0):
@@ -121,21 +121,27 @@ def test_too_few_slots_are_doubled_and_change_nothing():
 def test_a_stop_request_ends_the_run_at_a_chunk_with_the_rows_so_far():
     steps = _batched([_scene(3, frames=30)])
     asked = []
-    rows, done = resident.run(Tracker(), steps, chunk=8, should_stop=lambda: len(asked) >= 2,
-                              progress=asked.append)
+    rows, done, _ = resident.run(Tracker().program, steps, chunk=8, should_stop=lambda: len(asked) >= 2,
+                                 progress=asked.append)
     assert done == 16 and asked == [8, 16]
-    full, _ = resident.run(Tracker(), steps[:16], chunk=8)
+    full, _, _ = resident.run(Tracker().program, steps[:16], chunk=8)
     np.testing.assert_array_equal(rows[0], full[0])      # what 16 steps alone give
     assert rows[0][:, 0].max() <= 16
 
 
-def test_a_tracker_that_has_stepped_or_predicts_in_between_is_refused():
-    stepped = Tracker()
-    stepped.step([np.zeros((0, 5))])
-    with pytest.raises(ValueError, match="new Tracker"):
-        resident.run(stepped, [])
+def test_the_program_is_shared_by_both_loops_and_left_unchanged_by_them():
+    """One program: a host loop that steps on it and two device runs give the same rows, in
+    any order; the device loop's host tracker finishes as the host loop would."""
+    steps = _batched([_scene(5, frames=20)])
+    program = Tracker().program
+    first = resident.run(program, steps, chunk=8).finished()
+    host = _host_rows(Tracker.of(program), steps)
+    again = resident.run(program, steps, chunk=8).finished()
+    for a, b, c in zip(first, host, again, strict=True):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(b, c)
     with pytest.raises(ValueError, match="between_detections"):
-        resident.run(Tracker(TrackerParams(between_detections="predict")), [])
+        resident.run(Tracker(TrackerParams(between_detections="predict")).program, [])
 
 
 @pytest.mark.slow

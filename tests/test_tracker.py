@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mptjax import config
-from mptjax.core.step import AssociationParams
+from mptjax.core.association import AssociationParams
 from mptjax.io import mot
 from mptjax.io.sequence import MotSequence
 from mptjax.runs.batch import track_sequences

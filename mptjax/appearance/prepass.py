@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mptjax.core.step import Switches
+from mptjax.core.association import Switches
 from mptjax.io.sequence import SequenceError
 
 

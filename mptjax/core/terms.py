@@ -1,9 +1,9 @@
 """The cascade's cost terms as a menu: each term one function with its weight and its gate.
 
-``core.step.predict_and_cost`` fuses the terms the association switches on (``TERMS``, in
+``core.association.predict_and_cost`` fuses the terms the association switches on (``TERMS``, in
 order: cost = sum of weight * term) and gates by those whose gate applies. A new term is a
 function ``(pairs, params) -> [S, T, D]`` and one ``Term`` in ``TERMS``; its numbers go in
-``core.step.AssociationParams``. Which terms are computed is static (``core.step.Switches``),
+``core.association.AssociationParams``. Which terms are computed is static (``core.association.Switches``),
 decided by ``on``: a number of 0 switches its computation off.
 
 A term may keep per-track state (optax's protocol: each part owns its state, the step only

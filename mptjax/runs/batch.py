@@ -19,8 +19,8 @@ from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, estimate
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.progress import Progress
 from mptjax.io.sequence import MotSequence, SequenceError
-from mptjax.tracker import Tracker, resident
-from mptjax.tracker.inputs import Step
+from mptjax.tracker import Tracker, TrackerProgram, resident
+from mptjax.tracker.inputs import DetectedFrame
 from mptjax.tracker.linking import link
 from mptjax.tracker.prefilter import prefilter_frames
 
@@ -148,19 +148,20 @@ def _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress):
     shown.close()
 
 
-def _track_resident(tracker, inputs, acc, sequences, timing, progress):
+def _track_resident(program, inputs, acc, sequences, timing, progress) -> Tracker:
     """All the steps' inputs through the device-resident loop (``tracker.resident``), a chunk
-    of frames at a time; Ctrl-C stops after a chunk."""
+    of frames at a time; Ctrl-C stops after a chunk. Returns the host loop where it left off."""
     shown = Progress("tracking", len(inputs), progress, unit="frame")
     start = time.perf_counter()
     with StopOnInterrupt() as stop:
-        rows, done = resident.run(tracker, inputs, should_stop=lambda: stop.requested, progress=shown.update)
+        ran = resident.run(program, inputs, should_stop=lambda: stop.requested, progress=shown.update)
     timing.tracker_s += time.perf_counter() - start
     shown.close()
-    _collect(acc, rows, sequences)
-    timing.interrupted = done < len(inputs)
-    timing.steps += done
-    timing.frames += int(sum(step.active.sum() for step in inputs[:done]))
+    _collect(acc, ran.rows, sequences)
+    timing.interrupted = ran.steps < len(inputs)
+    timing.steps += ran.steps
+    timing.frames += int(sum(step.active.sum() for step in inputs[:ran.steps]))
+    return ran.tracker
 
 
 def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO | None = sys.stderr,
@@ -187,18 +188,20 @@ def track_sequences(sequences: list[MotSequence], cfg: Config, progress: TextIO 
     timing = Timing(appearance_s=time.perf_counter() - began if appearance.features is not None else 0.0)
     motions = camera_motions(sequences, cfg.camera_motion)
     timing.camera_motion = {s.name: m.record() for s, m in zip(sequences, motions) if m is not None}
-    tracker = Tracker.from_config(cfg, len(sequences), stream_configs=stream_configs,
-                                  feature_dim=appearance.feature_dim, cue_dim=appearance.cue_dim, devices=devices)
+    program = TrackerProgram.from_config(cfg, len(sequences), stream_configs=stream_configs,
+                                         feature_dim=appearance.feature_dim, cue_dim=appearance.cue_dim,
+                                         devices=devices)
     kept = _kept_detections(sequences, appearance.features, [c.detections for c in configs])
     detected = np.array([-(-s.num_frames // s.frame_step) for s in sequences])   # detected frames of each
     steps = int(detected.max())
     frame_steps = np.array([s.frame_step for s in sequences])   # frames between detected frames
     acc = [[] for _ in sequences]
-    inputs = (Step(*_frame_inputs(k, sequences, kept), frame_steps if k and frame_steps.max() > 1 else None,
+    inputs = (DetectedFrame(*_frame_inputs(k, sequences, kept), frame_steps if k and frame_steps.max() > 1 else None,
                    _step_warps(k, sequences, motions)) for k in range(steps))
     if cfg.tracker.loop == "device":
-        _track_resident(tracker, list(inputs), acc, sequences, timing, progress)
+        tracker = _track_resident(program, list(inputs), acc, sequences, timing, progress)
     else:
+        tracker = Tracker.of(program)
         _track_on_host(tracker, inputs, steps, acc, sequences, timing, progress)
     # Detecting every n-th frame, a sequence's last frames may come after its last detected one.
     last_detected = np.array([s.first_frame for s in sequences]) + (detected - 1) * frame_steps

@@ -24,7 +24,7 @@ import numpy as np
 
 from mptjax import rows as row_ops
 from mptjax.config import Config, at_frame_rate
-from mptjax.core.step import Switches
+from mptjax.core.association import Switches
 from mptjax.io import mot
 from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.camera_motion import FrameMotion

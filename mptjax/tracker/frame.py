@@ -1,6 +1,6 @@
 """One frame of the tracker, written once for both loops.
 
-``step`` is the frame's whole sequence: the device call (``advance``: the previous frame's
+``track_frame`` is the frame's whole sequence: the device call (``advance``: the previous frame's
 Kalman correction, then this frame's prediction and gated costs), the matching stages
 (``matching.match``), the life cycle (``lifecycle``) and the frame's ``SlotRecord``, from which
 ``output.RowWriter`` writes rows. The host's ``Tracker.step`` runs it on NumPy arrays around
@@ -19,11 +19,11 @@ from jax import Array
 from jax.typing import ArrayLike
 
 from mptjax import assign
+from mptjax.core import association
 from mptjax.core import state as track_state
-from mptjax.core import step as core_step
+from mptjax.core.association import AssociationParams, Switches
 from mptjax.core.costs import gate
 from mptjax.core.state import TrackState
-from mptjax.core.step import AssociationParams, Switches
 from mptjax.tracker.lifecycle import (
     CONFIRMED,
     FREE,
@@ -70,7 +70,7 @@ class Carry(NamedTuple):
     deferred: Deferred
 
 
-def step(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPolicy, limits: Limits,
+def track_frame(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPolicy, limits: Limits,
          solve: Callable = assign.solve_streams) -> tuple[Carry, SlotRecord, Any]:
     """One frame of every stream. advance: ``advance`` with the association bound (values,
     switches); policy, limits: the matching rules and life-cycle limits; solve: the solver.
@@ -116,16 +116,16 @@ def step(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPolicy, l
 @partial(jax.jit, static_argnames="switches")
 def advance(state: TrackState, deferred: Deferred, status: ArrayLike, x: FrameInputs,
             values: AssociationParams, switches: Switches) -> tuple[TrackState, Array, Array]:
-    """The device half of a frame: ``core.step.correct`` for the previous frame (``deferred``)
+    """The device half of a frame: ``core.association.correct`` for the previous frame (``deferred``)
     fused with ``frame_costs`` for this one (``x``: its detections, features, frames since the
     last step and camera motion): one device call a frame instead of two.
 
     status [S, T] (``FREE`` / ``TENTATIVE`` / ``CONFIRMED``); values, switches: the association
-    (``core.step.predict_and_cost``'s).
+    (``core.association.predict_and_cost``'s).
     Returns (state, corrected boxes of the previous frame [S, T, 4] tlwh, costs [2, S, T, D]).
     """
     assignment, prev_det_tlwh, prev_features = deferred
-    state, boxes = core_step.correct_and_box(state, assignment[..., 0], assignment[..., 1],
+    state, boxes = association.correct_and_box(state, assignment[..., 0], assignment[..., 1],
                                              prev_det_tlwh, prev_features, values, switches)
     state, costs = frame_costs(state, status, x, values, switches)
     return state, boxes, costs
@@ -134,7 +134,7 @@ def advance(state: TrackState, deferred: Deferred, status: ArrayLike, x: FrameIn
 @partial(jax.jit, static_argnames="switches")
 def frame_costs(state: TrackState, status: ArrayLike, x: FrameInputs, values: AssociationParams,
                 switches: Switches) -> tuple[TrackState, Array]:
-    """``core.step.predict_and_cost`` for the tracks of the slots' status [S, T] and the frame
+    """``core.association.predict_and_cost`` for the tracks of the slots' status [S, T] and the frame
     ``x`` (its detections, features and scores; the frames since the last step and the
     camera's motion). Returns (predicted state, costs [2, S, T, D]: the cascade cost, over
     confirmed tracks (all tracks, frames given), and the IoU-stage cost over all).
@@ -146,8 +146,8 @@ def frame_costs(state: TrackState, status: ArrayLike, x: FrameInputs, values: As
     # ones join it, gated by the Mahalanobis distance alone: a new track has no velocity yet,
     # and n frames on its person has often left any IoU gate (a walker moves about a box width
     # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
-    dets = core_step.Detections(x.det_tlwh, det_mask, x.features, x.scores)
-    state, cascade, iou_stage = core_step.predict_and_cost(state, status != FREE, dets, values, switches, frames,
+    dets = association.Detections(x.det_tlwh, det_mask, x.features, x.scores)
+    state, cascade, iou_stage = association.predict_and_cost(state, status != FREE, dets, values, switches, frames,
                                                            x.warps, None if frames is None else confirmed)
     in_cascade = confirmed if frames is None else status != FREE
     cascade = gate(cascade, in_cascade[..., None])

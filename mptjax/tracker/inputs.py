@@ -28,7 +28,7 @@ class DeviceInputs(NamedTuple):
     scores: np.ndarray | None = None  # [S, D] float32 scores (0 padding), where the costs fuse them, or None
 
 
-class Step(NamedTuple):
+class DetectedFrame(NamedTuple):
     """One tracker step's inputs, as ``Tracker.step`` takes them (the device-resident loop
     takes a run of them)."""
 

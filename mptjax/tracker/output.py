@@ -19,7 +19,7 @@ from mptjax.tracker.params import TrackerParams
 
 
 class SlotRecord(NamedTuple):
-    """What a frame leaves per slot [S, T] for writing its rows (``tracker.frame.step``)."""
+    """What a frame leaves per slot [S, T] for writing its rows (``tracker.frame.track_frame``)."""
 
     det_index: np.ndarray      # the detection matched or started with, -1
     gaps: np.ndarray           # frames missed before this match

@@ -3,8 +3,8 @@ finished detection pass), every frame of every stream inside one jitted ``lax.sc
 chunk of frames.
 
 ``Tracker.step`` makes one device call a frame around the host's matching (scipy) and life
-cycle. ``run`` hands the device whole chunks: the scan's body is the same frame
-(``tracker.frame.step``) with the JAX solver (``assign.augmenting``) and nothing on the host in
+cycle. ``run`` hands the device whole chunks of a ``TrackerProgram``'s frames: the scan's body is the same frame
+(``tracker.frame.track_frame``) with the JAX solver (``assign.augmenting``) and nothing on the host in
 between. Each frame leaves its ``SlotRecord``; the host turns the records into rows afterwards
 with the tracker's own ``output.RowWriter``. The host loop stays the reference: the two agree
 wherever the assignments' optima are unique (the dev sequences: identical results, tested).
@@ -21,16 +21,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from mptjax.assign import augmenting
+from mptjax.core import association
 from mptjax.core import state as track_state
-from mptjax.core import step as core_step
 from mptjax.rows import empty
-from mptjax.tracker import Tracker
 from mptjax.tracker import frame as tracker_frame
 from mptjax.tracker.frame import Carry, FrameInputs
-from mptjax.tracker.inputs import Step
+from mptjax.tracker.host import Tracker
+from mptjax.tracker.inputs import DetectedFrame
 from mptjax.tracker.lifecycle import Limits, Slots, grown
 from mptjax.tracker.matching import MatchPolicy
 from mptjax.tracker.output import SlotRecord
+from mptjax.tracker.program import TrackerProgram
 
 # Frames per device call: larger chunks mean fewer calls, more memory for the records.
 CHUNK = 64
@@ -43,11 +44,11 @@ class _Carry(NamedTuple):
 
 
 def _frame(carry: _Carry, x: FrameInputs, limits: Limits, values, switches, cascade_levels, sparse):
-    """``tracker.frame.step`` traced, its record made compact (int16 indices, int8 status)."""
+    """``tracker.frame.track_frame`` traced, its record made compact (int16 indices, int8 status)."""
     advance = lambda *args, **kwargs: _computed_once(partial(
         tracker_frame.advance, *args, values=values, switches=switches, **kwargs), x.num_dets)
     policy = MatchPolicy(cascade_levels, values.byte_max_iou_distance)
-    after, record, short = tracker_frame.step(carry.frame, x if sparse else x._replace(elapsed=None), advance,
+    after, record, short = tracker_frame.track_frame(carry.frame, x if sparse else x._replace(elapsed=None), advance,
                                               policy, limits, solve=augmenting.solve_streams)
     record = record._replace(det_index=record.det_index.astype(jnp.int16),
                              gaps=jnp.minimum(record.gaps, _INT16_MAX).astype(jnp.int16),
@@ -66,50 +67,61 @@ def _computed_once(fn, counts):
 
 
 @partial(jax.jit, static_argnames=("switches", "cascade_levels", "sparse"))
-def run_chunk(carry: _Carry, frames: FrameInputs, limits: Limits, values: jax.Array, switches: core_step.Switches,
+def run_chunk(carry: _Carry, frames: FrameInputs, limits: Limits, values: jax.Array, switches: association.Switches,
               cascade_levels: bool, sparse: bool) -> tuple[_Carry, SlotRecord]:
     """K frames (``FrameInputs`` [K, S, ...]) from carry; limits [S] each; values [S, P],
-    switches: the tracker's association (``core.step.stream_values``). Returns
+    switches: the tracker's association (``core.association.stream_values``). Returns
     the carry after them and the frames' ``SlotRecord`` [K, S, T]."""
-    body = partial(_frame, limits=limits, values=core_step.unpacked(values, switches), switches=switches,
+    body = partial(_frame, limits=limits, values=association.unpacked(values, switches), switches=switches,
                    cascade_levels=cascade_levels, sparse=sparse)
     return jax.lax.scan(body, carry, frames)
 
 
-def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
-        should_stop: Callable[[], bool] | None = None,
-        progress: Callable[[int], None] | None = None) -> tuple[list, int]:
-    """Run the steps on the device. Returns (each stream's rows [K_s, 7], all of them; the
-    number of steps run).
+class DeviceRun(NamedTuple):
+    """What ``run`` returns."""
 
-    tracker: a new ``Tracker`` (no step taken): its settings, streams and slots.
-    steps: ``tracker.inputs.Step``s (or tuples in its order), as ``Tracker.step`` takes them.
+    rows: list            # each stream's rows [K_s, 7] that the steps made final
+    steps: int            # the steps run (fewer than given when stopped)
+    tracker: Tracker      # the host loop where the device left off: its ``finish()`` gives the rest
+
+    def finished(self) -> list:
+        """Each stream's rows [K_s, 7], those of ``tracker.finish()`` after them (once: it
+        finishes the tracker)."""
+        return [np.concatenate([a, b]) for a, b in zip(self.rows, self.tracker.finish(), strict=True)]
+
+
+def run(program: TrackerProgram, steps: Iterable[tuple], chunk: int = CHUNK,
+        should_stop: Callable[[], bool] | None = None,
+        progress: Callable[[int], None] | None = None, capacity: int = 32) -> DeviceRun:
+    """Run the steps on the device, from no tracks (``capacity`` slots a stream to begin with).
+
+    program: the tracker's (``Tracker.program``, or ``TrackerProgram.from_config``).
+    steps: ``tracker.inputs.DetectedFrame``s (or tuples in its order), as ``Tracker.step`` takes them.
     should_stop: asked before each chunk; True ends the run there, with the rows so far.
     progress: called with the steps run after each chunk.
-    The tracker is left as after the steps run and ``finish``.
+    The rows equal the host loop's ``Tracker.step`` rows; ``DeviceRun.tracker.finish()`` gives
+    what its ``finish()`` would.
     """
-    if tracker.frame.any():
-        raise ValueError("the device-resident loop starts from a new Tracker (this one has taken steps)")
-    if tracker.params.between_detections != "interpolate":
+    if program.params.between_detections != "interpolate":
         raise ValueError("the device-resident loop writes interpolated in-between frames only "
                          "(tracker.between_detections: interpolate)")
-    steps = [Step(*s) for s in steps]
+    steps = [DetectedFrame(*s) for s in steps]
     moving = any(s.warps is not None for s in steps)
-    packed = [(*tracker.pack_inputs(s.detections, s.features), _active(s.active, tracker.num_streams),
-               _elapsed(s.frames, tracker.num_streams), _warps(tracker, s.warps) if moving else None)
+    packed = [(*program.pack_inputs(s.detections, s.features), _active(s.active, program.num_streams),
+               _elapsed(s.frames, program.num_streams), _warps(program, s.warps) if moving else None)
               for s in steps]
     slots = max((p[1].det_tlwh.shape[1] for p in packed), default=1)
-    settings = dict(values=tracker.values, switches=tracker.switches,
-                    cascade_levels=tracker.params.matching == "cascade",
+    settings = dict(values=program.values, switches=program.switches,
+                    cascade_levels=program.params.matching == "cascade",
                     sparse=any(int(p[3].max(initial=1)) > 1 for p in packed))
-    limits = Limits(*(jnp.asarray(a, jnp.int32) for a in tracker.limits))
-    carry = _first_carry(tracker, slots)
-    rows, done = [[] for _ in range(tracker.num_streams)], 0
+    limits = Limits(*(jnp.asarray(a, jnp.int32) for a in program.limits))
+    carry, writer = _first_carry(program, capacity, slots), program.writer(capacity)
+    rows, done = [[] for _ in range(program.num_streams)], 0
     for begin in range(0, len(packed), chunk):
         if should_stop is not None and should_stop():
             break
         part = packed[begin:begin + chunk]
-        frames = _chunk_frames(part, chunk, slots, tracker)
+        frames = _chunk_frames(part, chunk, slots, program)
         after, records = run_chunk(carry, frames, limits, **settings)
         while bool(after.overflow):                   # more tracks than slots: twice the slots
             carry = _grown(carry, 2 * carry.frame.slots.capacity)
@@ -117,20 +129,27 @@ def run(tracker: Tracker, steps: Iterable[tuple], chunk: int = CHUNK,
         carry = after
         records = jax.device_get(records)
         for k, (stacked, _, on, elapsed, _) in enumerate(part):
-            _extend(rows, tracker.writer.add(jax.tree.map(lambda a, k=k: a[k], records), stacked, on, elapsed))
+            _extend(rows, writer.add(jax.tree.map(lambda a, k=k: a[k], records), stacked, on, elapsed))
         done += len(part)
         if progress is not None:
             progress(done)
-    tracker.resume(carry.frame)
-    _extend(rows, tracker.finish())
-    return [np.concatenate(r) if r else empty() for r in rows], done
+    return DeviceRun([np.concatenate(r) if r else empty() for r in rows], done,
+                     Tracker.at(program, _on_host(program, carry.frame), writer))
 
 
-def _first_carry(tracker: Tracker, slots: int) -> _Carry:
-    """The new tracker's state, and a previous frame with nothing to correct."""
-    nothing = jax.tree.map(jnp.asarray, tracker.no_correction(slots))
-    life = Slots(*(jnp.asarray(a, jnp.int32) for a in tracker.carry.slots))
-    return _Carry(Carry(tracker.state, life, nothing), jnp.asarray(False))
+def _first_carry(program: TrackerProgram, capacity: int, det_slots: int) -> _Carry:
+    """A new loop's state, and a previous frame with nothing to correct."""
+    start = program.start(capacity)
+    nothing = jax.tree.map(jnp.asarray, program.no_correction(capacity, det_slots))
+    life = Slots(*(jnp.asarray(a, jnp.int32) for a in start.slots))
+    return _Carry(Carry(start.state, life, nothing), jnp.asarray(False))
+
+
+def _on_host(program: TrackerProgram, carry: Carry) -> Carry:
+    """The device loop's last carry as the host loop keeps one (NumPy slots, placed state)."""
+    return Carry(program.place(carry.state), Slots(np.asarray(carry.slots.status, np.int32),
+                                                   *(np.asarray(a, np.int64) for a in carry.slots[1:])),
+                 carry.deferred)
 
 
 def _extend(rows: list, written: list) -> None:
@@ -148,23 +167,23 @@ def _elapsed(frames, num_streams):
     return np.ones(num_streams, np.int32) if frames is None else np.asarray(frames, np.int32)
 
 
-def _warps(tracker, warps):
+def _warps(program, warps):
     """A step's camera motion [S, 2, 3] float32, identities for None (as the host checks it)."""
     if warps is None:
-        return np.broadcast_to(np.eye(2, 3, dtype=np.float32), (tracker.num_streams, 2, 3))
-    return tracker.checked_warps(warps)
+        return np.broadcast_to(np.eye(2, 3, dtype=np.float32), (program.num_streams, 2, 3))
+    return program.checked_warps(warps)
 
 
-def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, tracker: Tracker) -> FrameInputs:
+def _chunk_frames(part: Sequence[tuple], chunk: int, slots: int, program: TrackerProgram) -> FrameInputs:
     """Up to ``chunk`` packed steps -> ``FrameInputs`` [K, S, ...] of exactly K = ``chunk`` frames (the last
     chunk padded with frames no stream has), detections padded to ``slots``."""
-    num_streams, width = tracker.num_streams, tracker.feature_dim + tracker.cue_dim
+    num_streams, width = program.num_streams, program.feature_dim + program.cue_dim
     det_tlwh = np.zeros((chunk, num_streams, slots, 4), np.float32)
     num_dets = np.zeros((chunk, num_streams), np.int32)
     low, unborn = (np.zeros((chunk, num_streams, slots), bool) if threshold is not None else None
-                   for threshold in (tracker.high_confidence, tracker.birth_confidence))
+                   for threshold in (program.high_confidence, program.birth_confidence))
     features = np.zeros((chunk, num_streams, slots, width), np.float32) if width else None
-    scores = np.zeros((chunk, num_streams, slots), np.float32) if tracker.switches.fuse_score else None
+    scores = np.zeros((chunk, num_streams, slots), np.float32) if program.switches.fuse_score else None
     active = np.zeros((chunk, num_streams), bool)
     elapsed = np.ones((chunk, num_streams), np.int32)
     moving = part[0][4] is not None

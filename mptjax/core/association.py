@@ -1,4 +1,4 @@
-"""The two jitted halves of a tracker step, around the assignment.
+"""The association's settings and the two jitted halves of a frame around the assignment.
 
 ``predict_and_cost``: Kalman-predict every live track and build the gated cost matrices.
 ``correct``: Kalman-update matched tracks, start new tracks, append features to galleries.
@@ -58,7 +58,7 @@ class CueParams:
 @dataclass(frozen=True)
 class AssociationParams:
     """The config's ``association`` section. A pytree: its numbers are the leaves, which the
-    jitted step takes as arrays (one value per stream, ``stream_values``); what it computes
+    jitted halves take as arrays (one value per stream, ``stream_values``); what it computes
     at all is their ``Switches``, its static part."""
 
     kalman: KalmanParams = field(default_factory=KalmanParams)
@@ -80,7 +80,7 @@ class AssociationParams:
 
 
 def _register(cls, meta=()):
-    """Make cls a pytree: its numbers are leaves (traced in the jitted step), ``meta`` static."""
+    """Make cls a pytree: its numbers are leaves (traced in the jitted halves), ``meta`` static."""
     jax.tree_util.register_dataclass(cls, data_fields=[f.name for f in fields(cls) if f.name not in meta],
                                      meta_fields=list(meta))
 
@@ -93,7 +93,7 @@ _register(AssociationParams, meta=("motion", "only_position", "iou_stage_appeara
 @dataclass(frozen=True)
 class Switches:
     """What the association computes, as opposed to the numbers it computes with: the static
-    part of the jitted step (a compile-cache key). The streams of one batch share it; every
+    part of the jitted halves (a compile-cache key). The streams of one batch share it; every
     number of ``AssociationParams`` may differ between them."""
 
     motion: str = "constant_velocity"            # the motion model (``core.motion.MODELS``)
@@ -146,7 +146,7 @@ def shared_switches(params: Sequence[AssociationParams]) -> Switches:
 
 def stream_values(params: Sequence[AssociationParams]) -> np.ndarray:
     """Every stream's numbers as one array [S, P] float32 (P: the leaves of
-    ``AssociationParams``): what the tracker hands its bound step functions (``bind``).
+    ``AssociationParams``): what the tracker hands its bound halves (``bind``).
     The params must share their switches (``shared_switches`` checks it)."""
     return np.array([jax.tree.leaves(p) for p in params], np.float32)
 
@@ -166,7 +166,7 @@ def _lifted(values, ndim: int):
 
 
 class Detections(NamedTuple):
-    """One frame's detections of S streams, padded to D, as the jitted step reads them."""
+    """One frame's detections of S streams, padded to D, as the jitted halves read them."""
 
     tlwh: ArrayLike                    # [S, D, 4] px
     mask: ArrayLike                    # [S, D] bool: real detections (the rest is padding)
