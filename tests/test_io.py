@@ -97,21 +97,33 @@ def test_bad_seqinfo(tmp_path, text, message):
         mot.read_seqinfo(write(tmp_path, text, "seqinfo.ini"))
 
 
-def test_one_progress_line_for_the_whole_run():
-    import io
-    import time
+class _Clock:
+    """A fake ``time.perf_counter`` that moves only when told."""
 
+    def __init__(self):
+        self.now = 1000.0
+
+    def __call__(self):
+        return self.now
+
+
+def test_one_progress_line_for_the_whole_run(monkeypatch):
+    import io
+
+    from mptjax.io import progress
     from mptjax.io.progress import TRACKING_S_PER_FRAME, Progress, RunProgress
 
+    clock = _Clock()
+    monkeypatch.setattr(progress.time, "perf_counter", clock)
     stream = io.StringIO()
     with RunProgress([("detecting", 20), ("tracking", 10)], stream, interval=0) as run:
         detecting = Progress("detecting clip", 20, stream)
-        time.sleep(0.05)
+        clock.now += 5.0                     # the first frame pays for compiling
         detecting.update(1)                  # under a tenth: no line in a log
+        clock.now += 4 * 0.1                 # then 0.1 s a frame
         detecting.update(5)
-        left = run.seconds_left()            # 15 frames at detecting's rate, then 10 tracked
-        rate = (time.perf_counter() - detecting.began) / 5
-        assert 15 * rate * 0.8 + 10 * TRACKING_S_PER_FRAME < left < 15 * rate * 1.2 + 10 * TRACKING_S_PER_FRAME
+        left = run.seconds_left()            # 15 frames at detecting's pace after its first, then 10 tracked
+        assert left == pytest.approx(15 * 0.1 + 10 * TRACKING_S_PER_FRAME)
         detecting.update(20)
         detecting.close()
         tracking = Progress("tracking", 10, stream, unit="frame")
@@ -125,3 +137,32 @@ def test_one_progress_line_for_the_whole_run():
     Progress("detecting clip", 10, alone).update(10)
     assert alone.getvalue().startswith("  detecting clip: frames 10/10")
     assert RunProgress([("detecting", None)], io.StringIO()).seconds_left() is None   # length unknown
+
+
+def test_the_time_left_is_not_taken_from_the_compile(monkeypatch):
+    """A loop's first item compiles (seconds); the time left is told by the frames after it:
+    the tracking pass of a run began at 3 s for its first frame and 2 ms a frame after."""
+    import io
+
+    from mptjax.io import progress
+    from mptjax.io.progress import Progress, RunProgress
+
+    clock = _Clock()
+    monkeypatch.setattr(progress.time, "perf_counter", clock)
+    with RunProgress([("tracking", 800)], io.StringIO(), interval=0) as run:
+        tracking = Progress("tracking", 800, io.StringIO(), unit="frame")
+        clock.now += 3.0
+        tracking.update(1)
+        assert run.seconds_left() == pytest.approx(799 * 3.0)     # nothing better known yet
+        for done in range(2, 81):
+            clock.now += 0.002
+            tracking.update(done)
+        assert run.seconds_left() == pytest.approx(720 * 0.002)   # was 720 x (3.16 / 80): 20x too long
+    alone = io.StringIO()
+    line = Progress("tracking", 800, alone, unit="frame")
+    clock.now += 3.0
+    line.update(1)
+    for done in range(2, 81):
+        clock.now += 0.002
+        line.update(done)
+    assert alone.getvalue().splitlines()[-1].endswith(", 1 s left")          # 720 x 2 ms

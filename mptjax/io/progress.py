@@ -12,6 +12,11 @@ import sys
 import time
 from typing import ClassVar, TextIO
 
+# A loop's first report comes after its first item or batch, which pays for compiling its
+# programs (seconds on a first run, against milliseconds a frame after): rates that tell the
+# time left are measured from that report on, so that the compile is not taken for the pace
+# of every frame to come (it made the time left 10-200x too long while tracking began).
+
 # Seconds a frame a pass not yet begun is expected to take, where its own rate is unknown:
 # tracking is ~1-5 ms a frame on a 2-core CPU (docs/performance.md); a pass over the images
 # (appearance, writing a video) is taken to be as slow as detecting was.
@@ -28,6 +33,7 @@ class Progress:
         self.began = time.perf_counter()
         self._step = max(1, (total or 100) // 10)          # a log file gets a line per tenth
         self._shown_at, self._next_step, self._open = 0.0, self._step, False
+        self._warm = None                                  # (time, done) of the first update
 
     def update(self, done: int, rate: float | None = None) -> None:
         """done items so far; rate: items per second to show (default: since the start)."""
@@ -37,6 +43,8 @@ class Progress:
         if self.stream is None:
             return
         now = time.perf_counter()
+        if self._warm is None:
+            self._warm = (now, done)
         finished = self.total is not None and done >= self.total
         if self.tty:
             if not finished and now - self._shown_at < 0.25:
@@ -49,8 +57,9 @@ class Progress:
         rate = done / max(now - self.began, 1e-9) if rate is None else rate
         of = f"/{self.total}" if self.total else ""
         left = ""
-        if self.total and rate > 0 and not finished:
-            left = f", {(self.total - done) / rate:.0f} s left"
+        pace = _pace(now - self._warm[0], done - self._warm[1]) or (1 / rate if rate > 0 else None)
+        if self.total and pace is not None and not finished:
+            left = f", {(self.total - done) * pace:.0f} s left"
         line = f"  {self.label}: {self.unit} {done}{of}  {rate:.1f} {self.unit}/s{left}"
         if self.tty:
             print(f"\r{line}\x1b[K", end="", file=self.stream, flush=True)
@@ -86,7 +95,8 @@ class RunProgress:
         self.interval = interval if interval is not None else 0.25 if self.tty else 10.0
         self.done: dict[str, int] = {}        # frames of finished loops, per kind
         self.spent: dict[str, float] = {}     # their seconds
-        self._current: dict = {}              # Progress -> (kind, began, done)
+        self.warm: dict[str, tuple[float, int]] = {}   # their seconds and frames after the first report
+        self._current: dict = {}              # Progress -> (kind, began, done, (time, done) of its first report)
         self._shown_at, self._open = 0.0, False
         self._tenths: dict[str, int] = {}     # per pass, the tenths of it shown (a log's lines)
 
@@ -101,8 +111,9 @@ class RunProgress:
 
     def report(self, loop: Progress, done: int) -> None:
         kind = loop.label.split()[0]
-        self._current[loop] = (kind, loop.began, done)
         now = time.perf_counter()
+        first = self._current[loop][3] if loop in self._current else (now, done)
+        self._current[loop] = (kind, loop.began, done, first)
         total = dict(self.passes).get(kind)
         doing = self.done.get(kind, 0) + done
         tenth = self.tty or not total or doing * 10 // total > self._tenths.get(kind, 0)
@@ -121,18 +132,25 @@ class RunProgress:
             print(line, file=self.stream, flush=True)
 
     def finished(self, loop: Progress) -> None:
-        kind, began, done = self._current.pop(loop, (loop.label.split()[0], loop.began, 0))
+        now = time.perf_counter()
+        kind, began, done, first = self._current.pop(loop, (loop.label.split()[0], loop.began, 0, (now, 0)))
         self.done[kind] = self.done.get(kind, 0) + done
-        self.spent[kind] = self.spent.get(kind, 0.0) + time.perf_counter() - began
+        self.spent[kind] = self.spent.get(kind, 0.0) + now - began
+        seconds, frames = self.warm.get(kind, (0.0, 0))
+        self.warm[kind] = (seconds + now - first[0], frames + done - first[1])
 
     def seconds_left(self) -> float | None:
         """The run's time left, or None while it cannot be told (no rate measured yet, or a
-        pass of unknown length)."""
-        done, spent = dict(self.done), dict(self.spent)
-        for kind, began, count in self._current.values():
+        pass of unknown length). A pass's seconds a frame are those after its loops' first
+        reports (the compile excluded), or, with no frame after one yet, since its start."""
+        now = time.perf_counter()
+        done, spent, warm = dict(self.done), dict(self.spent), dict(self.warm)
+        for kind, began, count, (first_at, first_done) in self._current.values():
             done[kind] = done.get(kind, 0) + count
-            spent[kind] = spent.get(kind, 0.0) + time.perf_counter() - began
-        rate = {kind: spent[kind] / done[kind] for kind in done if done[kind] > 0}
+            spent[kind] = spent.get(kind, 0.0) + now - began
+            seconds, frames = warm.get(kind, (0.0, 0))
+            warm[kind] = (seconds + now - first_at, frames + count - first_done)
+        rate = {kind: _pace(*warm.get(kind, (0.0, 0))) or spent[kind] / done[kind] for kind in done if done[kind] > 0}
         left = 0.0
         for kind, frames in self.passes:
             per_frame = rate.get(kind, TRACKING_S_PER_FRAME if kind == "tracking" else rate.get("detecting"))
@@ -140,3 +158,8 @@ class RunProgress:
                 return None
             left += max(frames - done.get(kind, 0), 0) * per_frame
         return left
+
+
+def _pace(seconds: float, frames: int) -> float | None:
+    """Seconds a frame, or None without a frame to tell it."""
+    return seconds / frames if frames > 0 else None
