@@ -549,6 +549,7 @@ def test_the_annotated_video_never_replaces_the_video_tracked(tmp_path, pets_vid
     ["eval", "{run}", "--gt", "{root}", "--json", "{run}/SEQ.txt"],
     ["eval", "{run}", "--gt", "{root}", "--json", "{root}/SEQ/gt/gt.txt"],
     ["detect", "{video}", "--out", "{video}", "--frames", "1-2"],
+    ["detect", "{seq}", "--video", "{video}", "--out", "{det}", "--frames", "1-2"],   # the sequence's own
 ])
 def test_no_output_option_replaces_an_input(command, tmp_path, seq, pets_video, capsys):
     """--json, --out: a path that is one of the command's inputs is refused before any work."""
@@ -558,11 +559,22 @@ def test_no_output_option_replaces_an_input(command, tmp_path, seq, pets_video, 
     video = tmp_path / "clip.avi"
     video.write_bytes(pets_video.read_bytes())
     names = {"det": seq / "det" / "det.txt", "gt": seq / "gt" / "gt.txt", "run": run, "root": tmp_path,
-             "video": video}
+             "video": video, "seq": seq}
     before = {p: p.read_bytes() for p in (names["det"], names["gt"], run / "SEQ.txt", video)}
     assert main([part.format(**names) for part in command]) == 2
     assert "it would be overwritten: name another file" in _error(capsys)
     assert {p: p.read_bytes() for p in before} == before
+
+
+def test_a_rerun_into_the_run_it_reruns_is_refused_with_its_files_kept(tmp_path, seq, capsys):
+    run = tmp_path / "run"
+    assert main(["track", str(seq), "--out", str(run), "--eval", "--quiet"]) == 0
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    capsys.readouterr()
+    for extra in ([], ["--overwrite"]):
+        assert main(["rerun", str(run), "--out", str(run), "--quiet", *extra]) == 2
+        assert "is the run being rerun" in _error(capsys)
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before
 
 
 @pytest.mark.parametrize("batch", ["0", "-3"])

@@ -15,7 +15,10 @@ from mptjax.io.progress import Progress
 def cmd_detect(args):
     from mptjax.runs.detection import DetectionTiming, detect_frames, detection_count, write_det_file
 
-    check_writable(args.out, inputs=[args.source, *([args.video] if args.video else [])])   # before decoding
+    # before decoding; a sequence folder's own annotations count as its inputs (its public
+    # detections would be lost: `detect SEQ --out SEQ/det/det.txt`)
+    own = [Path(args.source) / "det" / "det.txt", Path(args.source) / "gt" / "gt.txt"]
+    check_writable(args.out, inputs=[args.source, *([args.video] if args.video else []), *own])
     source = open_source(args.source, video=args.video)
     first, last = args.frames or (1, None)
     detector = load_detector(args.detector or detector_for_weights(args.weights), tiles=args.tiles,

@@ -276,6 +276,9 @@ def rerun(run_dir: Path | str, out_dir: Path | str, progress: TextIO | None = No
     into ``out_dir``, and compare: the metrics (RUN/metrics.json) when it has them, the result
     files always."""
     old = read_run(run_dir)
+    if Path(out_dir).exists() and Path(out_dir).resolve() == Path(run_dir).resolve():
+        raise SequenceError(f"--out {out_dir}: is the run being rerun; a rerun is compared with it, so it "
+                            "must not replace it: choose another --out")
     if old.is_live:
         raise SequenceError(f"{run_dir}: a live run ({old.spec['sources'][0]}) cannot be rerun: its frames "
                             "were not kept (record the stream to a file and track that)")
