@@ -566,6 +566,18 @@ def test_no_output_option_replaces_an_input(command, tmp_path, seq, pets_video, 
     assert {p: p.read_bytes() for p in before} == before
 
 
+def test_two_videos_of_one_name_are_refused_before_any_frame_is_detected(tmp_path, pets_video, capsys):
+    videos = []
+    for camera in ("a", "b"):
+        (tmp_path / camera).mkdir()
+        (tmp_path / camera / "clip.avi").symlink_to(pets_video)
+        videos.append(str(tmp_path / camera / "clip.avi"))
+    out = tmp_path / "run"
+    assert main(["track", *videos, "--frames", "1-3", "--out", str(out), "--quiet"]) == 2
+    assert "two sources share a name: ['clip', 'clip']" in _error(capsys)
+    assert not out.exists() or not list(out.glob("*.det.txt"))     # nothing detected, nothing kept
+
+
 def test_a_rerun_into_the_run_it_reruns_is_refused_with_its_files_kept(tmp_path, seq, capsys):
     run = tmp_path / "run"
     assert main(["track", str(seq), "--out", str(run), "--eval", "--quiet"]) == 0

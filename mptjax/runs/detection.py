@@ -289,6 +289,10 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
     opened = [open_source(src, video=video) for src in sources]   # bad sources first, then weights
+    names = [source.name for source in opened]
+    if len(set(names)) != len(names):     # known now, before any frame is detected
+        raise SequenceError(f"two sources share a name: {names}; each names its result files "
+                            "(OUT/<name>.txt): rename or link one")
     detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
                              input_scale=spec.input_scale)
     first, last = frames or (1, None)
