@@ -1,6 +1,9 @@
-"""A motion model registered from outside the package: its own state shape, tracked on both
-loops (the seam ``core.motion.MODELS`` promises: its functions and one entry)."""
+"""A motion model registered from outside the package: its own state shape and numbers,
+tracked on both loops (the seam ``core.motion.MODELS`` promises: its functions and one entry)."""
 
+import dataclasses
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -13,9 +16,20 @@ from mptjax.io.sequence import MotSequence
 from mptjax.runs.batch import track_sequences
 
 
+@dataclasses.dataclass(frozen=True)
+class StillNoise:
+    """The toy's own numbers (a pytree): the spread of a box, as a fraction of its height."""
+
+    spread: float
+    jitter: float
+
+
+jax.tree_util.register_dataclass(StillNoise, data_fields=["spread", "jitter"], meta_fields=[])
+
+
 def _variances(x, p):
-    """Measurement-sized variances [..., 4] of a box (cx, cy, a, h): (w_p h)^2, aspect 0.1^2."""
-    std = p.std_weight_position * jnp.maximum(x[..., 3], p.min_height)
+    """Measurement-sized variances [..., 4] of a box (cx, cy, a, h): (spread h)^2, aspect 0.1^2."""
+    std = p.spread * jnp.maximum(x[..., 3], 1.0)
     return jnp.stack([std, std, jnp.full_like(std, 0.1), std], -1) ** 2
 
 
@@ -46,8 +60,12 @@ def constant_position() -> MotionModel:
     def extrapolate(mean, offsets):
         return jnp.broadcast_to(mean[..., None, :4], mean.shape[:2] + (offsets.shape[1], 4))
 
+    def params(association):    # its numbers, from the association's: the config tunes them
+        return StillNoise(association.kalman.std_weight_position, association.kalman.jitter)
+
     return MotionModel(tlwh_to_xyah, xyah_to_tlwh, empty, initiate, predict,
-                       lambda mean, cov, transform, mask: (mean, cov), update, gating_distance, extrapolate)
+                       lambda mean, cov, transform, mask: (mean, cov), update, gating_distance, extrapolate,
+                       params)
 
 
 @pytest.fixture
@@ -81,3 +99,17 @@ def test_a_motion_model_from_outside_tracks_on_both_loops(toy_model):
 def test_an_unknown_motion_model_is_a_config_error():
     with pytest.raises(config.ConfigError, match="association.motion"):
         config.load(None, ["association.motion=constant_jerk"])
+
+
+def test_the_model_takes_its_own_numbers_from_the_config(monkeypatch):
+    """The toy's ``params`` makes its StillNoise from association.kalman: a spread too small for
+    walkers moving 2 px a frame breaks their tracks (the gate refuses every step). (A name of
+    its own: the jitted halves are traced once per model name.)"""
+    seen, model = [], constant_position()
+    monkeypatch.setitem(MODELS, "constant_position_seen",
+                        model._replace(params=lambda a: seen.append(a) or model.params(a)))
+    tight = config.load(None, ["association.motion=constant_position_seen",
+                               "association.kalman.std_weight_position=0.0005"])
+    rows = track_sequences([_walkers()], tight, progress=None)[0]["walkers"]
+    assert seen and isinstance(model.params(seen[0]), StillNoise)
+    assert len(set(rows[:, 1])) > 2          # the same walkers, many short tracks

@@ -191,8 +191,8 @@ def predict_and_cost(state: TrackState, valid: ArrayLike, dets: Detections, valu
     disallowed pairs are ``costs.INFEASIBLE``.
     """
     det_tlwh, det_mask, features, det_scores = dets
-    noise, p = _lifted(values.kalman, 2), _lifted(values, 3)     # against [S, T] and [S, T, D]
     mean, cov, motion = state.mean, state.cov, MODELS[switches.motion]
+    noise, p = _lifted(motion.params(values), 2), _lifted(values, 3)     # against [S, T] and [S, T, D]
     if warps is not None:
         mean, cov = motion.warp(mean, cov, warps, valid)
         kept = terms.kept_states(state.stateful)
@@ -233,11 +233,11 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     det_tlwh [S, D, 4]; features [S, D, F + C], or None; values, switches: as
     ``predict_and_cost``'s. Returns the new TrackState.
     """
-    noise = _lifted(values.kalman, 2)
+    motion = MODELS[switches.motion]
+    noise = _lifted(motion.params(values), 2)
     gather = jax.vmap(lambda rows, idx: rows[jnp.maximum(idx, 0)])   # per stream: [D, k] -> [T, k]
     matched, started = matched_det >= 0, new_det >= 0
 
-    motion = MODELS[switches.motion]
     measured = motion.measure(det_tlwh)
     mean, cov = motion.update(state.mean, state.cov, gather(measured, matched_det), matched, noise)
     init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)

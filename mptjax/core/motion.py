@@ -1,9 +1,12 @@
 """The motion model behind the step: the one place the jitted step learns how tracks move.
 
 A ``MotionModel`` bundles the functions the step calls on track moments, the two that turn
-boxes (tlwh px) into its measurements and its means back into boxes, and the one that makes
-the moments of free slots (``init``): the model owns the shape of its state (``core.kalman``'s: means
-[S, T, 8], covariances [S, T, 3, 4]; another model's may differ), and ``core.state`` asks it. A
+boxes (tlwh px) into its measurements and its means back into boxes, the one that makes
+the moments of free slots (``init``) and the one that picks its numbers from the association's
+(``params``): the model owns the shape of its state (``core.kalman``'s: means [S, T, 8],
+covariances [S, T, 3, 4]; another model's may differ), which ``core.state`` asks it for, and
+the pytree of numbers its functions take (``core.kalman.KalmanParams``, the config's
+``association.kalman``, for the Kalman filters; another model's may differ). A
 new model (another state, another filter) is a new ``MotionModel``; the step's costs, gates and
 life cycle do not change. ``MODELS`` names them for the config (``association.motion``): a new
 model is its functions and one entry there, from inside the package or out.
@@ -18,6 +21,7 @@ model is its functions and one entry there, from inside the package or out.
 
 from collections.abc import Callable
 from functools import partial
+from operator import attrgetter
 from typing import NamedTuple
 
 from mptjax.core import kalman
@@ -36,6 +40,7 @@ class MotionModel(NamedTuple):
     update: Callable            # (mean, cov, measurement [..., 4], mask, noise) -> (mean, cov)
     gating_distance: Callable   # (mean, cov, measurements [..., D, 4], noise, only_position) -> [..., T, D]
     extrapolate: Callable       # (mean [S, T, 8], offsets [S, J]) -> measurements [S, T, J, 4]
+    params: Callable = attrgetter("kalman")   # AssociationParams -> the numbers (a pytree) passed as noise
 
 
 def constant_velocity(box: str) -> MotionModel:
