@@ -17,7 +17,6 @@ the last one. The host never does filter arithmetic and keeps no Python object p
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,10 +27,7 @@ from mptjax.tracker import frame as one_frame
 from mptjax.tracker.frame import Carry, FrameInputs
 from mptjax.tracker.output import Coasting, RowWriter, joined
 from mptjax.tracker.params import TrackerParams
-from mptjax.tracker.program import TrackerProgram
-
-if TYPE_CHECKING:       # config sits above the tracker: named for the type only
-    from mptjax.config import Config
+from mptjax.tracker.program import TrackerConfig, TrackerProgram
 
 
 class Tracker:
@@ -90,7 +86,8 @@ class Tracker:
         return tracker
 
     @classmethod
-    def from_config(cls, cfg: Config, num_streams: int = 1, stream_configs: Sequence[Config] | None = None,
+    def from_config(cls, cfg: TrackerConfig, num_streams: int = 1,
+                    stream_configs: Sequence[TrackerConfig] | None = None,
                     capacity: int = 32, **options) -> Tracker:
         """A tracker for ``config.Config`` cfg (``TrackerProgram.from_config``; options: the
         constructor's devices, feature_dim, cue_dim)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from functools import partial
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import jax
 import numpy as np
@@ -28,9 +28,16 @@ from mptjax.tracker.frame import Carry, Deferred
 from mptjax.tracker.matching import MatchPolicy
 from mptjax.tracker.output import RowWriter
 from mptjax.tracker.params import TrackerParams, shared
+from mptjax.tracker.prefilter import DetectionsParams
 
-if TYPE_CHECKING:       # config sits above the tracker: named for the type only
-    from mptjax.config import Config
+
+class TrackerConfig(Protocol):
+    """What a tracker reads of a ``config.Config`` (which sits above the tracker): its tracker,
+    association and detections sections."""
+
+    tracker: TrackerParams
+    association: AssociationParams
+    detections: DetectionsParams
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -74,7 +81,8 @@ class TrackerProgram:
                    partial(advance, values=values), partial(correct_and_box, values=values))
 
     @classmethod
-    def from_config(cls, cfg: Config, num_streams: int = 1, stream_configs: Sequence[Config] | None = None,
+    def from_config(cls, cfg: TrackerConfig, num_streams: int = 1,
+                    stream_configs: Sequence[TrackerConfig] | None = None,
                     **options) -> TrackerProgram:
         """The program for ``config.Config`` cfg: its tracker and association sections, and
         BYTE's and the birth threshold from its detections section; or, with stream_configs (one
