@@ -34,7 +34,9 @@ MAX_INPUT_SCALE = 4.0    # a 1080p frame at 4x is 7680x4320 already: beyond, mem
 
 
 def input_scale(text):
-    """--input-scale S -> a float in (0, MAX_INPUT_SCALE]."""
+    """--input-scale S -> a float in (0, MAX_INPUT_SCALE], or "auto" (chosen per scene)."""
+    if text == "auto":
+        return text
     try:
         value = float(text)
     except ValueError:

@@ -31,8 +31,9 @@ def cmd_detect(args):
     count = write_det_file(args.out, rows, min_score=args.min_score or 0.0)
     frames = timing.frames
     fps = frames / max(timing.detect, 1e-9)
+    scale = f", input scale {detector.chosen:g} (auto)" if getattr(detector, "chosen", None) else ""
     print(f"{source.name}: {frames} frames, {count} detections -> {args.out} "
-          f"({fps:.1f} frames/s detecting, JIT compilation included)")
+          f"({fps:.1f} frames/s detecting, JIT compilation included{scale})")
     if last is not None and timing.last_frame is not None and timing.last_frame < last:
         print(f"frames {first}-{last} asked, but {source.name} ends at frame {timing.last_frame}: "
               f"detected {first}-{timing.last_frame} ({frames} frames)", file=sys.stderr)
@@ -104,8 +105,9 @@ def register(sub):
     p.add_argument("--batch", type=common.at_least(1), default=8, help="images per jitted call (default 8)")
     p.add_argument("--weights", type=Path, help="yolox: an imported model (default CACHE/yolox.msgpack); "
                    "faster_rcnn: trained weights (default: the shipped PETS09 model)")
-    p.add_argument("--input-scale", type=common.input_scale, default=1.0, metavar="S",
-                   help="yolox: scale frames by S first (0 < S <= 4)")
+    p.add_argument("--input-scale", type=common.input_scale, default="auto", metavar="S",
+                   help="yolox: scale frames by S first (0 < S <= 4), or 'auto' (the default): chosen from "
+                   "the first frames' people, 1x unless they are under ~40 px tall (docs/guide.md)")
     p.add_argument("--min-score", type=float, help="drop detections below this score (default: yolox 0.01; "
                    "keep all of ssdlite; faster_rcnn: 0.7, the chapter's threshold)")
     p.add_argument("--out", type=Path, required=True, help="det.txt to write")

@@ -204,9 +204,9 @@ def register(sub):
     p.add_argument("--weights", type=Path, help="yolox: an imported model (CACHE/NAME.msgpack, default "
                    "CACHE/yolox.msgpack); faster_rcnn: trained weights (default: the shipped PETS09 "
                    "model); without --detector, the file says which")
-    p.add_argument("--input-scale", type=common.input_scale, default=1.0, metavar="S",
-                   help="yolox: scale frames by S before detecting (0 < S <= 4; 1.5 or 2 help with people "
-                   "under ~40 px)")
+    p.add_argument("--input-scale", type=common.input_scale, default="auto", metavar="S",
+                   help="yolox: scale frames by S before detecting (0 < S <= 4), or 'auto' (the default): "
+                   "chosen per video from its first frames' people, 1x unless they are under ~40 px tall")
     p.add_argument("--detect-every", type=common.at_least(1), default=1, metavar="N",
                    help="with --detector: detect every N-th frame and track in between (without --config, "
                    "N > 1 uses configs/video_sparse.yaml: one global assignment, a tighter gate)")

@@ -21,10 +21,12 @@ from mptjax.detect.detector import (
     SSDLiteDetector,
     YOLOXDetector,
 )
+from mptjax.detect.scene_scale import SceneScale
 from mptjax.detect.tiling import TiledDetector
 from mptjax.detect.weights import WeightsError, load_trained_weights, load_weights, load_weights_file
 
 DEFAULT_DETECTOR = "yolox"
+AUTO_SCALE = "auto"      # --input-scale auto: the scale chosen per scene (``scene_scale``)
 # Trained on PETS09-S2L1 frames 1-300 (experiments/runs/frcnn_pets).
 FASTER_RCNN_WEIGHTS = Path(__file__).parent / "trained" / "frcnn_pets09.msgpack"
 
@@ -103,11 +105,12 @@ def detector_for_weights(weights: str | Path | None) -> str:
 
 def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: int = 8,
                   weights: str | Path | None = None, score_threshold: float | None = None,
-                  input_scale: float = 1.0, **options) -> Detector:
+                  input_scale: float | str = 1.0, **options) -> Detector:
     """A detector by name (``REGISTRY``); `tiles` (rows, cols) adds tiling.
 
     yolox reads `weights` (an imported `.msgpack`; default: the cache's `yolox`), scales frames
-    by `input_scale` and takes `options` (nms_iou, input_size, max_detections, classes);
+    by `input_scale` ("auto": chosen per scene, ``scene_scale.SceneScale``) and takes `options`
+    (nms_iou, input_size, max_detections, classes);
     ssdlite reads its converted weights from the cache; faster_rcnn reads `weights` (default:
     the shipped PETS09 model). `score_threshold` defaults to 0.01 (yolox) and 0.7 (faster_rcnn,
     the chapter's).
@@ -121,16 +124,22 @@ def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: i
             readers = [n for n, k in REGISTRY.items() if k.model is not None]
             raise WeightsError(f"--weights is for {' and '.join(readers)}; {name}'s come from "
                                f"`mptjax weights import-{name}`")
+    if input_scale == AUTO_SCALE and not kind.takes_options:
+        input_scale = 1.0            # a detector of one input size: nothing to choose
     if not kind.takes_options and (options or input_scale != 1.0):
         given = [*options, *(["input_scale"] if input_scale != 1.0 else [])]
         takers = [n for n, k in REGISTRY.items() if k.takes_options]
         raise WeightsError(f"{', '.join(given)}: options of the {' and '.join(takers)} detector, not {name}")
-    detector = kind.build(weights, batch_size, score_threshold, input_scale, options)
+    auto = input_scale == AUTO_SCALE
+    detector = kind.build(weights, batch_size, score_threshold, 1.0 if auto else input_scale, options)
+    if auto:
+        detector = SceneScale(detector)
     if tiles is not None:
         detector = TiledDetector(detector, *tiles)
     return detector
 
 
-__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "REGISTRY", "Detector", "DetectorKind", "FasterRCNNDetector",
-           "FrameDetections", "ImageError", "SSDLiteDetector", "TiledDetector", "WeightsError", "YOLOXDetector",
+__all__ = ["AUTO_SCALE", "DEFAULT_DETECTOR", "DETECTORS", "REGISTRY", "Detector", "DetectorKind",
+           "FasterRCNNDetector", "FrameDetections", "ImageError", "SSDLiteDetector", "SceneScale", "TiledDetector",
+           "WeightsError", "YOLOXDetector",
            "detector_for_weights", "load_detector", "load_weights"]

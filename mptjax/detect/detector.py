@@ -8,6 +8,7 @@ each original image, scores and classes, padded to a fixed K with a validity mas
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Callable
 from functools import partial
@@ -261,6 +262,12 @@ class YOLOXDetector:
         self.input_scale, self.input_size = input_scale, input_size
         self._class_ids = jnp.asarray([names.index(c) for c in classes], jnp.int32)
         self._model = YOLOX(self.spec)
+
+    def with_input_scale(self, input_scale: float) -> YOLOXDetector:
+        """The same detector (weights shared) at another input scale."""
+        scaled = copy.copy(self)
+        scaled.input_scale = input_scale
+        return scaled
 
     def letterbox(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, float]:
         """[B, h, w, 3] uint8 frames -> ([B, H, W, 3] uint8 BGR network input, scale r)."""

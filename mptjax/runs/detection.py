@@ -34,7 +34,7 @@ class DetectorSpec:
     every: int = 1                         # detect every n-th frame; boxes in between interpolated
     batch: int = 8
     weights: str | None = None             # yolox: an imported model; faster_rcnn: a trained file
-    input_scale: float = 1.0               # yolox: frames scaled by this before detecting
+    input_scale: float | str = "auto"      # yolox: frames scaled by this before detecting ("auto": per scene)
 
     @classmethod
     def from_record(cls, record: dict) -> DetectorSpec:
@@ -62,12 +62,15 @@ class DetectionTiming:
     frames: int = 0                  # frames detected
     last_frame: int | None = None    # the last frame decoded (passed over ones included)
     interrupted: bool = False        # Ctrl-C stopped the pass early
+    input_scale: float | None = None  # the scale chosen for the scene (``--input-scale auto``)
 
     def record(self) -> dict:
         """The run record's form: seconds and frames, and where an interrupted pass stopped."""
         out = {"decode": self.decode, "decoding": self.decoding, "detect": self.detect, "frames": self.frames}
         if self.interrupted:
             out["interrupted_at_frame"] = self.last_frame
+        if self.input_scale is not None:
+            out["input_scale"] = self.input_scale
         return out
 
 
@@ -284,7 +287,7 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     """Sequences from a detector run over each source's frames, and each one's
     ``DetectionTiming`` by name; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
     frames done, when the detector fails part-way). camera_motion: as ``detected_sequence``'s."""
-    from mptjax.detect import load_detector
+    from mptjax.detect import AUTO_SCALE, load_detector
 
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
@@ -293,15 +296,21 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     if len(set(names)) != len(names):     # known now, before any frame is detected
         raise SequenceError(f"two sources share a name: {names}; each names its result files "
                             "(OUT/<name>.txt): rename or link one")
-    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
+    def scene_detector():
+        return load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
                              input_scale=spec.input_scale)
+
+    detector = scene_detector()
     first, last = frames or (1, None)
     seqs, timings = [], {}
-    for src, source in zip(sources, opened, strict=True):
+    for k, (src, source) in enumerate(zip(sources, opened, strict=True)):
+        if k and spec.input_scale == AUTO_SCALE:       # each scene chooses its own scale
+            detector = scene_detector()
         timing = DetectionTiming()
         try:
             seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress,
                                     camera_motion)
+            timing.input_scale = _chosen_scale(detector)
         except DetectionFailed as failure:
             if not len(failure.done.frames):
                 raise
@@ -313,3 +322,12 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
         write_detections(Path(out_dir) / f"{seq.name}.det.txt", seq.detections)
         timings[seq.name] = timing
     return seqs, timings
+
+
+def _chosen_scale(detector) -> float | None:
+    """The scale a ``SceneScale`` chose for its scene (inside tiling too); None for others."""
+    from mptjax.detect import SceneScale, TiledDetector
+
+    if isinstance(detector, TiledDetector):
+        detector = detector.inner
+    return detector.chosen if isinstance(detector, SceneScale) else None

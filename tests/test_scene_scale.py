@@ -1,0 +1,63 @@
+"""``--input-scale auto`` (the default): the detector's input scale chosen from a scene's
+first batch, so that small people are found and every other scene runs as at scale 1."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mptjax.cli import main
+from mptjax.detect import FrameDetections, SceneScale, load_detector
+from mptjax.detect.scene_scale import scale_for
+
+
+@pytest.mark.parametrize("heights, frame, scale", [
+    ([80.0] * 5, (576, 768), 1.0),          # PETS09's people at its own size: as before
+    ([30.0] * 5, (576, 768), 1.5),          # 48 / 30 = 1.6, in quarter steps down
+    ([36.0] * 5 + [200.0], (576, 768), 1.25),   # the median, not the mean
+    ([20.0] * 5, (576, 768), 2.0),          # at most 2x
+    ([10.0] * 5, (1080, 1920), 1.0),        # the long side stays <= 1920 px
+    ([12.0] * 2, (576, 768), 1.0),          # too few people to tell
+])
+def test_the_scale_brings_the_median_person_to_the_target_height(heights, frame, scale):
+    assert scale_for(heights, frame) == scale
+
+
+class _Fake:
+    """A detector that finds five people 30 px tall, and remembers the scales asked for."""
+
+    name, classes = "fake", ("person",)
+
+    def __init__(self, scale=1.0, asked=None):
+        self.scale, self.asked = scale, [] if asked is None else asked
+
+    def with_input_scale(self, scale):
+        return _Fake(scale, self.asked)
+
+    def __call__(self, images, bgr=True):
+        self.asked.append(self.scale)
+        boxes = np.tile(np.array([[10.0, 10.0, 20.0, 40.0]], np.float32), (len(images), 5, 1))
+        return FrameDetections(boxes, np.full((len(images), 5), 0.9, np.float32),
+                               np.zeros((len(images), 5), np.int32), np.ones((len(images), 5), bool))
+
+
+def test_a_scene_is_detected_at_its_chosen_scale_from_its_first_batch_on():
+    images = np.zeros((2, 576, 768, 3), np.uint8)
+    scene = SceneScale(_Fake())
+    scene(images)
+    scene(images)
+    assert scene.chosen == 1.5 and scene.inner.asked == [1.0, 1.5, 1.5]   # the first batch again, rescaled
+    assert scene.for_scene().chosen is None
+
+
+def test_detectors_of_one_input_size_take_auto_as_their_size():
+    assert not isinstance(load_detector("faster_rcnn", input_scale="auto"), SceneScale)
+
+
+def test_a_run_records_the_scale_its_scene_chose(tmp_path, pets_video, weights_cache, monkeypatch):
+    monkeypatch.setenv("MPTJAX_CACHE", str(weights_cache))
+    out = tmp_path / "run"
+    assert main(["track", str(pets_video), "--frames", "1-8", "--out", str(out), "--quiet"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["spec"]["detector"]["input_scale"] == "auto"
+    assert record["timing"]["detection"]["PETS09-S2L1"]["input_scale"] == 1.0      # its people are ~80 px
