@@ -439,12 +439,13 @@ def test_an_annotated_video_that_cannot_be_written_whole_is_an_error(tmp_path, p
 
 
 @pytest.mark.parametrize("option, message", [
-    (["--video-out", "x.mp4"], "the annotated video is an MJPG AVI; name it NAME.avi"),
-    (["--video-out", "x"], "the annotated video is an MJPG AVI"),
+    (["--video-out", "x.mkv"], "the annotated video is an MP4 (MPEG-4) or an MJPG AVI; name it NAME.mp4 or NAME.avi"),
+    (["--video-out", "x"], "the annotated video is an MP4 (MPEG-4) or an MJPG AVI"),
+    (["--video-out", "x.mp4"], "a sequence folder without img1/ images"),
     (["--video-out", "x.avi"], "a sequence folder without img1/ images"),
     (["--target", "20,60@0"], "frames count from 1"),
     (["--target", "20,60@50", "--frames", "1-20"], "frame 50 is outside --frames 1-20"),
-    (["--video-legend"], "--video-legend draws on the annotated video: give --video-out FILE.avi too"),
+    (["--video-legend"], "--video-legend draws on the annotated video: give --video-out FILE.mp4 too"),
 ])
 def test_video_out_and_target_are_checked_before_any_work(tmp_path, seq, option, message, capsys):
     out = tmp_path / "run"

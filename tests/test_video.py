@@ -136,6 +136,25 @@ def test_video_out_plays_and_target_follows_one_person(tmp_path, mot15, pets_vid
     assert "expected X,Y@FRAME" in capsys.readouterr().err
 
 
+def test_an_mp4_video_out_plays_and_stays_near_its_sources_size(tmp_path, mot15, pets_video):
+    """--video-out X.mp4: MPEG-4, every frame, the drawing in it, and a file far smaller than the
+    MJPG AVI of the same frames (an MJPG frame is a JPEG; MPEG-4 codes the changes)."""
+    pets = str(mot15 / "PETS09-S2L1")
+    sizes = {}
+    for suffix in (".mp4", ".avi"):
+        video = tmp_path / f"annotated{suffix}"
+        assert main(["track", pets, "--video", str(pets_video), "--frames", "1-40", "--out",
+                     str(tmp_path / f"run{suffix}"), "--quiet", "--video-out", str(video)]) == 0
+        capture = cv2.VideoCapture(str(video))
+        assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 40
+        for _ in range(20):
+            ok, drawn = capture.read()
+        _, original = next(open_source(pets_video).frames(20, 20))
+        assert ok and np.abs(drawn.astype(int) - original).max() > 100      # boxes and IDs were drawn
+        sizes[suffix] = video.stat().st_size
+    assert sizes[".mp4"] < sizes[".avi"] / 2, sizes
+
+
 class _ScriptedDetector:
     """One box per image; on call `on_call` it presses Ctrl-C (`interrupt`) or raises (`fail`)."""
 

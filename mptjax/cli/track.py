@@ -17,6 +17,7 @@ from mptjax.io.rundir import claim
 from mptjax.io.sequence import SequenceError, frame_count
 from mptjax.outputs import sinks
 from mptjax.outputs.target import TargetError, parse_target
+from mptjax.outputs.video import CODECS
 from mptjax.runs.record import phase_seconds, run_summary
 from mptjax.runtime import use_one_cpu_core
 
@@ -53,11 +54,11 @@ def cmd_track(args):
             raise TargetError(f"--target {args.target}: frame {frame} is past the last frame to track, "
                               f"{first + count - 1}")
     if args.video_legend and not args.video_out:
-        raise SequenceError("--video-legend draws on the annotated video: give --video-out FILE.avi too")
+        raise SequenceError("--video-legend draws on the annotated video: give --video-out FILE.mp4 too")
     if args.video_out:
-        if args.video_out.suffix.lower() != ".avi":
-            raise SequenceError(f"--video-out {args.video_out}: the annotated video is an MJPG AVI; "
-                                "name it NAME.avi")
+        if args.video_out.suffix.lower() not in CODECS:
+            raise SequenceError(f"--video-out {args.video_out}: the annotated video is an MP4 (MPEG-4) or an "
+                                "MJPG AVI; name it NAME.mp4 or NAME.avi")
         check_writable(args.video_out, "--video-out", inputs=[args.seq_dirs[0], *([args.video] if args.video else [])])
         open_source(args.seq_dirs[0], video=args.video)   # frames to draw on, before any work
     detector = _detector_spec(args)
@@ -214,9 +215,9 @@ def register(sub):
                    "(= --set linking.enabled=true; see the linking section of the config)")
     p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "
                    "whose face (OpenCV Haar cascade, LBP descriptor) matches a track that ended shortly before")
-    p.add_argument("--video-out", type=Path, metavar="FILE.avi",
-                   help="also write the frames with boxes, IDs and 2-second trails (MJPG AVI; labels "
-                   "scale with the frame's height)")
+    p.add_argument("--video-out", type=Path, metavar="FILE.mp4",
+                   help="also write the frames with boxes, IDs and 2-second trails (.mp4: MPEG-4, near the "
+                   "source's size; .avi: MJPG; labels scale with the frame's height)")
     p.add_argument("--video-legend", action="store_true",
                    help="with --video-out: list the IDs on each frame with their colours, top right")
     p.add_argument("--target", metavar="X,Y@FRAME",

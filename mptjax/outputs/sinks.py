@@ -124,7 +124,7 @@ class TargetFiles:
 
 @dataclass(frozen=True)
 class AnnotatedVideo:
-    """`--video-out PATH.avi`: the frames with the results drawn on them (``viz``); one
+    """`--video-out PATH.mp4` (or .avi): the frames with the results drawn on them (``video``); one
     sequence. only: draw this track alone (the target's); legend: list the IDs on each frame."""
 
     path: Path

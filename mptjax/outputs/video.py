@@ -95,11 +95,18 @@ def _check_complete(tmp: str, path: Path, written: int) -> None:
                           "(is the disk full?); nothing was kept")
 
 
+# The annotated video's codec by the file's extension: both are in OpenCV's pip wheels (H.264
+# is not). MPEG-4 Part 2 keeps the drawn frames near the source's size; MJPG is a JPEG a frame.
+CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
+
+
 def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, first: int, last: int,
                           trail_seconds: float = 2.0, progress: TextIO | None = None, legend: bool = False) -> int:
-    """Writes frames first..last with `rows` drawn on them as an MJPG AVI (with `legend`, the IDs
-    on each frame listed with their colours); returns frames written."""
+    """Writes frames first..last with `rows` drawn on them (with `legend`, the IDs on each frame
+    listed with their colours) as an MP4 (MPEG-4) or an MJPG AVI, by `path`'s extension
+    (``CODECS``); returns frames written."""
     path = Path(path)
+    codec = CODECS[path.suffix.lower()]
     path.parent.mkdir(parents=True, exist_ok=True)
     fps = source.frame_rate()
     trail = max(1, round(trail_seconds * fps))
@@ -111,9 +118,9 @@ def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, fir
         for number, image in source.frames(first, last):
             if writer is None:
                 h, w = image.shape[:2]
-                writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+                writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*codec), fps, (w, h))
                 if not writer.isOpened():
-                    raise FrameSourceError(f"{path}: OpenCV cannot write an MJPG video here")
+                    raise FrameSourceError(f"{path}: OpenCV cannot write a {codec} video here")
             now = rows[rows[:, 0] == number]
             past = rows[(rows[:, 0] <= number) & (rows[:, 0] > number - trail)]
             writer.write(draw_frame(image, now, past, number, legend))
