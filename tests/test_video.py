@@ -63,7 +63,8 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert rows[:, 0].max() == 12                  # after the last detected frame: predicted
     record = json.loads((out / "run.json").read_text())
     assert record["spec"]["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
-                                  "input_scale": 1.0}
+                                  "input_scale": "auto"}
+    assert record["timing"]["detection"]["PETS09-S2L1"]["input_scale"] == 1.0      # what auto chose here
     assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config,
     assert record["config"]["tracker"]["matching"] == "global"         # configs/video_sparse.yaml at N > 1
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
