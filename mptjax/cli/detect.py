@@ -13,6 +13,7 @@ from mptjax.io.progress import Progress
 
 
 def cmd_detect(args):
+    from mptjax.detect.scene_scale import chosen_scale
     from mptjax.runs.detection import DetectionTiming, detect_frames, detection_count, write_det_file
 
     # before decoding; a sequence folder's own annotations count as its inputs (its public
@@ -31,7 +32,8 @@ def cmd_detect(args):
     count = write_det_file(args.out, rows, min_score=args.min_score or 0.0)
     frames = timing.frames
     fps = frames / max(timing.detect, 1e-9)
-    scale = f", input scale {detector.chosen:g} (auto)" if getattr(detector, "chosen", None) else ""
+    chosen = chosen_scale(detector)
+    scale = f", input scale {chosen:g} (auto)" if chosen is not None else ""
     print(f"{source.name}: {frames} frames, {count} detections -> {args.out} "
           f"({fps:.1f} frames/s detecting, JIT compilation included{scale})")
     if last is not None and timing.last_frame is not None and timing.last_frame < last:

@@ -132,11 +132,9 @@ def load_detector(name: str, tiles: tuple[int, int] | None = None, batch_size: i
         raise WeightsError(f"{', '.join(given)}: options of the {' and '.join(takers)} detector, not {name}")
     auto = input_scale == AUTO_SCALE
     detector = kind.build(weights, batch_size, score_threshold, 1.0 if auto else input_scale, options)
-    if auto:
-        detector = SceneScale(detector)
     if tiles is not None:
         detector = TiledDetector(detector, *tiles)
-    return detector
+    return SceneScale(detector) if auto else detector     # outermost: it sees the frames' boxes
 
 
 __all__ = ["AUTO_SCALE", "DEFAULT_DETECTOR", "DETECTORS", "REGISTRY", "Detector", "DetectorKind",

@@ -38,8 +38,9 @@ def scale_for(heights: Sequence[float], frame_shape: tuple[int, ...]) -> float:
 
 
 class SceneScale:
-    """A YOLOX detector whose input scale is chosen from the scene's first batch (``scale_for``).
-    ``chosen`` is None until then. One instance per scene: ``for_scene()`` gives a new one."""
+    """A detector whose input scale is chosen from the scene's first batch (``scale_for``);
+    ``inner`` is YOLOX (tiled or not), anything with ``with_input_scale``. ``chosen`` is None
+    until then. One instance per scene: ``for_scene()`` gives a new one."""
 
     def __init__(self, inner: Detector):
         self.inner, self.detector, self.chosen = inner, inner, None
@@ -59,3 +60,8 @@ class SceneScale:
             return found
         self.detector = self.inner.with_input_scale(self.chosen)
         return self.detector(images, bgr)
+
+
+def chosen_scale(detector: Detector) -> float | None:
+    """The scale a ``SceneScale`` chose for its scene; None for any other detector (or before)."""
+    return detector.chosen if isinstance(detector, SceneScale) else None

@@ -41,6 +41,11 @@ class TiledDetector:
         self.name = f"{inner.name}+tiles{rows}x{cols}"
         self.classes = inner.classes
 
+    def with_input_scale(self, input_scale: float) -> TiledDetector:
+        """The same tiling over ``inner.with_input_scale(input_scale)`` (``scene_scale``)."""
+        return TiledDetector(self.inner.with_input_scale(input_scale), self.rows, self.cols, self.overlap,
+                             self.merge_iou)
+
     def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
         batch = check_images(images)
         crops, owners, offsets, inner_edges = [], [], [], []

@@ -287,7 +287,8 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     """Sequences from a detector run over each source's frames, and each one's
     ``DetectionTiming`` by name; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
     frames done, when the detector fails part-way). camera_motion: as ``detected_sequence``'s."""
-    from mptjax.detect import AUTO_SCALE, load_detector
+    from mptjax.detect import SceneScale, load_detector
+    from mptjax.detect.scene_scale import chosen_scale
 
     if spec.every < 1:
         raise SequenceError(f"--detect-every {spec.every}: must be >= 1")
@@ -296,21 +297,18 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     if len(set(names)) != len(names):     # known now, before any frame is detected
         raise SequenceError(f"two sources share a name: {names}; each names its result files "
                             "(OUT/<name>.txt): rename or link one")
-    def scene_detector():
-        return load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
+    detector = load_detector(spec.name, tiles=spec.tiles, batch_size=spec.batch, weights=spec.weights,
                              input_scale=spec.input_scale)
-
-    detector = scene_detector()
     first, last = frames or (1, None)
     seqs, timings = [], {}
-    for k, (src, source) in enumerate(zip(sources, opened, strict=True)):
-        if k and spec.input_scale == AUTO_SCALE:       # each scene chooses its own scale
-            detector = scene_detector()
+    for src, source in zip(sources, opened, strict=True):
+        if isinstance(detector, SceneScale):          # each scene chooses its own scale
+            detector = detector.for_scene()
         timing = DetectionTiming()
         try:
             seq = detected_sequence(source, detector, first, last, spec.every, spec.batch, timing, progress,
                                     camera_motion)
-            timing.input_scale = _chosen_scale(detector)
+            timing.input_scale = chosen_scale(detector)
         except DetectionFailed as failure:
             if not len(failure.done.frames):
                 raise
@@ -323,11 +321,3 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
         timings[seq.name] = timing
     return seqs, timings
 
-
-def _chosen_scale(detector) -> float | None:
-    """The scale a ``SceneScale`` chose for its scene (inside tiling too); None for others."""
-    from mptjax.detect import SceneScale, TiledDetector
-
-    if isinstance(detector, TiledDetector):
-        detector = detector.inner
-    return detector.chosen if isinstance(detector, SceneScale) else None

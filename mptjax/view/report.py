@@ -24,7 +24,6 @@ from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.sequence import SequenceError
 from mptjax.runs import record as records
-from mptjax.runs.record import SequenceEntry
 
 TABLE = ("HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "Frag", "FP", "FN")
 BARS = ("HOTA", "IDF1", "MOTA")
@@ -71,7 +70,7 @@ def read_runs(run_dirs: list) -> list[ReportRun]:
     return found
 
 
-def _scored_frames(sequence: SequenceEntry) -> tuple[int, int]:
+def _scored_frames(sequence: records.SequenceEntry) -> tuple[int, int]:
     """The frames a run's sequence was scored on: those it tracked, up to its ground truth's
     last frame, as scoring stops there (MOT17's first halves: 1-301 of 600)."""
     first, last = sequence.frames
