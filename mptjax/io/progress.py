@@ -33,18 +33,18 @@ class Progress:
         self.began = time.perf_counter()
         self._step = max(1, (total or 100) // 10)          # a log file gets a line per tenth
         self._shown_at, self._next_step, self._open = 0.0, self._step, False
-        self._warm = None                                  # (time, done) of the first update
+        self.warm: tuple[float, int] | None = None        # (time, done) of the first update
 
     def update(self, done: int, rate: float | None = None) -> None:
         """done items so far; rate: items per second to show (default: since the start)."""
+        now = time.perf_counter()
+        if self.warm is None:
+            self.warm = (now, done)
         if self.run is not None:
             self.run.report(self, done)
             return
         if self.stream is None:
             return
-        now = time.perf_counter()
-        if self._warm is None:
-            self._warm = (now, done)
         finished = self.total is not None and done >= self.total
         if self.tty:
             if not finished and now - self._shown_at < 0.25:
@@ -57,7 +57,7 @@ class Progress:
         rate = done / max(now - self.began, 1e-9) if rate is None else rate
         of = f"/{self.total}" if self.total else ""
         left = ""
-        pace = _pace(now - self._warm[0], done - self._warm[1]) or (1 / rate if rate > 0 else None)
+        pace = _pace(now - self.warm[0], done - self.warm[1]) or (1 / rate if rate > 0 else None)
         if self.total and pace is not None and not finished:
             left = f", {(self.total - done) * pace:.0f} s left"
         line = f"  {self.label}: {self.unit} {done}{of}  {rate:.1f} {self.unit}/s{left}"
@@ -96,7 +96,7 @@ class RunProgress:
         self.done: dict[str, int] = {}        # frames of finished loops, per kind
         self.spent: dict[str, float] = {}     # their seconds
         self.warm: dict[str, tuple[float, int]] = {}   # their seconds and frames after the first report
-        self._current: dict = {}              # Progress -> (kind, began, done, (time, done) of its first report)
+        self._current: dict = {}              # Progress -> (kind, done)
         self._shown_at, self._open = 0.0, False
         self._tenths: dict[str, int] = {}     # per pass, the tenths of it shown (a log's lines)
 
@@ -112,8 +112,7 @@ class RunProgress:
     def report(self, loop: Progress, done: int) -> None:
         kind = loop.label.split()[0]
         now = time.perf_counter()
-        first = self._current[loop][3] if loop in self._current else (now, done)
-        self._current[loop] = (kind, loop.began, done, first)
+        self._current[loop] = (kind, done)
         total = dict(self.passes).get(kind)
         doing = self.done.get(kind, 0) + done
         tenth = self.tty or not total or doing * 10 // total > self._tenths.get(kind, 0)
@@ -133,11 +132,12 @@ class RunProgress:
 
     def finished(self, loop: Progress) -> None:
         now = time.perf_counter()
-        kind, began, done, first = self._current.pop(loop, (loop.label.split()[0], loop.began, 0, (now, 0)))
+        kind, done = self._current.pop(loop, (loop.label.split()[0], 0))
         self.done[kind] = self.done.get(kind, 0) + done
-        self.spent[kind] = self.spent.get(kind, 0.0) + now - began
+        self.spent[kind] = self.spent.get(kind, 0.0) + now - loop.began
         seconds, frames = self.warm.get(kind, (0.0, 0))
-        self.warm[kind] = (seconds + now - first[0], frames + done - first[1])
+        first_at, first_done = loop.warm or (now, 0)
+        self.warm[kind] = (seconds + now - first_at, frames + done - first_done)
 
     def seconds_left(self) -> float | None:
         """The run's time left, or None while it cannot be told (no rate measured yet, or a
@@ -145,9 +145,10 @@ class RunProgress:
         reports (the compile excluded), or, with no frame after one yet, since its start."""
         now = time.perf_counter()
         done, spent, warm = dict(self.done), dict(self.spent), dict(self.warm)
-        for kind, began, count, (first_at, first_done) in self._current.values():
+        for loop, (kind, count) in self._current.items():
+            first_at, first_done = loop.warm
             done[kind] = done.get(kind, 0) + count
-            spent[kind] = spent.get(kind, 0.0) + now - began
+            spent[kind] = spent.get(kind, 0.0) + now - loop.began
             seconds, frames = warm.get(kind, (0.0, 0))
             warm[kind] = (seconds + now - first_at, frames + count - first_done)
         rate = {kind: _pace(*warm.get(kind, (0.0, 0))) or spent[kind] / done[kind] for kind in done if done[kind] > 0}
