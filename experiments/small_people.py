@@ -1,6 +1,6 @@
 """Small people: AP50 of YOLOX on 3x3 mosaics of PETS09-S2L1 frames, by input scale.
 
-    python3 experiments/small_people.py --scales 1.0 1.25 1.5 2.0 auto [--weights yolox_humanart]
+    python3 experiments/small_people.py --scales 1.0 1.25 1.5 2.0 auto [--frames 1-396] [--weights yolox_humanart]
 
 Nine consecutive frames of PETS09-S2L1 1-396 make one mosaic of the video's own size (576x768:
 each frame shrunk to 192x256, a third, so its people are 18-39 px tall, as far people are in
@@ -33,9 +33,10 @@ GT = DATA / "mot15" / "PETS09-S2L1" / "gt" / "gt.txt"
 TILES = 3
 
 
-def mosaics(last: int = 396) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """-> (images [M, H, W, 3], gt frames [G] (mosaic numbers from 1), gt tlwh [G, 4], ignore [G])."""
-    frames = [image for _, image in open_source(VIDEO).frames(1, last)]
+def mosaics(first: int = 1, last: int = 396) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Mosaics of frames first..last -> (images [M, H, W, 3], gt frames [G] (mosaic numbers from
+    1), gt tlwh [G, 4], ignore [G])."""
+    frames = [image for _, image in open_source(VIDEO).frames(first, last)]
     gt = mot.read_ground_truth(GT)
     h, w = frames[0].shape[:2]
     th, tw = h // TILES, w // TILES
@@ -43,10 +44,10 @@ def mosaics(last: int = 396) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     for m in range(len(frames) // TILES ** 2):
         canvas = np.zeros((th * TILES, tw * TILES, 3), np.uint8)
         for k in range(TILES ** 2):
-            number = m * TILES ** 2 + k + 1
+            number = first + m * TILES ** 2 + k
             row, col = divmod(k, TILES)
             canvas[row * th:(row + 1) * th, col * tw:(col + 1) * tw] = cv2.resize(
-                frames[number - 1], (tw, th), interpolation=cv2.INTER_AREA)
+                frames[number - first], (tw, th), interpolation=cv2.INTER_AREA)
             here = gt[gt[:, 0] == number]
             box = here[:, 2:6] / TILES + np.array([col * tw, row * th, 0, 0])
             gt_frames += [m + 1] * len(here)
@@ -79,10 +80,12 @@ def main():
     parser.add_argument("--scales", type=lambda s: s if s == "auto" else float(s), nargs="+",
                         default=[1.0, 1.25, 1.5, 2.0, "auto"])
     parser.add_argument("--weights", help="a cached model name (e.g. yolox_humanart) instead of the default")
+    parser.add_argument("--frames", default="1-396", help="FIRST-LAST: the frames the mosaics are made of")
     args = parser.parse_args()
-    images, *gt = mosaics()
+    images, *gt = mosaics(*(int(v) for v in args.frames.split("-")))
     weights = str(cache_dir() / f"{args.weights}.msgpack") if args.weights else None
-    out = {"mosaics": len(images), "size": list(images.shape[1:3]), "weights": args.weights or "yolox (COCO)",
+    out = {"frames": args.frames, "mosaics": len(images), "size": list(images.shape[1:3]),
+           "weights": args.weights or "yolox (COCO)",
            "by_scale": {str(s): measure(images, gt, s, weights) for s in args.scales}}
     json.dump(out, sys.stdout, indent=2)
     print()
