@@ -346,7 +346,7 @@ def test_weights_names_are_plain_names(tmp_path, capsys):
     assert "use a plain name" in _error(capsys)
 
 
-@pytest.mark.parametrize("scale", ["0", "-1", "nan", "20", "x"])
+@pytest.mark.parametrize("scale", ["0", "-1", "nan", "20", "x", "Auto"])
 def test_input_scale_out_of_range_is_refused_before_any_work(tmp_path, pets_video, scale, capsys):
     assert main(["track", str(pets_video), "--input-scale", scale, "--out", str(tmp_path / "run")]) == 2
     err = _error(capsys).strip().splitlines()

@@ -40,7 +40,7 @@ def input_scale(text):
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number or auto, got {text!r}") from None
     if not 0 < value <= MAX_INPUT_SCALE:        # also refuses nan
         raise argparse.ArgumentTypeError(f"must be in (0, {MAX_INPUT_SCALE:g}], got {text}")
     return value
