@@ -11,9 +11,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 # Fixtures that reach outside the repository: the shared data, weights imported from it, and
-# TrackEval's scorer (tests/test_eval.py).
+# TrackEval's scorer (tests/test_eval.py), supervision (the optional extra, tests/test_supervision.py).
 EXTERNAL_FIXTURES = {"mot15", "mot17", "pets_video", "weights_cache", "ssdlite_cache", "yolox_cache",
-                     "trackeval_reference"}
+                     "trackeval_reference", "sv"}
 
 
 def pytest_collection_modifyitems(items):

@@ -15,7 +15,7 @@ LAYERS = (
     ("config",),
     ("outputs",),
     ("runs",),
-    ("training",),
+    ("training", "supervision"),
     ("view",),
     ("runtime", "cli"),
 )

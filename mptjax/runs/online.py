@@ -1,10 +1,9 @@
 """Tracking a live source (a camera, an RTSP or HTTP stream): frames as they come, rows as
 they become final.
 
-``track_frames`` is the online loop over (frame number, image) pairs with gaps: detect,
-camera motion from the previous detected frame, appearance where the config weighs it, one
-``Tracker.step`` over the real gap, and the rows final now with the frames in between filled
-(``rows.StepFiller``), as the offline pipeline writes them. ``track_source`` runs it on a
+``track_frames`` is the online loop over (frame number, image) pairs with gaps: detect, then
+one ``runs.stream.StreamTracker`` step (camera motion, appearance, the tracker, the rows final
+now with the frames in between filled). ``track_source`` runs it on a
 ``io.live.LiveSource`` (the newest frame each time the detector is free: frames that arrive
 meanwhile are skipped), and ``live_run`` is ``mptjax track SOURCE``: rows appended to
 OUT/<name>.txt as they come, the run's record written at the end.
@@ -23,50 +22,16 @@ from typing import TextIO
 import numpy as np
 
 from mptjax import rows as row_ops
-from mptjax.config import Config, at_frame_rate
-from mptjax.core.association import Switches
+from mptjax.config import Config
 from mptjax.io import mot
 from mptjax.io.atomic import LineAppender, WriteFailed, write_json
-from mptjax.io.camera_motion import FrameMotion
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
 from mptjax.runs.detection import DetectorSpec
 from mptjax.runs.record import RunRecord, SequenceEntry, new_record, run_summary, track_summary, write_run_record
-from mptjax.tracker import Tracker
-from mptjax.tracker.prefilter import prefilter
+from mptjax.runs.stream import LiveStats, StreamTracker
 
 Detect = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]   # BGR image -> (tlwh [N, 4], scores [N])
-
-
-@dataclasses.dataclass
-class LiveStats:
-    """What a live run did: frames detected, the first and last of them, seconds per phase, and
-    per frame with rows the lag: seconds from its arrival to its rows being final."""
-
-    detected: int = 0
-    first_frame: int | None = None
-    last_frame: int | None = None
-    seconds: dict = dataclasses.field(default_factory=lambda: dict.fromkeys(
-        ("detect", "camera_motion", "appearance", "track"), 0.0))
-    lags: list = dataclasses.field(default_factory=list)
-    interrupted: bool = False
-    motion: FrameMotion | None = None
-
-    def add(self, phase: str, began: float) -> None:
-        self.seconds[phase] += time.perf_counter() - began
-
-
-def _appearance(cfg: Config) -> tuple[dict | None, bool]:
-    """(re-ID variables or None, whether cues are computed) for the config, from the frames."""
-    from mptjax.appearance import describe
-
-    switches = Switches.of(cfg.association)
-    if switches.reid and not cfg.appearance.reid_weights:
-        warnings.warn("association.weight_appearance > 0 with appearance.reid_weights empty asks for "
-                      "features from detection files, which a live source has not: tracking without "
-                      "re-ID features", stacklevel=3)
-    reid = switches.reid and bool(cfg.appearance.reid_weights)
-    return (describe.reid_variables(cfg.appearance.reid_weights) if reid else None), bool(switches.cues)
 
 
 def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: Config,
@@ -84,20 +49,10 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
     (``time.perf_counter``, index frame - 1), for the lag; should_stop: checked after each
     frame (stop there, keeping what is final).
     """
-    from mptjax.appearance.describe import describe_frame
-    from mptjax.core.cues import CUE_DIM
+    streamed = StreamTracker(cfg, frame_rate, stats)
+    stats, lagged = streamed.stats, set()
 
-    stats = LiveStats() if stats is None else stats
-    cfg = at_frame_rate(cfg, frame_rate or 0.0)
-    variables, with_cues = _appearance(cfg)
-    feature_dim, cue_dim = (128 if variables is not None else 0), (CUE_DIM if with_cues else 0)
-    tracker = Tracker.from_config(cfg, 1, feature_dim=feature_dim, cue_dim=cue_dim)
-    estimating = cfg.camera_motion.source in ("auto", "frames")
-    stats.motion = FrameMotion(cfg.camera_motion) if estimating else None
-    filler, lagged = row_ops.StepFiller(), set()
-
-    def final(out):
-        rows = filler.fill(row_ops.to_frames(out, stats.first_frame))
+    def lag(rows):
         if arrivals is not None and len(rows):
             now = time.perf_counter()
             for f in np.unique(rows[:, 0]).astype(int):
@@ -110,32 +65,13 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
         began = time.perf_counter()
         tlwh, scores = detect(image)
         stats.add("detect", began)
-        dets = prefilter(np.c_[np.asarray(tlwh, float).reshape(-1, 4), np.asarray(scores, float)],
-                         cfg.detections)[0]
-        began = time.perf_counter()
-        warp = None if stats.motion is None else stats.motion.add(stats.motion.shrink(image), dets[:, :4])
-        stats.add("camera_motion", began)
-        began = time.perf_counter()
-        features = [describe_frame(image, dets[:, :4], variables, with_cues)] if feature_dim + cue_dim else None
-        stats.add("appearance", began)
-        gap = 1 if stats.last_frame is None else number - stats.last_frame
-        stats.first_frame = number if stats.first_frame is None else stats.first_frame
-        began = time.perf_counter()
-        out = tracker.step([dets], features, frames=np.array([gap]), warps=None if warp is None else warp[None])[0]
-        stats.add("track", began)
-        stats.detected, stats.last_frame = stats.detected + 1, number
-        filler.add(number)
-        yield number, final(out)
+        yield number, lag(streamed.step(number, tlwh, scores, image))
         if should_stop():
             stats.interrupted = True
             break
     if stats.last_frame is None:
         return
-    after = None if stats.interrupted or last_frame is None else np.array([max(last_frame() - stats.last_frame, 0)])
-    began = time.perf_counter()
-    out = tracker.finish(after)[0]
-    stats.add("track", began)
-    yield stats.last_frame, final(out)
+    yield stats.last_frame, lag(streamed.finish(None if stats.interrupted or last_frame is None else last_frame()))
 
 
 def newest_frames(source: LiveSource, every: int = 1, after: int = 0) -> Iterator[tuple[int, np.ndarray]]:

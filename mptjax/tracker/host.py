@@ -25,7 +25,7 @@ from mptjax.core import state as track_state
 from mptjax.core.association import AssociationParams
 from mptjax.tracker import frame as one_frame
 from mptjax.tracker.frame import Carry, FrameInputs
-from mptjax.tracker.output import Coasting, RowWriter, joined
+from mptjax.tracker.output import Coasting, RowWriter, detection_ids, joined
 from mptjax.tracker.params import TrackerParams
 from mptjax.tracker.program import TrackerConfig, TrackerProgram
 
@@ -71,6 +71,7 @@ class Tracker:
         # carry.deferred: the last frame's correction, fused into the next frame's device call
         # (None: nothing to correct); the writer holds the rows that wait for it (filtered boxes).
         self.program, self.carry, self.writer = program, carry, writer
+        self._record = None           # the last step's (SlotRecord, detections per stream [S])
 
     @classmethod
     def of(cls, program: TrackerProgram, capacity: int = 32) -> Tracker:
@@ -110,6 +111,15 @@ class Tracker:
     def frame(self) -> np.ndarray:
         """[S] each stream's frame number (0 before its first step)."""
         return self.writer.frame
+
+    def detection_ids(self) -> list:
+        """The last step's S arrays [D_s] int64: the ID of the confirmed track each of its
+        detections updated or started, -1 where none did (unmatched, or a tentative track's).
+        What a caller labelling this frame's detections wants; the rows add the tentative
+        frames of tracks confirmed later, filled gaps and (``output_boxes``) filtered boxes."""
+        if self._record is None:
+            raise RuntimeError("detection_ids() before the first step")
+        return detection_ids(*self._record)
 
     def flush(self) -> track_state.TrackState:
         """Run the last frame's deferred correction now; returns the device ``TrackState``."""
@@ -153,6 +163,7 @@ class Tracker:
         previous = self.carry if self.carry.deferred is not None else self.carry._replace(
             deferred=p.no_correction(self.capacity))
         self.carry, record, _ = one_frame.track_frame(previous, x, p.advance, p.policy, p.limits)
+        self._record = record, stacked.counts
         if self.carry.state.shape[1] > previous.state.shape[1]:      # more slots: placed as before
             self.carry = self.carry._replace(state=p.place(self.carry.state))
         coasting = None

@@ -199,6 +199,17 @@ def coasting(slots: Slots, history: History, frame: np.ndarray, boxes: np.ndarra
     return per_stream(rows, s.repeat(count), num_streams)
 
 
+def detection_ids(record: SlotRecord, counts: np.ndarray) -> list:
+    """A frame's record and its detections per stream counts [S] -> S arrays [D_s] int64: the ID
+    of the confirmed track each detection updated or started, -1 where none did (the detection
+    unmatched, matched to a tentative track, or starting one)."""
+    ids = [np.full(int(n), -1, np.int64) for n in counts]
+    s, t = ((record.det_index >= 0) & (record.status == CONFIRMED)).nonzero()
+    for stream, slot in zip(s.tolist(), t.tolist()):
+        ids[stream][record.det_index[stream, slot]] = record.track_id[stream, slot]
+    return ids
+
+
 def per_stream(out: np.ndarray, owner: np.ndarray, num_streams: int) -> list:
     """Rows [K, 7] with their streams owner [K] -> S arrays, rows in order within each."""
     if num_streams == 1:
