@@ -123,7 +123,7 @@ def test_a_source_that_never_opens_is_a_one_line_error():
 def test_track_a_served_stream_from_the_command_line(warm, jpegs, tmp_path, capsys):
     out = tmp_path / "live"
     with MjpegServer(jpegs[:30], fps=5) as server:
-        assert main(["track", server.url, "--out", str(out), "--quiet"]) == 0
+        assert main(["track", server.url, "--out", str(out), "--quiet", "--zone", "0,0,768,0,768,576,0,576"]) == 0
     rows = mot.read_results(out / "stream.txt")
     summary = json.loads((out / "summary.json").read_text())
     record = json.loads((out / "run.json").read_text())
@@ -133,6 +133,13 @@ def test_track_a_served_stream_from_the_command_line(warm, jpegs, tmp_path, caps
     assert last == 30 and len(rows) and set(np.unique(rows[:, 0]).astype(int)) <= set(range(first, last + 1))
     assert summary["tracks"]["stream"]["tracks"] >= 3        # PETS's first frames: several people
     assert "30 frames received" in capsys.readouterr().err
+    # the zone is the whole frame: every track enters it once, its events appended as they came
+    events = (out / "counts.csv").read_text().splitlines()
+    assert events[0] == "sequence,frame,id,counter,event" and len(events) - 1 == summary["counts"]["stream"]["events"]
+    entered = sorted(int(e.split(",")[2]) for e in events[1:] if e.endswith(",enter"))
+    assert entered == sorted(np.unique(rows[:, 1]).astype(int).tolist())
+    zone, = json.loads((out / "counts.json").read_text())["sequences"]["stream"]["zones"]
+    assert sum(zone["inside_per_frame"]) == len(rows)
 
 
 def test_online_loop_with_appearance_from_the_frames(mot15, pets_video):

@@ -14,8 +14,9 @@ from mptjax.io.frames import open_source
 from mptjax.io.live import ConnectionLost, is_live
 from mptjax.io.progress import RunProgress
 from mptjax.io.rundir import claim
-from mptjax.io.sequence import SequenceError, frame_count
+from mptjax.io.sequence import SequenceError, frame_count, frame_rate
 from mptjax.outputs import sinks
+from mptjax.outputs.counts import MARGIN, CountLine, Zone
 from mptjax.outputs.target import TargetError, parse_target
 from mptjax.outputs.video import CODECS
 from mptjax.runs.record import phase_seconds, run_summary
@@ -36,9 +37,16 @@ def _detector_spec(args):
                              input_scale=args.input_scale)
 
 
+def _counted(args) -> tuple[tuple, tuple]:
+    """--count-line and --zone, parsed (a malformed one fails now, before any work)."""
+    return (tuple(CountLine.parse(text, f"line {k}", args.count_margin) for k, text in enumerate(args.count_line, 1)),
+            tuple(Zone.parse(text, f"zone {k}") for k, text in enumerate(args.zone, 1)))
+
+
 def cmd_track(args):
     if args.one_core:
         use_one_cpu_core()   # first: before JAX starts its CPU client
+    args.lines, args.zones = _counted(args)
     if any(is_live(s) for s in args.seq_dirs):
         return _track_live(args)
     if (args.target or args.video_out) and len(args.seq_dirs) != 1:
@@ -80,8 +88,8 @@ def cmd_track(args):
           f"tracker {t['tracker_fps']:.0f} detected frames/s with JIT compilation; boxes: "
           f"{record.output_boxes})", file=sys.stderr)
     print(_where_the_time_went(phase_seconds(t)), file=sys.stderr)
-    if args.target or args.video_out:
-        _target_and_video(args, record)
+    if args.target or args.video_out or args.lines or args.zones:
+        _after_the_run(args, record)
     if record.interrupted is not None:
         print(f"interrupted after {record.interrupted['after_steps']} frames: partial "
               f"results written, not scored", file=sys.stderr)
@@ -115,7 +123,8 @@ def _track_live(args):
     print(f"tracking the live source {source} (Ctrl-C to stop)", file=sys.stderr)
     with claim(args.out, args.overwrite):
         try:
-            record = live_run(source, cfg, args.out, spec, progress=None if args.quiet else sys.stderr)
+            record = live_run(source, cfg, args.out, spec, progress=None if args.quiet else sys.stderr,
+                              lines=args.lines, zones=args.zones)
         except ConnectionLost as err:
             print(f"mptjax track: error: {err}; the rows so far are in {args.out}/", file=sys.stderr)
             return 1
@@ -144,11 +153,12 @@ def _passes(args, detector, cfg) -> list[tuple[str, int | None]]:
     return passes
 
 
-def _target_and_video(args, record):
-    """--target: keep the clicked person's trajectory; --video-out: draw the results (the
-    target's alone with --target). Both are sinks on the written run (``sinks``)."""
+def _after_the_run(args, record):
+    """--target: keep the clicked person's trajectory; --count-line / --zone: the counts;
+    --video-out: draw the results (the target's alone with --target; the counts' lines and
+    zones). Each a sink on the written run (``sinks``); summary.json then says what they did."""
     run = sinks.RunResults.read(args.out, record.sequences)
-    only = None
+    only, timing, counts = None, record.timing, None
     if args.target:
         try:
             found = sinks.TargetFiles(args.target).write(run)
@@ -156,13 +166,23 @@ def _target_and_video(args, record):
             raise TargetError(f"{err}; the run's results are written to {args.out}/") from None
         only = found["track_id"]
         print(f"target: track {only}, {found['frames']} frames -> {args.out / found['files'][0]}", file=sys.stderr)
+    if args.lines or args.zones:
+        rates = {name: frame_rate(entry.dir, entry.video) for name, entry in record.sequences.items()}
+        counts = sinks.Counts(args.lines, args.zones, rates).write(run)["sequences"]
+        for name, c in counts.items():
+            print(f"counts, {name}: " + "; ".join(
+                [f"{line['name']} in {line['in']}, out {line['out']}" for line in c["lines"]]
+                + [f"{z['name']} at most {z['max_inside']} inside (frame {z['at_frame']}), {z['tracks']} tracks"
+                   for z in c["zones"]]) + f" -> {args.out}/counts.json", file=sys.stderr)
     if args.video_out:
         video = sinks.AnnotatedVideo(args.video_out, open_source(args.seq_dirs[0], video=args.video), only,
-                                     None if args.quiet else sys.stderr, args.video_legend).write(run)
-        with_video = dataclasses.replace(record, timing={**record.timing, "video_s": video["seconds"]})
-        write_json(args.out / "summary.json", run_summary(with_video))      # with the video's time
+                                     None if args.quiet else sys.stderr, args.video_legend, args.lines,
+                                     args.zones).write(run)
+        timing = {**timing, "video_s": video["seconds"]}
         print(f"annotated video: {video['frames']} frames -> {args.video_out} ({video['seconds']:.1f} s)",
               file=sys.stderr)
+    summary = run_summary(dataclasses.replace(record, timing=timing))
+    write_json(args.out / "summary.json", summary if counts is None else {**summary, "counts": counts})
 
 
 def _where_the_time_went(seconds: dict) -> str:
@@ -223,6 +243,16 @@ def register(sub):
     p.add_argument("--target", metavar="X,Y@FRAME",
                    help="follow the person at pixel (X, Y) in FRAME: writes OUT/<name>.target.csv/.json "
                    "(and draws only them with --video-out)")
+    p.add_argument("--count-line", action="append", default=[], metavar="X1,Y1,X2,Y2",
+                   help="count people (their boxes' bottom centres) crossing the line from (X1, Y1) to "
+                   "(X2, Y2), px: in = from its left to its right seen from the first point; writes "
+                   "OUT/counts.json and counts.csv (a live run appends the events as they happen); repeatable")
+    p.add_argument("--count-margin", type=float, default=MARGIN, metavar="F",
+                   help=f"a person is on a side of a count line once their feet are more than F box heights "
+                   f"beyond it (default {MARGIN}: a jittering box counts nothing; 0: any crossing)")
+    p.add_argument("--zone", action="append", default=[], metavar="X,Y,X,Y,X,Y...",
+                   help="count the people inside the polygon each frame and each one's time inside "
+                   "(OUT/counts.json, counts.csv); repeatable")
     p.add_argument("--shard", action="store_true",
                    help="shard the streams over all local JAX devices (their number must "
                    "divide the number of sequences)")

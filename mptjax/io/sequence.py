@@ -75,6 +75,13 @@ def frame_count(source, frames: tuple[int, int | None] | None = None, video=None
     return max(0, last - first + 1)
 
 
+def frame_rate(source, video=None) -> float:
+    """SOURCE's frames a second: a sequence folder's seqinfo.ini, else the video's container
+    (``FrameSource.frame_rate``: 25 where it says nothing)."""
+    ini = Path(source) / "seqinfo.ini"
+    return mot.read_seqinfo(ini).frame_rate if ini.is_file() else open_source(source, video=video).frame_rate()
+
+
 def _check_video(video, images: FrameSource, info: mot.SeqInfo, ini: Path) -> None:
     """A --video for a sequence folder must be its frames: of seqinfo.ini's size (else the
     detections' boxes would crop other pixels: an error) and, said in one line, not shorter."""

@@ -125,13 +125,16 @@ class TargetFiles:
 @dataclass(frozen=True)
 class AnnotatedVideo:
     """`--video-out PATH.mp4` (or .avi): the frames with the results drawn on them (``video``); one
-    sequence. only: draw this track alone (the target's); legend: list the IDs on each frame."""
+    sequence. only: draw this track alone (the target's); legend: list the IDs on each frame;
+    lines, zones: the counts' lines and zones, drawn with their counts so far (``counts``)."""
 
     path: Path
     source: object            # an ``io.frames.FrameSource``
     only: int | None = None
     progress: TextIO | None = None
     legend: bool = False
+    lines: tuple = ()
+    zones: tuple = ()
     name = "video"
 
     def write(self, run: RunResults) -> dict:
@@ -142,9 +145,34 @@ class AnnotatedVideo:
         if self.only is not None:
             rows = rows[rows[:, ID] == self.only]
         start = time.perf_counter()
+        counted = viz.CountsOverlay.of(run.results[seq], self.lines, self.zones) if self.lines or self.zones else None
         count = viz.write_annotated_video(self.path, self.source, rows, first, last, progress=self.progress,
-                                          legend=self.legend)
+                                          legend=self.legend, counts=counted)
         return {"path": str(self.path), "frames": count, "seconds": time.perf_counter() - start}
+
+
+@dataclass(frozen=True)
+class Counts:
+    """`--count-line` / `--zone`: OUT/counts.json (per sequence: each line's in and out, each
+    zone's people per frame and each track's time inside, the events; ``counts.summary``) and
+    OUT/counts.csv (the events, one a line: what a live run appends as they happen).
+    frame_rates: {sequence: frames a second}, for the times inside."""
+
+    lines: tuple
+    zones: tuple
+    frame_rates: dict
+    name = "counts"
+    files = ("counts.json", "counts.csv")
+
+    def write(self, run: RunResults) -> dict:
+        from mptjax.outputs import counts
+
+        body = {seq: counts.summary(rows, self.lines, self.zones, run.frames[seq], self.frame_rates[seq])
+                for seq, rows in run.results.items()}
+        write_text(run.out_dir / self.files[0], json.dumps({"sequences": body}, indent=1) + "\n")
+        write_text(run.out_dir / self.files[1], counts.EVENT_HEADER + "".join(
+            counts.event_lines(seq, [counts.Event(*e) for e in c["events"]]) for seq, c in body.items()))
+        return {"files": list(self.files), "sequences": {seq: counts.short(c) for seq, c in body.items()}}
 
 
 def write_all(sinks: list, run: RunResults) -> dict:

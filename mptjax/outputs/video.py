@@ -9,7 +9,7 @@ from __future__ import annotations
 import errno
 import os
 from pathlib import Path
-from typing import TextIO
+from typing import NamedTuple, TextIO
 
 import cv2
 import numpy as np
@@ -17,6 +17,7 @@ import numpy as np
 from mptjax.io.atomic import WriteFailed, temporary
 from mptjax.io.frames import FrameSource, FrameSourceError
 from mptjax.io.progress import Progress
+from mptjax.outputs import counts as counting
 
 
 def colour_of(track_id: int) -> tuple[int, int, int]:
@@ -84,6 +85,41 @@ def draw_frame(image: np.ndarray, rows: np.ndarray, history: np.ndarray, number:
     return out
 
 
+class CountsOverlay(NamedTuple):
+    """The counts drawn on each frame: every line with its in / out so far, every zone with
+    the people inside it on the frame (``outputs.counts``)."""
+
+    lines: tuple
+    zones: tuple
+    events: dict              # {line name: (frames [E] of its events, [E] bool: in)}
+    rows: np.ndarray          # all the rows [K, 7], for who is inside on each frame
+
+    @classmethod
+    def of(cls, rows: np.ndarray, lines, zones) -> "CountsOverlay":
+        events = counting.Counter(lines, ()).add(rows)
+        by_line = {line.name: (np.array([e.frame for e in events if e.counter == line.name], int),
+                               np.array([e.what == "in" for e in events if e.counter == line.name], bool))
+                   for line in lines}
+        return cls(tuple(lines), tuple(zones), by_line, rows)
+
+    def draw(self, out: np.ndarray, number: int, scale: float) -> None:
+        width, colour = max(2, round(2 * scale)), (0, 255, 255)
+        for line in self.lines:
+            a, b = np.round(line.a).astype(int), np.round(line.b).astype(int)
+            cv2.line(out, tuple(int(v) for v in a), tuple(int(v) for v in b), colour, width, cv2.LINE_AA)
+            frames, is_in = self.events[line.name]
+            so_far = frames <= number
+            _label(out, f"{line.name}: in {int((is_in & so_far).sum())}, out {int((~is_in & so_far).sum())}",
+                   (min(a[0], b[0]), min(a[1], b[1]) - 6 * scale), colour, 0.5, scale)
+        now = self.rows[self.rows[:, 0] == number]
+        for zone in self.zones:
+            points = np.round(np.asarray(zone.points)).astype(np.int32)
+            cv2.polylines(out, [points], True, colour, width, cv2.LINE_AA)
+            inside = int(zone.inside(counting.anchors(now)).sum()) if len(now) else 0
+            _label(out, f"{zone.name}: {inside} inside", (points[:, 0].min(), points[:, 1].min() - 6 * scale),
+                   colour, 0.5, scale)
+
+
 def _check_complete(tmp: str, path: Path, written: int) -> None:
     """OpenCV's writer reports nothing when a write fails (a full disk, a file size limit): read
     the finished file back and refuse it, as a ``WriteFailed``, unless it holds every frame."""
@@ -101,10 +137,11 @@ CODECS = {".mp4": "mp4v", ".avi": "MJPG"}
 
 
 def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, first: int, last: int,
-                          trail_seconds: float = 2.0, progress: TextIO | None = None, legend: bool = False) -> int:
+                          trail_seconds: float = 2.0, progress: TextIO | None = None, legend: bool = False,
+                          counts: CountsOverlay | None = None) -> int:
     """Writes frames first..last with `rows` drawn on them (with `legend`, the IDs on each frame
-    listed with their colours) as an MP4 (MPEG-4) or an MJPG AVI, by `path`'s extension
-    (``CODECS``); returns frames written."""
+    listed with their colours; with `counts`, its lines and zones and their counts) as an MP4
+    (MPEG-4) or an MJPG AVI, by `path`'s extension (``CODECS``); returns frames written."""
     path = Path(path)
     codec = CODECS[path.suffix.lower()]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -123,7 +160,10 @@ def write_annotated_video(path: Path, source: FrameSource, rows: np.ndarray, fir
                     raise FrameSourceError(f"{path}: OpenCV cannot write a {codec} video here")
             now = rows[rows[:, 0] == number]
             past = rows[(rows[:, 0] <= number) & (rows[:, 0] > number - trail)]
-            writer.write(draw_frame(image, now, past, number, legend))
+            drawn = draw_frame(image, now, past, number, legend)
+            if counts is not None:
+                counts.draw(drawn, number, label_scale(drawn.shape[0]))
+            writer.write(drawn)
             written += 1
             shown.update(written)
         shown.close()

@@ -11,6 +11,7 @@ OUT/<name>.txt as they come, the run's record written at the end.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import sys
 import time
@@ -27,6 +28,7 @@ from mptjax.io import mot
 from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
+from mptjax.outputs import counts
 from mptjax.runs.detection import DetectorSpec
 from mptjax.runs.record import RunRecord, SequenceEntry, new_record, run_summary, track_summary, write_run_record
 from mptjax.runs.stream import LiveStats, StreamTracker
@@ -122,25 +124,32 @@ def frame_detector(spec: DetectorSpec) -> Detect:
 
 
 def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
-             progress: TextIO | None = sys.stderr, command: list[str] | None = None) -> RunRecord:
+             progress: TextIO | None = sys.stderr, command: list[str] | None = None,
+             lines: tuple = (), zones: tuple = ()) -> RunRecord:
     """``mptjax track SOURCE`` for a live source, into a claimed ``out_dir``: rows appended to
     OUT/<name>.txt as they become final (complete lines, flushed after every detected frame),
     then OUT/run.json, OUT/summary.json and OUT/config.yaml; returns the run record. Ctrl-C or
     SIGTERM ends it after the current frame (record: "interrupted"); a lost connection
     (``io.live.ConnectionLost``) too, and is raised once the record is written. spec: the
-    detector, and ``every``: the fewest frames between two detected ones."""
+    detector, and ``every``: the fewest frames between two detected ones. lines, zones: the
+    counts' (``outputs.counts``): their events appended to OUT/counts.csv as they happen, the
+    counts in OUT/counts.json and summary.json at the end."""
     if cfg.linking.enabled:
         warnings.warn("linking is offline (it rewrites finished rows): not applied to a live run", stacklevel=2)
     detect = frame_detector(spec)
     reader, stats = LiveSource(source), LiveStats()
     written, shown, began, ended = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
-    with StopOnInterrupt() as stop, LineAppender(Path(out_dir) / f"{reader.name}.txt") as results:
+    counter = counts.Counter(lines, zones) if lines or zones else None
+    with StopOnInterrupt() as stop, LineAppender(Path(out_dir) / f"{reader.name}.txt") as results, \
+            _events_file(Path(out_dir), counter) as events:
         try:
             for _, rows in track_source(reader, cfg, detect, spec.every, stats,
                                         should_stop=lambda: stop.requested):
                 if len(rows):
                     results.append("".join(mot.result_lines(rows)))
                     written.append(rows)
+                    if counter is not None:
+                        events.append(counts.event_lines(reader.name, counter.add(rows)))
                 shown.update()
         except (ConnectionLost, WriteFailed) as err:    # the rows so far stay; the record says why it ended
             ended = err
@@ -151,11 +160,29 @@ def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
     record = _run_record(source, cfg, command or sys.argv, reader, stats, written, time.perf_counter() - began,
                          {"sources": [source], "live": True, "detector": dataclasses.asdict(spec)},
                          None if ended is None else str(ended.strerror if isinstance(ended, WriteFailed) else ended))
-    write_json(Path(out_dir) / "summary.json", {**run_summary(record), "live": record.live})
+    summary = {**run_summary(record), "live": record.live}
+    if counter is not None:
+        rows = np.concatenate(written) if written else row_ops.empty()
+        (name, entry), = record.sequences.items()
+        body = {name: counts.summary(rows, lines, zones, entry.frames, reader.frame_rate or 25.0)}
+        write_json(Path(out_dir) / "counts.json", {"sequences": body})
+        summary["counts"] = {seq: counts.short(c) for seq, c in body.items()}
+    write_json(Path(out_dir) / "summary.json", summary)
     write_run_record(out_dir, cfg, record)
     if ended is not None:
         raise ended
     return record
+
+
+@contextlib.contextmanager
+def _events_file(out_dir: Path, counter):
+    """OUT/counts.csv, its header written, for the counts' events (nothing without a counter)."""
+    if counter is None:
+        yield None
+        return
+    with LineAppender(out_dir / "counts.csv") as events:
+        events.append(counts.EVENT_HEADER)
+        yield events
 
 
 def _run_record(source: str, cfg: Config, command, reader: LiveSource, stats: LiveStats, written: list,
