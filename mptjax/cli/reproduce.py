@@ -1,4 +1,4 @@
-"""`mptjax rerun`, `report` and `sweep`: reproduce, compare and grid-search run directories."""
+"""`mptjax rerun`, `report`, `sweep` and `tune`: reproduce, compare, grid-search and search."""
 
 import sys
 from pathlib import Path
@@ -8,7 +8,7 @@ from mptjax.cli import args as common
 from mptjax.eval import format_table
 from mptjax.eval.evaluate import format_report
 from mptjax.io.atomic import check_writable
-from mptjax.runs import sweep
+from mptjax.runs import sweep, tune
 
 
 def cmd_rerun(args):
@@ -47,6 +47,35 @@ def cmd_sweep(args):
     return 0
 
 
+def cmd_tune(args):
+    from mptjax.io.rundir import RunDirError, claim
+    from mptjax.view import tune_page
+
+    spec = runs.RunSpec(tuple(str(d) for d in args.seq_dirs), args.frames)
+    if (args.out / tune.FILES[0]).exists() and not args.overwrite:
+        raise RunDirError(f"--out {args.out}: holds another search ({tune.FILES[0]}); pass --overwrite to "
+                          "replace it, or choose another --out")
+    with claim(args.out, args.overwrite):
+        found = tune.tune(spec, args.config, args.overrides, args.space, args.trials, args.objective, args.seed,
+                          progress=None if args.quiet else sys.stderr)
+        best_file = tune.write(args.out, found)
+        tune_page.write_page(args.out / "report.html", found)
+    rows, objective = found["trials"], found["objective"]
+    shown = sorted(rows, key=lambda r: -r["all"])[:5]
+    print(f"| trial | {objective} | overrides |\n|---|---|---|")
+    for r in shown:
+        print(f"| {r['trial']} | {100 * r['all']:.2f} | {' '.join(r['overrides']) or '(the starting config)'} |")
+    if found["folds"]:
+        print(f"\n| left out | chosen on the others | {objective} there | on the left-out one | "
+              "the starting config on it |\n|---|---|---|---|---|")
+        for f in found["folds"]:
+            print(f"| {f['left_out']} | trial {f['chosen']} | {100 * f['on_the_others']:.2f} | "
+                  f"{100 * f['on_the_left_out']:.2f} | {100 * f['start_on_the_left_out']:.2f} |")
+    print(f"best config: {best_file} (trial {found['best']}); report page: {args.out / 'report.html'}",
+          file=sys.stderr)
+    return 0
+
+
 def register(sub):
     p = sub.add_parser("rerun", help="re-track a run directory with its own config and compare",
                        description="Track RUN_DIR's sequences again as they ran, with "
@@ -80,3 +109,20 @@ def register(sub):
     p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="e.g. --grid tracker.max_age=15,30 (repeatable: all combinations)")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("tune", help="random search over config ranges, checked leaving each sequence out",
+                       description="Draw --trials settings from the --space ranges (the starting config "
+                       "is trial 0), track them as batches of streams, score each on every sequence, "
+                       "and pick the best by --objective over all of them (COMBINED); leaving each "
+                       "sequence out, say what the pick made on the others scores on it. Writes "
+                       "OUT/tune.json, OUT/best.yaml (a config for --config) and OUT/report.html.")
+    common.add_run(p)
+    p.add_argument("--space", action="append", required=True, metavar="KEY=LOW:HIGH",
+                   help="a range to draw from: KEY=LOW:HIGH (uniform; whole numbers for an integer key), "
+                   "KEY=LOW:HIGH:log, or KEY=A,B,C (e.g. --space tracker.max_age=10:120); repeatable")
+    p.add_argument("--trials", type=common.at_least(2), default=64, help="settings tried, the starting one "
+                   "included (default 64: one batch of streams on a CPU)")
+    p.add_argument("--objective", default="HOTA", choices=tune.OBJECTIVES, help="what the best maximises")
+    p.add_argument("--seed", type=int, default=0, help="the draws' seed (the same seed, the same trials)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_tune)

@@ -7,6 +7,14 @@ opencv-python-headless. The tests score the same files with TrackEval itself and
 identical numbers.
 """
 
-from mptjax.eval.evaluate import SUMMARY_FIELDS, evaluate_sequences, format_table, score_tables
+from mptjax.eval.evaluate import (
+    SUMMARY_FIELDS,
+    combined_metrics,
+    evaluate_sequences,
+    format_table,
+    score_tables,
+    sequence_counts,
+)
 
-__all__ = ["SUMMARY_FIELDS", "evaluate_sequences", "format_table", "score_tables"]
+__all__ = ["SUMMARY_FIELDS", "combined_metrics", "evaluate_sequences", "format_table", "score_tables",
+           "sequence_counts"]

@@ -37,19 +37,19 @@ def crop_frames(table, first, last):
 METRICS = {"hota": hota, "clear": clear, "identity": identity}
 
 
-def _counts(data):
-    return {name: m.sequence(data) for name, m in METRICS.items()}
+def _counts(data, families=tuple(METRICS)):
+    return {name: METRICS[name].sequence(data) for name in families}
 
 
 def _finalise(counts):
     out = {}
-    for name, m in METRICS.items():
-        out.update(m.finalise(counts[name]))
+    for name, c in counts.items():
+        out.update(METRICS[name].finalise(c))
     return out
 
 
 def _combine(all_counts):
-    return {name: m.combine([c[name] for c in all_counts]) for name, m in METRICS.items()}
+    return {name: METRICS[name].combine([c[name] for c in all_counts]) for name in all_counts[0]}
 
 
 def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
@@ -61,15 +61,38 @@ def evaluate_sequences(sequences, benchmark="auto", do_preproc=True):
     """
     results, all_counts = {}, []
     for seq in sequences:
-        bench = detect_benchmark(seq.gt) if benchmark == "auto" else benchmark
-        data = prepare(seq.gt, seq.results, seq.num_frames, bench, do_preproc,
-                       gt_name=f"{seq.name} ground truth", tracker_name=f"{seq.name} results")
-        counts = _counts(data)
+        bench, counts = _sequence_counts(seq, benchmark, do_preproc)
         all_counts.append(counts)
         results[seq.name] = {"benchmark": bench, **_finalise(counts)}
     if all_counts:
-        results["COMBINED"] = _finalise(_combine(all_counts))
+        results["COMBINED"] = combined_metrics(all_counts)
     return results
+
+
+def _sequence_counts(seq, benchmark, do_preproc=True, families=tuple(METRICS)):
+    """(the benchmark its rules came from, the counts the metrics finalise) of a ``SequenceInput``."""
+    bench = detect_benchmark(seq.gt) if benchmark == "auto" else benchmark
+    data = prepare(seq.gt, seq.results, seq.num_frames, bench, do_preproc,
+                   gt_name=f"{seq.name} ground truth", tracker_name=f"{seq.name} results")
+    return bench, _counts(data, families)
+
+
+# The metric family (``METRICS``) that gives each headline metric.
+FAMILY = {"HOTA": "hota", "DetA": "hota", "AssA": "hota", "MOTA": "clear", "IDSW": "clear", "IDF1": "identity"}
+
+
+def sequence_counts(tables, benchmark="auto", to_gt_end=True, families=tuple(METRICS)) -> dict:
+    """``score_tables``' tables -> {name: the counts behind its metrics}, so that any subset of
+    the sequences can be scored together without matching again (``combined_metrics``).
+    families: the metric families counted (``METRICS``'s names; ``FAMILY`` says whose)."""
+    return {seq.name: _sequence_counts(seq, benchmark, families=families)[1]
+            for seq in _table_inputs(tables, to_gt_end)}
+
+
+def combined_metrics(counts: list) -> dict:
+    """Sequences' counts (``sequence_counts``' values) -> their COMBINED metrics, as MOTChallenge
+    combines them (summed counts, not averaged scores)."""
+    return _finalise(_combine(counts))
 
 
 def score_tables(tables, benchmark="auto", to_gt_end=True):
@@ -80,6 +103,11 @@ def score_tables(tables, benchmark="auto", to_gt_end=True):
     sequence, as MOT17's first halves or PETS09-S2L1's 1-397: the rest is held out), said in
     one line. Otherwise, frames scored outside the ground truth's range, or an empty ground
     truth, are scored as MOTChallenge would (every box there a false positive), with a warning."""
+    return evaluate_sequences(_table_inputs(tables, to_gt_end), benchmark=benchmark)
+
+
+def _table_inputs(tables, to_gt_end):
+    """``score_tables``' tables -> ``SequenceInput``s cropped to their frames (its warnings said)."""
     inputs = []
     for name, gt, res, first, last in tables:
         in_range = (gt[:, 0] >= first) & (gt[:, 0] <= last) if len(gt) else np.zeros(0, bool)
@@ -88,21 +116,21 @@ def score_tables(tables, benchmark="auto", to_gt_end=True):
                                  "nor the results have a box there")
         if not len(gt):
             warnings.warn(f"{name}: the ground truth is empty: every tracked box counts as a false "
-                          "positive", stacklevel=2)
+                          "positive", stacklevel=3)
         elif to_gt_end and first <= gt[:, 0].max() < last:
             end = int(gt[:, 0].max())
             warnings.warn(f"{name}: scoring frames {first}-{end}: the ground truth ends at frame {end}, "
                           f"frames {end + 1}-{last} are not scored (--frames {first}-{last} scores them "
-                          "as false positives)", stacklevel=2)
+                          "as false positives)", stacklevel=3)
             last = end
         elif first < gt[:, 0].min() or last > gt[:, 0].max():
             low, high = int(gt[:, 0].min()), int(gt[:, 0].max())
             warnings.warn(f"{name}: scoring frames {first}-{last}, but the ground truth covers frames "
                           f"{low}-{high}: every box outside counts as a false positive (--frames {low}-{high} "
-                          "scores only those)", stacklevel=2)
+                          "scores only those)", stacklevel=3)
         inputs.append(SequenceInput(name, crop_frames(gt, first, last), crop_frames(res, first, last),
                                     last - first + 1))
-    return evaluate_sequences(inputs, benchmark=benchmark)
+    return inputs
 
 
 def frame_errors(gt, results, first, last, benchmark="auto"):

@@ -50,15 +50,16 @@ def sequence(data):
             continue
         rows, cols = linear_sum_assignment(-(alignment[gt_ids[:, None], tr_ids[None, :]] * sim))
         matched_sim = sim[rows, cols]
-        for a, alpha in enumerate(ALPHAS):
-            ok = matched_sim >= alpha - EPS
-            n = int(ok.sum())
-            res["TP"][a] += n
-            res["FN"][a] += len(gt_ids) - n
-            res["FP"][a] += len(tr_ids) - n
-            if n:
-                loc[a] += sum(matched_sim[ok])   # Python sum, as TrackEval: same rounding
-                matches[a, gt_ids[rows[ok]], tr_ids[cols[ok]]] += 1
+        ok = matched_sim[None, :] >= ALPHAS[:, None] - EPS          # [alphas, matches]
+        n = ok.sum(axis=1)
+        res["TP"] += n
+        res["FN"] += len(gt_ids) - n
+        res["FP"] += len(tr_ids) - n
+        # TrackEval adds each alpha's matched similarities left to right (a Python sum); a
+        # running sum over the matches with the others as 0.0 adds the same floats in the same
+        # order (x + 0.0 is x), so LocA agrees to the last bit.
+        loc += np.cumsum(np.where(ok, matched_sim[None, :], 0.0), axis=1)[:, -1]
+        matches[:, gt_ids[rows], tr_ids[cols]] += ok               # each (gt, tracker) pair once a frame
     for a in range(len(ALPHAS)):
         m = matches[a]
         tp = np.maximum(1, res["TP"][a])

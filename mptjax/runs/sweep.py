@@ -33,11 +33,11 @@ def grid(items: list[str]) -> list[list[str]]:
                               f"e.g. --grid {key.strip()}=V1,V2,V3")
         keys.append(key.strip())
         values.append([override_value(item, v) for v in raw.split(",")])
-    return [[f"{k}={_yaml_scalar(v)}" for k, v in zip(keys, combo)]
+    return [[f"{k}={yaml_scalar(v)}" for k, v in zip(keys, combo)]
             for combo in itertools.product(*values)]
 
 
-def _yaml_scalar(value):
+def yaml_scalar(value):
     """A value as YAML text that ``--set`` parses back to it (e.g. .inf, true, 'a b')."""
     return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
 
@@ -59,7 +59,7 @@ def sweep(spec: RunSpec, config_path: Path | None, overrides: list[str], grid_it
     cfgs = [config.load(config_path, overrides + combo) for combo in combos]   # every one valid first
     tracked = [None] * len(cfgs)                                 # None: tracked as a run of its own
     for batch in batches(spec, cfgs):
-        for k, done in zip(batch, _track_settings(spec, [cfgs[k] for k in batch], progress), strict=True):
+        for k, done in zip(batch, track_settings(spec, [cfgs[k] for k in batch], progress), strict=True):
             tracked[k] = done
     for k, (combo, cfg) in enumerate(zip(combos, cfgs)):
         record = track_run(spec, cfg, Path(out_dir) / sweep_run_name(k, combo), overwrite=overwrite,
@@ -97,7 +97,7 @@ def batches(spec: RunSpec, cfgs: list[Config]) -> list[list[int]]:
     return [part for part in parts if len(part) > 1]
 
 
-def _track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:
+def track_settings(spec: RunSpec, cfgs: list[Config], progress: TextIO | None) -> list[Tracked]:
     """Every (setting, sequence) pair as one stream of one batch; each setting's ``Tracked``
     (its results equal a run of that setting alone; the timing is the whole batch's)."""
     seqs, _ = load_sequences(spec, None, progress, cfgs[0].camera_motion)

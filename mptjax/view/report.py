@@ -105,9 +105,15 @@ def page(runs: list[ReportRun]) -> str:
     grid = grid_axes(runs)
     if grid:
         parts.append(_sweep_figure(runs, grid, top))
-    body = "\n".join(parts)
+    intro = (f'{len(runs)} runs; best by combined HOTA: <b>{html.escape(top.label)}</b> '
+             f'({100 * top.metrics["COMBINED"]["HOTA"]:.2f}).{_unlike(runs)}')
+    return html_page(f"mptjax report: {len(runs)} runs", "mptjax report", intro, "\n".join(parts))
+
+
+def html_page(title: str, heading: str, intro: str, body: str) -> str:
+    """A self-contained page (inline SVG, no scripts) in the report's style."""
     return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>mptjax report: {len(runs)} runs</title>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>
 body {{ font: 14px system-ui, sans-serif; margin: 24px; color: #222; max-width: 1100px; }}
 table {{ border-collapse: collapse; }} td, th {{ padding: 3px 8px; border-bottom: 1px solid #ddd; text-align: right; }}
@@ -116,9 +122,8 @@ figure {{ margin: 28px 0; }} figcaption {{ color: #555; margin-top: 4px; }}
 code {{ background: #f3f3f3; padding: 1px 4px; }}
 svg text {{ font: 11px system-ui, sans-serif; }}
 </style></head><body>
-<h1>mptjax report</h1>
-<p>{len(runs)} runs; best by combined HOTA: <b>{html.escape(top.label)}</b>
-({100 * top.metrics["COMBINED"]["HOTA"]:.2f}).{_unlike(runs)}</p>
+<h1>{html.escape(heading)}</h1>
+<p>{intro}</p>
 {body}
 </body></html>
 """
