@@ -44,7 +44,7 @@ def main():
         subprocess.run(["mptjax", "eval", str(out), "--gt", str(gt_root), "--frames", args.score, "--json",
                         str(out / "scored.json")], check=True, capture_output=True)
         scored = json.loads((out / "scored.json").read_text())["COMBINED"]
-        live = summary["live"]
+        live = summary["live"]["stream"]                        # by source name
         report = {"served": {"frames": len(frames), "fps": args.fps}, "wall_s": round(wall, 2), "live": live,
                   "frames_covered": summary["frames"], "covered_share": round(summary["frames"] / len(frames), 3),
                   "seconds": summary["seconds"], "score_frames": args.score,

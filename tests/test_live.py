@@ -127,7 +127,8 @@ def test_track_a_served_stream_from_the_command_line(warm, jpegs, tmp_path, caps
     rows = mot.read_results(out / "stream.txt")
     summary = json.loads((out / "summary.json").read_text())
     record = json.loads((out / "run.json").read_text())
-    assert summary["live"]["frames_received"] == 30 and 3 <= summary["live"]["frames_detected"] <= 30
+    live_stats = summary["live"]["stream"]                    # by source name
+    assert live_stats["frames_received"] == 30 and 3 <= live_stats["frames_detected"] <= 30
     assert record["spec"]["sources"] == [server.url] and "interrupted" not in record
     first, last = record["sequences"]["stream"]["frames"]
     assert last == 30 and len(rows) and set(np.unique(rows[:, 0]).astype(int)) <= set(range(first, last + 1))
@@ -248,3 +249,61 @@ def test_a_write_failure_in_a_live_run_is_one_line_with_the_run_recorded(warm, j
     err = capsys.readouterr().err
     assert "stream.txt: writing failed after 0 lines (No space left on device)" in err and "Traceback" not in err
     assert "No space left on device" in json.loads((out / "run.json").read_text())["ended_by"]
+
+
+def test_streams_stepped_together_get_the_rows_each_gets_alone(mot15):
+    """The batched step of many sources: two streams with their own frame numbers, one detected
+    every frame and the other every third (it sits the other rounds out), give the rows that each
+    gives tracked alone."""
+    from mptjax.runs.stream import Frame, StreamTracker
+
+    cfg = config.load(defaults=config.VIDEO_DEFAULTS)
+    dets = {n: mot.read_detections(mot15 / n / "det" / "det.txt") for n in ("PETS09-S2L1", "TUD-Stadtmitte")}
+    seen = {"PETS09-S2L1": list(range(1, 61)), "TUD-Stadtmitte": list(range(1, 61, 3))}
+
+    def frame(name, number):
+        d = dets[name]
+        return Frame(number, d.tlwh[d.frames == number], d.scores[d.frames == number])
+
+    together = StreamTracker(cfg, [7.0, 25.0])
+    rows = [[], []]
+    for number in range(1, 61):
+        out = together.step([frame(n, number) if number in seen[n] else None for n in seen])
+        for s in range(2):
+            rows[s].append(out[s])
+    for s, last in enumerate(together.finish([60, 60])):
+        rows[s].append(last)
+    for s, (name, rate) in enumerate(zip(seen, (7.0, 25.0))):
+        alone = StreamTracker(cfg, [rate])
+        expected = [alone.step([frame(name, n)])[0] for n in seen[name]] + alone.finish([60])
+        np.testing.assert_array_equal(np.concatenate(rows[s]), np.concatenate(expected))
+
+
+def test_many_live_sources_in_one_process_and_one_that_drops_ends_alone(warm, jpegs, tmp_path, capsys):
+    out = tmp_path / "cams"
+    # 2 frames a second: the streams outlast compiling the batched step for three (several seconds
+    # here), and three cameras a frame each is about what the 2-core CPU detects in half a second
+    with MjpegServer(jpegs[:30], fps=2) as a, MjpegServer(jpegs[5:35], fps=2) as b, \
+            MjpegServer(jpegs[:30], fps=2, stop_after=20) as c:
+        code = main(["track", a.url, b.url, c.url, "--out", str(out), "--quiet", "--name", "door", "--name", "hall",
+                     "--name", "door"])
+    err = capsys.readouterr().err
+    assert code == 1 and f"{c.url}: the connection was lost after frame 20" in err   # the dropped one says so
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["live"]) == ["door", "hall", "door-2"]                         # unique names, in order
+    assert summary["live"]["door"]["frames_received"] == 30 == summary["live"]["hall"]["frames_received"]
+    assert summary["live"]["door-2"]["frames_received"] == 20
+    for name, last in (("door", 30), ("hall", 30), ("door-2", 20)):
+        rows = mot.read_results(out / f"{name}.txt")
+        assert len(rows) and rows[:, 0].max() <= last and summary["tracks"][name]["tracks"] >= 2, name
+    record = json.loads((out / "run.json").read_text())
+    assert record["spec"]["sources"] == [a.url, b.url, c.url]
+    assert record["ended_by"].startswith("door-2: ") and "door:" not in record["ended_by"]
+
+
+def test_names_must_match_the_live_sources(tmp_path, capsys):
+    assert main(["track", "http://127.0.0.1:9/a.mjpg", "http://127.0.0.1:9/b.mjpg", "--out", str(tmp_path / "o"),
+                 "--name", "a"]) == 2
+    assert "--name: 1 names for 2 sources" in capsys.readouterr().err
+    assert main(["track", "http://127.0.0.1:9/a.mjpg", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "not a live source" in capsys.readouterr().err

@@ -406,6 +406,26 @@ def test_streams_with_different_detection_steps_in_one_batch_equal_separate_runs
         np.testing.assert_array_equal(got[np.lexsort((got[:, 1], got[:, 0]))], alone)
 
 
+def test_a_stream_detected_every_frame_is_not_matched_as_one_that_skips_frames_beside_it():
+    # A fast walker (25 px a frame, more than its 20 px box is wide: IoU 0 from frame to frame) detected
+    # every frame: alone its tentative tracks never match (the IoU stage gates them), so nothing
+    # is confirmed. Beside a stream detected every 3rd frame, whose tentative tracks join the
+    # Mahalanobis-gated cascade, it must still get what it gets alone (the rule is per stream).
+    fast = [[box(100 + 25.0 * k, 100.0, w=20.0, h=80.0)] for k in range(9)]
+    slow = [[box(300 + 3.0 * k, 300.0)] for k in range(9)]
+    batched, out = Tracker(TrackerParams(fill_gaps=0), num_streams=2), [[], []]
+    for k in range(9):
+        rows = batched.step([np.asarray(fast[k], float), np.asarray(slow[k], float)],
+                            frames=None if k == 0 else np.array([1, 3]))
+        for s in range(2):
+            out[s].append(rows[s])
+    for s, rows in enumerate(batched.finish()):
+        out[s].append(rows)
+    alone = run_every(Tracker(TrackerParams(fill_gaps=0)), fast, 1)
+    assert len(alone) == 0 and len(np.concatenate(out[0])) == 0
+    assert len(np.concatenate(out[1])) > 0          # the other stream's walker is tracked
+
+
 def test_a_new_track_is_found_again_n_frames_later_by_the_gated_motion_cost():
     # A narrow person (20 px) walking 3 px a frame, detected every 5th frame: 15 px on, IoU 0.14
     # with the new track's (velocity-less) box, below the IoU stage's 0.3; the cascade's

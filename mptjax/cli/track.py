@@ -49,6 +49,8 @@ def cmd_track(args):
     args.lines, args.zones = _counted(args)
     if any(is_live(s) for s in args.seq_dirs):
         return _track_live(args)
+    if args.name:
+        raise SequenceError("--name names live sources' results; a file's results are named after it")
     if (args.target or args.video_out) and len(args.seq_dirs) != 1:
         raise SequenceError("--target and --video-out take one SOURCE (a sequence folder, video or image folder)")
     if args.target:
@@ -102,11 +104,13 @@ def cmd_track(args):
 
 
 def _track_live(args):
-    """``mptjax track SOURCE`` on a live source (``mptjax.runs.online.live_run``)."""
+    """``mptjax track SOURCE...`` on live sources, all in one batched step (``runs.online.live_run``)."""
     from mptjax.runs.online import live_run
 
-    if len(args.seq_dirs) != 1:
-        raise SequenceError("a live source is tracked alone: give one SOURCE")
+    offline = [s for s in args.seq_dirs if not is_live(s)]
+    if offline:
+        raise SequenceError(f"{offline[0]}: not a live source; live sources (rtsp://, http(s)://, /dev/videoN, "
+                            "camera:N) are tracked together, files apart")
     unsupported = [flag for flag, given in (
         ("--target", args.target), ("--video-out", args.video_out), ("--video-legend", args.video_legend),
         ("--faces", args.faces), ("--eval", args.eval), ("--frames", args.frames), ("--video", args.video),
@@ -114,23 +118,27 @@ def _track_live(args):
     if unsupported:
         raise SequenceError(f"{', '.join(unsupported)}: not for a live source ({args.seq_dirs[0]}); "
                             "record it to a file and track that")
-    source = args.seq_dirs[0]
+    if args.name and len(args.name) != len(args.seq_dirs):
+        raise SequenceError(f"--name: {len(args.name)} names for {len(args.seq_dirs)} sources; give one per source")
     cfg = config.load(args.config, args.overrides, defaults=None if args.config else
                       config.video_defaults(args.detect_every))
     spec = runs.DetectorSpec(args.detector or detector_for_weights(args.weights), args.tiles, args.detect_every,
                              batch=1, weights=str(args.weights) if args.weights else None,
                              input_scale=args.input_scale)
-    print(f"tracking the live source {source} (Ctrl-C to stop)", file=sys.stderr)
+    what = args.seq_dirs[0] if len(args.seq_dirs) == 1 else f"{len(args.seq_dirs)} live sources"
+    print(f"tracking {what} (Ctrl-C to stop)", file=sys.stderr)
     with claim(args.out, args.overwrite):
         try:
-            record = live_run(source, cfg, args.out, spec, progress=None if args.quiet else sys.stderr,
-                              lines=args.lines, zones=args.zones)
+            record = live_run(args.seq_dirs, cfg, args.out, spec, progress=None if args.quiet else sys.stderr,
+                              lines=args.lines, zones=args.zones, names=args.name or None)
         except ConnectionLost as err:
             print(f"mptjax track: error: {err}; the rows so far are in {args.out}/", file=sys.stderr)
             return 1
-    live = record.live
-    print(f"wrote {args.out}/{next(iter(record.sequences))}.txt: {live['frames_received']} frames received, "
-          f"{live['frames_detected']} detected, lag {live['lag_s']['median']:.2f} s (median)", file=sys.stderr)
+    for name, live in record.live.items():
+        print(f"wrote {args.out}/{name}.txt: {live['frames_received']} frames received, "
+              f"{live['frames_detected']} detected, lag {live['lag_s']['median']:.2f} s (median)", file=sys.stderr)
+    if record.ended_by:
+        print(f"mptjax track: warning: {record.ended_by}", file=sys.stderr)
     print(_where_the_time_went(phase_seconds(record.timing)), file=sys.stderr)
     if record.interrupted is not None:
         print("interrupted: the rows so far are written", file=sys.stderr)
@@ -243,6 +251,9 @@ def register(sub):
     p.add_argument("--target", metavar="X,Y@FRAME",
                    help="follow the person at pixel (X, Y) in FRAME: writes OUT/<name>.target.csv/.json "
                    "(and draws only them with --video-out)")
+    p.add_argument("--name", action="append", default=[], metavar="NAME",
+                   help="live sources: the results file of each, in order (OUT/NAME.txt; default: the "
+                   "URL's last part, made unique); repeatable")
     p.add_argument("--count-line", action="append", default=[], metavar="X1,Y1,X2,Y2",
                    help="count people (their boxes' bottom centres) crossing the line from (X1, Y1) to "
                    "(X2, Y2), px: in = from its left to its right seen from the first point; writes "

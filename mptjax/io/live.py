@@ -126,6 +126,11 @@ class LiveSource:
         self._thread.start()
         return self
 
+    @property
+    def ended(self) -> bool:
+        """Whether the stream has ended (its last frame may still be unread: ``newest``)."""
+        return self._ended
+
     def __enter__(self) -> LiveSource:
         return self.start()
 

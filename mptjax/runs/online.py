@@ -27,11 +27,12 @@ from mptjax.config import Config
 from mptjax.io import mot
 from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.interrupt import StopOnInterrupt
-from mptjax.io.live import ConnectionLost, LiveSource, LiveSourceError
+from mptjax.io.live import LiveSource, LiveSourceError
 from mptjax.outputs import counts
+from mptjax.runs import cameras
 from mptjax.runs.detection import DetectorSpec
 from mptjax.runs.record import RunRecord, SequenceEntry, new_record, run_summary, track_summary, write_run_record
-from mptjax.runs.stream import LiveStats, StreamTracker
+from mptjax.runs.stream import Frame, LiveStats, StreamTracker
 
 Detect = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]   # BGR image -> (tlwh [N, 4], scores [N])
 
@@ -51,8 +52,8 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
     (``time.perf_counter``, index frame - 1), for the lag; should_stop: checked after each
     frame (stop there, keeping what is final).
     """
-    streamed = StreamTracker(cfg, frame_rate, stats)
-    stats, lagged = streamed.stats, set()
+    streamed = StreamTracker(cfg, [frame_rate], None if stats is None else [stats])
+    stats, lagged = streamed.stats[0], set()
 
     def lag(rows):
         if arrivals is not None and len(rows):
@@ -67,13 +68,13 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
         began = time.perf_counter()
         tlwh, scores = detect(image)
         stats.add("detect", began)
-        yield number, lag(streamed.step(number, tlwh, scores, image))
+        yield number, lag(streamed.step([Frame(number, tlwh, scores, image)])[0])
         if should_stop():
             stats.interrupted = True
             break
     if stats.last_frame is None:
         return
-    yield stats.last_frame, lag(streamed.finish(None if stats.interrupted or last_frame is None else last_frame()))
+    yield stats.last_frame, lag(streamed.finish([None if stats.interrupted or last_frame is None else last_frame()])[0])
 
 
 def newest_frames(source: LiveSource, every: int = 1, after: int = 0) -> Iterator[tuple[int, np.ndarray]]:
@@ -105,79 +106,123 @@ def track_source(source: str | LiveSource, cfg: Config, detect: Detect | None = 
 
 
 def warm_up(detect: Detect, cfg: Config, image: np.ndarray) -> None:
-    """Compile what the loop runs -- the detector on this frame's size, the tracker's steps over
-    one and several frames with and without camera motion -- on a frame that is then dropped,
-    so that the stream's first seconds are not lost to compilation (rows seconds late)."""
-    found = detect(image)
-    for _ in track_frames(((n, image) for n in (1, 2, 4)), lambda _: found, cfg, last_frame=lambda: 5):
-        pass
+    """``cameras.warm_up`` for one source."""
+    cameras.warm_up([detect], cfg, [image])
 
 
 def frame_detector(spec: DetectorSpec) -> Detect:
     """A ``Detect`` for one frame at a time: ``spec``'s detector (``detect.load_detector``) at
     batch 1, so that no frame waits for a batch to fill."""
+    return frame_detectors(spec, 1)[0]
+
+
+def frame_detectors(spec: DetectorSpec, count: int) -> list[Detect]:
+    """``count`` of them on one loaded detector, each source its own scene (``--input-scale
+    auto`` chooses per source)."""
     from mptjax.detect import load_detector
+    from mptjax.detect.scene_scale import SceneScale
 
     detector = load_detector(spec.name, tiles=spec.tiles, batch_size=1, weights=spec.weights,
                              input_scale=spec.input_scale)
-    return lambda image: detector([image]).tlwh(0)[:2]
+    scenes = [detector.for_scene() if isinstance(detector, SceneScale) else detector for _ in range(count)]
+    return [lambda image, d=d: d([image]).tlwh(0)[:2] for d in scenes]
 
 
-def live_run(source: str, cfg: Config, out_dir: Path, spec: DetectorSpec,
+def unique_names(names: list[str]) -> list[str]:
+    """Names made unique in order: a repeat gets -2, -3, ... (``cam``, ``cam-2``)."""
+    out, seen = [], set()
+    for name in names:
+        candidate, k = name, 1
+        while candidate in seen:
+            k += 1
+            candidate = f"{name}-{k}"
+        seen.add(candidate)
+        out.append(candidate)
+    return out
+
+
+def live_run(sources: list[str], cfg: Config, out_dir: Path, spec: DetectorSpec,
              progress: TextIO | None = sys.stderr, command: list[str] | None = None,
-             lines: tuple = (), zones: tuple = ()) -> RunRecord:
-    """``mptjax track SOURCE`` for a live source, into a claimed ``out_dir``: rows appended to
-    OUT/<name>.txt as they become final (complete lines, flushed after every detected frame),
-    then OUT/run.json, OUT/summary.json and OUT/config.yaml; returns the run record. Ctrl-C or
-    SIGTERM ends it after the current frame (record: "interrupted"); a lost connection
-    (``io.live.ConnectionLost``) too, and is raised once the record is written. spec: the
-    detector, and ``every``: the fewest frames between two detected ones. lines, zones: the
+             lines: tuple = (), zones: tuple = (), names: list[str] | None = None) -> RunRecord:
+    """``mptjax track SOURCE...`` for live sources, every one in one batched step
+    (``cameras.CameraLoop``), into a claimed ``out_dir``: each source's rows appended to
+    OUT/<name>.txt as they become final (complete lines, flushed after every round; ``names``,
+    or each source's ``io.live.live_name``, made unique), then OUT/run.json, OUT/summary.json and
+    OUT/config.yaml; returns the run record. Ctrl-C or SIGTERM ends it after the current round
+    (record: "interrupted"). A source whose connection is lost ends alone, the others go on; the
+    first such ``ConnectionLost`` is raised once the record is written. spec: the detector, and
+    ``every``: the fewest frames between two detected ones of a source. lines, zones: the
     counts' (``outputs.counts``): their events appended to OUT/counts.csv as they happen, the
     counts in OUT/counts.json and summary.json at the end."""
     if cfg.linking.enabled:
         warnings.warn("linking is offline (it rewrites finished rows): not applied to a live run", stacklevel=2)
-    detect = frame_detector(spec)
-    reader, stats = LiveSource(source), LiveStats()
-    written, shown, began, ended = [], _LiveProgress(reader, stats, progress), time.perf_counter(), None
-    counter = counts.Counter(lines, zones) if lines or zones else None
-    with StopOnInterrupt() as stop, LineAppender(Path(out_dir) / f"{reader.name}.txt") as results, \
-            _events_file(Path(out_dir), counter) as events:
+    if names is not None and len(names) != len(sources):
+        raise LiveSourceError(f"--name: {len(names)} names for {len(sources)} sources; give one per source")
+    with contextlib.ExitStack() as opened:
+        readers = [opened.enter_context(LiveSource(source)) for source in sources]
+        named = unique_names(names or [r.name for r in readers])
+        detects = frame_detectors(spec, len(readers))
+        loop = cameras.CameraLoop(readers, detects, cfg, spec.every)
+        firsts = loop.first_frames()        # they warm the programs up for the same S streams as the rounds
+        if any(f is not None for f in firsts):
+            stand_in = next(f for f in firsts if f is not None)     # for a source without a frame
+            cameras.warm_up(detects, cfg, [stand_in if f is None else f for f in firsts])
+        return _live_rounds(loop, spec, sources, named, cfg, Path(out_dir), progress, command, lines, zones)
+
+
+def _live_rounds(loop: cameras.CameraLoop, spec: DetectorSpec, sources, names, cfg, out_dir: Path, progress,
+                 command, lines, zones) -> RunRecord:
+    """``live_run``'s rounds, files and record (its docstring)."""
+    readers, stats = loop.readers, loop.stats
+    counters = [counts.Counter(lines, zones) for _ in readers] if lines or zones else None
+    written, ended = [[] for _ in readers], None
+    shown, began = _LiveProgress(names, readers, stats, progress), time.perf_counter()
+    with contextlib.ExitStack() as files, StopOnInterrupt() as stop:
+        results = [files.enter_context(LineAppender(out_dir / f"{name}.txt")) for name in names]
+        events = files.enter_context(_events_file(out_dir, counters is not None))
         try:
-            for _, rows in track_source(reader, cfg, detect, spec.every, stats,
-                                        should_stop=lambda: stop.requested):
-                if len(rows):
-                    results.append("".join(mot.result_lines(rows)))
-                    written.append(rows)
-                    if counter is not None:
-                        events.append(counts.event_lines(reader.name, counter.add(rows)))
+            for per_source in loop.rounds(should_stop=lambda: stop.requested):
+                for s, rows in enumerate(per_source):
+                    if len(rows):
+                        results[s].append("".join(mot.result_lines(rows)))
+                        written[s].append(rows)
+                        if counters is not None:
+                            events.append(counts.event_lines(names[s], counters[s].add(rows)))
                 shown.update()
-        except (ConnectionLost, WriteFailed) as err:    # the rows so far stay; the record says why it ended
+        except WriteFailed as err:          # the rows so far stay; the record says why it ended
             ended = err
     shown.close()
-    if ended is None and reader.received == 0 and not stats.interrupted:
-        ended = LiveSourceError(f"{source}: the stream ended before a frame could be decoded "
-                                f"({reader.unreadable} reads failed)")
-    record = _run_record(source, cfg, command or sys.argv, reader, stats, written, time.perf_counter() - began,
-                         {"sources": [source], "live": True, "detector": dataclasses.asdict(spec)},
-                         None if ended is None else str(ended.strerror if isinstance(ended, WriteFailed) else ended))
+    empty = [s for s, r in enumerate(readers) if r.received == 0 and not stats[s].interrupted]
+    why = [f"{r.source}: the stream ended before a frame could be decoded ({r.unreadable} reads failed)"
+           if s in empty else None if loop.lost[s] is None else str(loop.lost[s]) for s, r in enumerate(readers)]
+    if ended is not None:
+        why = [str(ended.strerror)] * len(readers)
+    record = _run_record(sources, names, cfg, command or sys.argv, readers, stats, written,
+                         time.perf_counter() - began, {"sources": list(sources), "live": True,
+                                                       "detector": dataclasses.asdict(spec)}, why)
     summary = {**run_summary(record), "live": record.live}
-    if counter is not None:
-        rows = np.concatenate(written) if written else row_ops.empty()
-        (name, entry), = record.sequences.items()
-        body = {name: counts.summary(rows, lines, zones, entry.frames, reader.frame_rate or 25.0)}
-        write_json(Path(out_dir) / "counts.json", {"sequences": body})
+    if counters is not None:
+        body = {name: counts.summary(np.concatenate(rows) if rows else row_ops.empty(), lines, zones,
+                                     record.sequences[name].frames, reader.frame_rate or 25.0)
+                for name, rows, reader in zip(names, written, readers)}
+        write_json(out_dir / "counts.json", {"sequences": body})
         summary["counts"] = {seq: counts.short(c) for seq, c in body.items()}
-    write_json(Path(out_dir) / "summary.json", summary)
+    write_json(out_dir / "summary.json", summary)
     write_run_record(out_dir, cfg, record)
     if ended is not None:
         raise ended
+    if len(empty) == len(readers):
+        raise LiveSourceError(why[0])
+    lost = next((err for err in loop.lost if err is not None), None)
+    if lost is not None:
+        raise lost
     return record
 
 
 @contextlib.contextmanager
-def _events_file(out_dir: Path, counter):
-    """OUT/counts.csv, its header written, for the counts' events (nothing without a counter)."""
-    if counter is None:
+def _events_file(out_dir: Path, wanted: bool):
+    """OUT/counts.csv, its header written, for the counts' events (None when not ``wanted``)."""
+    if not wanted:
         yield None
         return
     with LineAppender(out_dir / "counts.csv") as events:
@@ -185,28 +230,36 @@ def _events_file(out_dir: Path, counter):
         yield events
 
 
-def _run_record(source: str, cfg: Config, command, reader: LiveSource, stats: LiveStats, written: list,
-                wall: float, spec: dict, ended_by: str | None) -> RunRecord:
-    """A live run's record, shaped as an offline run's (``runs.track_run``) plus ``live``."""
-    rows = np.concatenate(written) if written else row_ops.empty()
-    end = stats.last_frame if stats.interrupted else reader.received
-    covered = 0 if stats.first_frame is None else end - stats.first_frame + 1
-    name = reader.name
-    timing = {"stream_frames": stats.detected, "frames_written": covered, "tracker_s": stats.seconds["track"],
-              "tracker_fps": stats.detected / max(stats.seconds["track"], 1e-9),
-              "appearance_s": stats.seconds["appearance"], "linking_s": 0.0, "wall_s": wall,
-              "camera_motion": {name: stats.motion.result().record()} if stats.motion else {},
-              "detection": {name: {"decode": 0.0, "detect": stats.seconds["detect"], "frames": stats.detected}},
-              "pipeline_fps": covered / wall}
-    return new_record(cfg, command, spec=spec, sequences={name: SequenceEntry(source, (stats.first_frame or 0, end))},
-                      output_boxes=cfg.tracker.output_boxes, timing=timing, tracks={name: track_summary(rows)},
-                      live=live_record(reader, stats, wall), ended_by=ended_by,
-                      interrupted={"after_steps": stats.detected, "detection_stopped": [name]}
-                      if stats.interrupted else None)
+def _run_record(sources, names, cfg: Config, command, readers, stats, written, wall: float, spec: dict,
+                why: list) -> RunRecord:
+    """A live run's record, shaped as an offline run's (``runs.track_run``) plus ``live``: each
+    source's frames received, detected and the lag (``live_record``), by name."""
+    ends = [st.last_frame if st.interrupted else r.received for r, st in zip(readers, stats)]
+    covered = [0 if st.first_frame is None else end - st.first_frame + 1 for st, end in zip(stats, ends)]
+    total = lambda phase: sum(st.seconds[phase] for st in stats)   # noqa: E731
+    detected = sum(st.detected for st in stats)
+    timing = {"stream_frames": detected, "frames_written": sum(covered), "tracker_s": total("track"),
+              "tracker_fps": detected / max(total("track"), 1e-9), "appearance_s": total("appearance"),
+              "linking_s": 0.0, "wall_s": wall,
+              "camera_motion": {n: st.motion.result().record() for n, st in zip(names, stats) if st.motion},
+              "detection": {n: {"decode": 0.0, "detect": st.seconds["detect"], "frames": st.detected}
+                            for n, st in zip(names, stats)},
+              "pipeline_fps": sum(covered) / wall}
+    rows = [np.concatenate(w) if w else row_ops.empty() for w in written]
+    stopped = [n for n, st in zip(names, stats) if st.interrupted]
+    reasons = [f"{n}: {w}" if len(names) > 1 else w for n, w in zip(names, why) if w is not None]
+    return new_record(cfg, command, spec=spec,
+                      sequences={n: SequenceEntry(src, (st.first_frame or 0, end))
+                                 for n, src, st, end in zip(names, sources, stats, ends)},
+                      output_boxes=cfg.tracker.output_boxes, timing=timing,
+                      tracks={n: track_summary(r) for n, r in zip(names, rows)},
+                      live={n: live_record(r, st, wall) for n, r, st in zip(names, readers, stats)},
+                      ended_by="; ".join(reasons) or None,
+                      interrupted={"after_steps": detected, "detection_stopped": stopped} if stopped else None)
 
 
 def live_record(reader: LiveSource, stats: LiveStats, wall: float) -> dict:
-    """What summary.json says of a live run: frames received, detected and covered by the
+    """What summary.json says of a live source: frames received, detected and covered by the
     tracking (from the first detected frame on), rates, the lag of rows (median, 95th
     percentile, max), reconnects, reads that failed (corrupt parts skipped)."""
     lags = np.asarray(stats.lags) if stats.lags else np.zeros(1)
@@ -219,10 +272,11 @@ def live_record(reader: LiveSource, stats: LiveStats, wall: float) -> dict:
 
 
 class _LiveProgress:
-    """One line, about once a second: frames in and tracked per second, and the lag."""
+    """One line, about once a second: frames in and tracked per second, and the lag (of all
+    the sources together; the largest of their last lags)."""
 
-    def __init__(self, reader: LiveSource, stats: LiveStats, stream: TextIO | None):
-        self.reader, self.stats, self.stream = reader, stats, stream
+    def __init__(self, names, readers, stats, stream: TextIO | None):
+        self.names, self.readers, self.stats, self.stream = names, readers, stats, stream
         self.began = self.shown = time.perf_counter()
         self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
 
@@ -231,9 +285,12 @@ class _LiveProgress:
         if self.stream is None or now - self.shown < 1.0:
             return
         self.shown, spent = now, now - self.began
-        lag = f", lag {self.stats.lags[-1]:.2f} s" if self.stats.lags else ""
-        line = (f"  live {self.reader.name}: {self.reader.received} frames in ({self.reader.received / spent:.1f}/s), "
-                f"{self.stats.detected} detected ({self.stats.detected / spent:.1f}/s){lag}")
+        received, detected = sum(r.received for r in self.readers), sum(st.detected for st in self.stats)
+        lags = [st.lags[-1] for st in self.stats if st.lags]
+        lag = f", lag {max(lags):.2f} s" if lags else ""
+        what = self.names[0] if len(self.names) == 1 else f"{len(self.names)} sources"
+        line = (f"  live {what}: {received} frames in ({received / spent:.1f}/s), "
+                f"{detected} detected ({detected / spent:.1f}/s){lag}")
         print(f"\r{line}\x1b[K" if self.tty else line, end="" if self.tty else "\n", file=self.stream, flush=True)
 
     def close(self) -> None:

@@ -1,11 +1,12 @@
-"""One stream tracked frame by frame, as its frames come: the online loop's body.
+"""Streams tracked frame by frame, as their frames come: the online loop's body.
 
-``StreamTracker.step`` takes one frame's detections (and its image, where camera motion or
-appearance read it): the detections' filter (``prefilter``), the camera's motion since the
-previous image, appearance where the config weighs it, one ``Tracker.step`` over the real gap,
-and the rows final now with the frames in between filled (``rows.StepFiller``), as the offline
-pipeline writes them. ``runs.online`` runs it over a live source; ``mptjax.supervision`` over
-``sv.Detections`` a caller detected.
+``StreamTracker.step`` takes each stream's new frame's detections (and its image, where camera
+motion or appearance read it), or nothing for a stream without one: per stream the detections'
+filter (``prefilter``), the camera's motion since its previous image and appearance where the
+config weighs it; then one batched ``Tracker.step`` over each stream's real gap, and each
+stream's rows final now with the frames in between filled (``rows.StepFiller``), as the offline
+pipeline writes them. ``runs.online`` runs it over live sources (one, or many cameras in one
+process); ``mptjax.supervision`` over ``sv.Detections`` a caller detected.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -55,72 +58,107 @@ def _appearance(cfg: Config) -> tuple[dict | None, bool]:
     return (describe.reid_variables(cfg.appearance.reid_weights) if reid else None), bool(switches.cues)
 
 
-class StreamTracker:
-    """One stream's tracker, fed a frame at a time (frame numbers increasing, any gaps).
+class Frame(NamedTuple):
+    """One stream's new frame: its number, its detections tlwh [N, 4] px and scores [N], and its
+    BGR image [H, W, 3] (None: a static camera assumed, no appearance)."""
 
-    cfg: the config (life times taken at ``frame_rate`` frames a second, ``config.at_frame_rate``;
-    None: not known, the counts are frames); stats: filled as it goes (``LiveStats``).
+    number: int
+    tlwh: np.ndarray
+    scores: np.ndarray
+    image: np.ndarray | None = None
+
+
+class StreamTracker:
+    """S streams' tracker, fed their frames as they come (each stream's frame numbers
+    increasing, any gaps; a stream without a new frame sits the step out), one batched
+    ``Tracker.step`` for all of them.
+
+    cfg: the config, its life times taken at each stream's ``frame_rates`` frames a second
+    (``config.at_frame_rate``; None: not known, the counts are frames); stats: each stream's,
+    filled as it goes (``LiveStats``; the batched step's seconds shared among the streams in it).
     """
 
-    def __init__(self, cfg: Config, frame_rate: float | None = None, stats: LiveStats | None = None):
+    def __init__(self, cfg: Config, frame_rates: Sequence[float | None] = (None,),
+                 stats: Sequence[LiveStats] | None = None):
         from mptjax.core.cues import CUE_DIM
 
-        self.stats = LiveStats() if stats is None else stats
-        self.cfg = at_frame_rate(cfg, frame_rate or 0.0)
+        self.stats = [LiveStats() for _ in frame_rates] if stats is None else list(stats)
+        cfgs = [at_frame_rate(cfg, rate or 0.0) for rate in frame_rates]
+        self.cfg = cfgs[0]
         self.variables, self.with_cues = _appearance(self.cfg)
-        feature_dim, cue_dim = (128 if self.variables is not None else 0), (CUE_DIM if self.with_cues else 0)
-        self.described = feature_dim + cue_dim > 0
-        self.tracker = Tracker.from_config(self.cfg, 1, feature_dim=feature_dim, cue_dim=cue_dim)
+        self.width = (128 if self.variables is not None else 0) + (CUE_DIM if self.with_cues else 0)
+        self.tracker = Tracker.from_config(self.cfg, len(cfgs), stream_configs=cfgs,
+                                           feature_dim=128 if self.variables is not None else 0,
+                                           cue_dim=CUE_DIM if self.with_cues else 0)
         estimating = self.cfg.camera_motion.source in ("auto", "frames")
-        self.stats.motion = FrameMotion(self.cfg.camera_motion) if estimating else None
-        self.filler = row_ops.StepFiller()
-        self.kept = np.zeros(0, np.int64)   # the last step's detections that passed the filter
+        for stats in self.stats:
+            stats.motion = FrameMotion(self.cfg.camera_motion) if estimating else None
+        self.fillers = [row_ops.StepFiller() for _ in cfgs]
+        self.kept = [np.zeros(0, np.int64) for _ in cfgs]   # each stream's last detections that passed the filter
 
-    def step(self, number: int, tlwh: np.ndarray, scores: np.ndarray, image: np.ndarray | None = None) -> np.ndarray:
-        """Frame ``number``'s detections tlwh [N, 4] px and scores [N] (and its BGR image [H, W, 3],
-        or None: a static camera assumed, no appearance) -> rows [K, 7] final now, of this frame
-        and earlier ones. ``kept`` then holds the indices [N'] of the detections that passed the
-        filter, in the order the tracker took them (``Tracker.detection_ids``)."""
-        stats = self.stats
-        if stats.last_frame is not None and number <= stats.last_frame:
-            raise ValueError(f"frame {number} comes after frame {stats.last_frame}: frames must be increasing")
-        dets, self.kept = prefilter(np.c_[np.asarray(tlwh, float).reshape(-1, 4), np.asarray(scores, float)],
-                                    self.cfg.detections)
+    def step(self, frames: Sequence[Frame | None]) -> list[np.ndarray]:
+        """Each stream's new ``Frame``, or None -> each stream's rows [K, 7] final now, of its
+        frames up to this one. ``kept[s]`` then holds the indices [N'] of stream s's detections
+        that passed the filter, in the order the tracker took them (``Tracker.detection_ids``)."""
+        streams = len(self.stats)
+        dets, features, gaps = [np.zeros((0, 5))] * streams, [np.zeros((0, self.width), np.float32)] * streams, \
+            np.ones(streams, np.int64)
+        warps = np.tile(np.eye(2, 3), (streams, 1, 1))
+        for s, frame in enumerate(frames):
+            if frame is not None:
+                dets[s], features[s], gaps[s], warp = self._inputs(s, frame)
+                warps[s] = warps[s] if warp is None else warp
+        active = np.array([frame is not None for frame in frames])
+        began = time.perf_counter()
+        out = self.tracker.step(dets, features if self.width else None, active=active if streams > 1 else None,
+                                frames=gaps, warps=warps if any(st.motion for st in self.stats) else None)
+        share = (time.perf_counter() - began) / max(int(active.sum()), 1)
+        for s, frame in enumerate(frames):
+            if frame is not None:
+                stats = self.stats[s]
+                stats.seconds["track"] += share
+                stats.detected, stats.last_frame = stats.detected + 1, frame.number
+                self.fillers[s].add(frame.number)
+        return [self._final(s, rows) for s, rows in enumerate(out)]
+
+    def _inputs(self, s: int, frame: Frame):
+        """Stream s's frame -> (detections [N', 5] that pass the filter, their features, the
+        frames since its previous step, the camera's map since its previous image or None)."""
+        stats = self.stats[s]
+        if stats.last_frame is not None and frame.number <= stats.last_frame:
+            raise ValueError(f"frame {frame.number} comes after frame {stats.last_frame}: frames must be increasing")
+        dets, self.kept[s] = prefilter(np.c_[np.asarray(frame.tlwh, float).reshape(-1, 4),
+                                             np.asarray(frame.scores, float)], self.cfg.detections)
         began = time.perf_counter()
         warp = None
-        if stats.motion is not None and image is not None:    # the motion since the last image seen
-            warp = stats.motion.add(stats.motion.shrink(image), dets[:, :4])
+        if stats.motion is not None and frame.image is not None:    # the motion since the last image seen
+            warp = stats.motion.add(stats.motion.shrink(frame.image), dets[:, :4])
         stats.add("camera_motion", began)
         began = time.perf_counter()
-        features = None
-        if self.described:
-            if image is None:
+        features = np.zeros((len(dets), self.width), np.float32)
+        if self.width:
+            if frame.image is None:
                 raise ValueError("the config weighs appearance (re-ID or hand-made cues), which needs "
                                  "each frame's image: pass it")
             from mptjax.appearance.describe import describe_frame
 
-            features = [describe_frame(image, dets[:, :4], self.variables, self.with_cues)]
+            features = describe_frame(frame.image, dets[:, :4], self.variables, self.with_cues)
         stats.add("appearance", began)
-        gap = 1 if stats.last_frame is None else number - stats.last_frame
-        stats.first_frame = number if stats.first_frame is None else stats.first_frame
-        began = time.perf_counter()
-        out = self.tracker.step([dets], features, frames=np.array([gap]),
-                                warps=None if warp is None else warp[None])[0]
-        stats.add("track", began)
-        stats.detected, stats.last_frame = stats.detected + 1, number
-        self.filler.add(number)
-        return self._final(out)
+        stats.first_frame = frame.number if stats.first_frame is None else stats.first_frame
+        return dets, features, 1 if stats.last_frame is None else frame.number - stats.last_frame, warp
 
-    def finish(self, last_frame: int | None = None) -> np.ndarray:
-        """The rows held back at the end: the last frame's and, with ``last_frame`` (the last
-        frame the source had), the Kalman predictions up to it."""
-        if self.stats.last_frame is None:
-            return row_ops.empty()
-        after = None if last_frame is None else np.array([max(last_frame - self.stats.last_frame, 0)])
+    def finish(self, last_frames: Sequence[int | None] | None = None) -> list[np.ndarray]:
+        """Each stream's rows held back at the end: its last frame's and, with its entry of
+        ``last_frames`` (the last frame its source had), the Kalman predictions up to it."""
+        last_frames = [None] * len(self.stats) if last_frames is None else last_frames
+        after = np.array([0 if last is None or st.last_frame is None else max(last - st.last_frame, 0)
+                          for st, last in zip(self.stats, last_frames)])
         began = time.perf_counter()
-        out = self.tracker.finish(after)[0]
-        self.stats.add("track", began)
-        return self._final(out)
+        out = self.tracker.finish(after if any(last is not None for last in last_frames) else None)
+        for stats in self.stats:
+            stats.add("track", began)
+        return [self._final(s, rows) if self.stats[s].last_frame is not None else row_ops.empty()
+                for s, rows in enumerate(out)]
 
-    def _final(self, out: np.ndarray) -> np.ndarray:
-        return self.filler.fill(row_ops.to_frames(out, self.stats.first_frame))
+    def _final(self, s: int, out: np.ndarray) -> np.ndarray:
+        return self.fillers[s].fill(row_ops.to_frames(out, self.stats[s].first_frame or 1))

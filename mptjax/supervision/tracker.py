@@ -8,7 +8,7 @@ import numpy as np
 
 from mptjax import rows as row_ops
 from mptjax.config import VIDEO_DEFAULTS, Config, load
-from mptjax.runs.stream import StreamTracker
+from mptjax.runs.stream import Frame, StreamTracker
 from mptjax.supervision.convert import from_detections, sv
 
 
@@ -35,7 +35,7 @@ class Tracker:
 
     def reset(self) -> None:
         """Forget every track and start IDs and frames again from 1 (a new video or scene)."""
-        self._stream = StreamTracker(self.config, self.frame_rate)
+        self._stream = StreamTracker(self.config, [self.frame_rate])
         self._frame = 0
         self._rows: list[np.ndarray] = []
 
@@ -47,9 +47,9 @@ class Tracker:
         the config's appearance cues, if any, read it."""
         boxes = from_detections(detections)
         self._frame += 1
-        self._rows.append(self._stream.step(self._frame, boxes[:, :4], boxes[:, 4], frame))
+        self._rows.append(self._stream.step([Frame(self._frame, boxes[:, :4], boxes[:, 4], frame)])[0])
         ids = np.full(len(boxes), -1, int)
-        ids[self._stream.kept] = self._stream.tracker.detection_ids()[0]
+        ids[self._stream.kept[0]] = self._stream.tracker.detection_ids()[0]
         labelled = detections[np.arange(len(boxes))] if len(boxes) else sv.Detections.empty()
         labelled.tracker_id = ids
         return labelled
@@ -62,6 +62,6 @@ class Tracker:
     def finish(self) -> np.ndarray:
         """All the rows [K, 7], the held-back ones of the last frames included; ends the stream
         (``reset`` to start another)."""
-        self._rows.append(self._stream.finish())
+        self._rows.append(self._stream.finish()[0])
         rows = self.rows
         return rows[np.lexsort((rows[:, row_ops.ID], rows[:, row_ops.FRAME]))]
