@@ -23,12 +23,14 @@ import tempfile
 import time
 from pathlib import Path
 
-COMMANDS = {"detect": ["detect"], "track": ["track"], "track --detect-every 3": ["track", "--detect-every", "3"]}
+COMMANDS = {"detect": ["detect"], "track": ["track"], "track --detect-every 3": ["track", "--detect-every", "3"],
+            # a camera found still checked every 5th frame only (camera_motion.still_frames, off by default)
+            "track, still camera checked": ["track", "--set", "camera_motion.still_frames=10"]}
 
 
 def run(video, words, frames, out):
     out_flag = ["--out", str(out / "det.txt")] if words[0] == "detect" else ["--out", str(out), "--overwrite"]
-    command = ["mptjax", *words, str(video), "--frames", frames, *out_flag, "--quiet"]
+    command = ["mptjax", words[0], str(video), *words[1:], "--frames", frames, *out_flag, "--quiet"]
     began = time.perf_counter()
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - began
@@ -71,6 +73,7 @@ def main():
     report["median_wall_s"] = median
     report["track_over_detect"] = round(median["track"] / median["detect"], 3)
     report["speedup_detect_every_3"] = round(median["track"] / median["track --detect-every 3"], 3)
+    report["still_checked_over_detect"] = round(median["track, still camera checked"] / median["detect"], 3)
     json.dump(report, sys.stdout, indent=1)
     print()
 

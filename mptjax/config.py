@@ -74,6 +74,9 @@ def _validate(cfg):
         (cfg.camera_motion.max_corners >= cfg.camera_motion.min_inliers >= 3,
          "camera_motion: need max_corners >= min_inliers >= 3"),
         (cfg.camera_motion.ransac_threshold > 0, "camera_motion.ransac_threshold must be > 0"),
+        (cfg.camera_motion.still_frames >= 0, "camera_motion.still_frames must be >= 0 (0: never still)"),
+        (cfg.camera_motion.still_px > 0, "camera_motion.still_px must be > 0 (px)"),
+        (cfg.camera_motion.still_check >= 1, "camera_motion.still_check must be >= 1 (frames)"),
     ]
     for ok, message in checks:
         if not ok:

@@ -296,3 +296,27 @@ def test_a_sweeps_copies_of_a_sequence_share_one_estimate_from_frames(tmp_path, 
     motions = pipeline.camera_motions(copies, CameraMotionParams(source="frames"))
     assert len(calls) == 1 and motions[0] is motions[1] is motions[2]
     np.testing.assert_allclose(motions[0].between(1, 4)[:, 2], [-9, 0], atol=0.5)
+
+
+def test_a_still_camera_is_checked_every_few_frames_until_it_moves():
+    """Five still estimates find the camera still: then every 4th frame is estimated (against
+    the last one estimated), the others get the identity; the pan that starts at frame 13 is
+    found at the check of frame 14, its map spanning frames 10-14, and every frame is
+    estimated again from there."""
+    rng = np.random.default_rng(5)
+    scene, width, height = _textured(rng), 640, 480
+    shifts = [0.0] * 12 + [3.0 * k for k in range(1, 11)]          # x offset of the view, frames 1-22
+    frames = [(k + 1, cv2.warpAffine(scene, _similarity(0, 1, -200 - dx, -150), (width, height)))
+              for k, dx in enumerate(shifts)]
+    params = CameraMotionParams(still_frames=5, still_check=4)
+    motion = estimate(frames, lambda n: np.zeros((0, 4)), params)
+    skipped = [7, 8, 9, 11, 12, 13]
+    assert motion.still == len(skipped) and motion.record()["still_not_estimated"] == len(skipped)
+    for f in skipped:
+        np.testing.assert_array_equal(motion.warps[f - 1], np.eye(2, 3))
+    true = lambda a, b: _similarity(0, 1, -(shifts[b - 1] - shifts[a - 1]), 0)   # noqa: E731
+    assert _map_error(motion.between(10, 14), true(10, 14), width, height) < 0.5
+    for f in range(15, 23):                                           # moving: each frame its own estimate
+        assert _map_error(motion.warps[f - 1], true(f - 1, f), width, height) < 0.5
+    every = estimate(frames, lambda n: np.zeros((0, 4)), CameraMotionParams(still_frames=0))
+    assert every.still == 0 and _map_error(every.between(1, 22), true(1, 22), width, height) < 1.0

@@ -10,6 +10,14 @@ similarities, and the two extra degrees of freedom (shear, unequal scales) would
 the noise of features crowded on one side of the frame, distorting every box's aspect ratio.
 A frame without enough texture gets the identity, and is counted.
 
+With ``still_frames`` > 0 (off by default: docs/performance.md says what it saves and why), a
+camera found still (``still_frames`` estimates in a row that move no point of the frame by
+``still_px`` or more) is then checked every ``still_check``-th frame only, against the last
+frame estimated: the frames between get the identity, exact for a still camera, and the first
+motion found ends it (its map spans the frames since that last estimate, which the tracker
+composes as it composes the frames between detections). Decided from the estimates in frame
+order alone, so the same frames give the same maps.
+
 ``CameraMotion`` holds a sequence's maps, one per frame ([L, 2, 3]: row f - 1 maps frame
 f - 1 to frame f; row 0 is the identity); ``between`` composes them over the frames a
 tracker step spans (detecting every n-th frame).
@@ -42,17 +50,22 @@ class CameraMotionParams:
     max_corners: int = 150         # features tracked per frame
     min_inliers: int = 12          # fewer RANSAC inliers: the identity, counted
     ransac_threshold: float = 1.0  # px at the downscaled width
+    still_frames: int = 0          # estimates in a row under still_px that find the camera still (0: never)
+    still_px: float = 1.0          # px at full size: the most any frame corner may move on a still camera
+    still_check: int = 5           # a still camera: every still_check-th frame is estimated
 
 
 @dataclass(frozen=True)
 class CameraMotion:
     """A sequence's camera motion. warps [L, 2, 3] float64 (row f - 1: frame f - 1 -> f);
-    fallbacks: frames estimated as the identity for want of texture; seconds: estimation time."""
+    fallbacks: frames estimated as the identity for want of texture; seconds: estimation time;
+    still: frames not estimated, the camera found still."""
 
     warps: np.ndarray
     source: str                    # "file" or "frames"
     fallbacks: int = 0
     seconds: float = 0.0
+    still: int = 0
 
     def between(self, before: int, after: int) -> np.ndarray:
         """The map [2, 3] from frame ``before``'s pixels to frame ``after``'s (1-based, before <=
@@ -65,6 +78,7 @@ class CameraMotion:
     def record(self) -> dict:
         """What summary.json says of it."""
         return {"source": self.source, "frames": len(self.warps), "identity_fallbacks": self.fallbacks,
+                "still_not_estimated": self.still,
                 "seconds": round(self.seconds, 4)}
 
 
@@ -83,10 +97,13 @@ class FrameMotion:
     def __init__(self, params: CameraMotionParams = CameraMotionParams(), first_frame: int = 1):
         self.params = params
         self.warps = [IDENTITY] * (first_frame - 1)   # frames before the first: no motion known
-        self.previous = None          # (grey, mask) of the previous frame, downscaled
+        self.previous = None          # (grey, mask) of the last frame estimated, downscaled
         self.scale = 1.0
         self.fallbacks = 0
         self.shrink_seconds = self.add_seconds = 0.0   # apart: shrink and add may run on two threads
+        self.quiet = 0                # estimates in a row that found the camera still
+        self.skipped = 0              # frames since the last estimate, a still camera's
+        self.not_estimated = 0               # frames not estimated, the camera found still
 
     def shrink(self, image: np.ndarray) -> np.ndarray:
         start = time.perf_counter()
@@ -100,9 +117,23 @@ class FrameMotion:
 
     def add(self, small: np.ndarray, people: np.ndarray, frames: int = 1) -> np.ndarray:
         start = time.perf_counter()
+        p = self.params
+        still = p.still_frames > 0 and self.quiet >= p.still_frames
+        if still and self.skipped + frames < p.still_check:       # a still camera between its checks
+            self.skipped += frames
+            self.not_estimated += frames
+            self.warps += [IDENTITY] * frames
+            self.add_seconds += time.perf_counter() - start
+            return IDENTITY
         current = (small, _mask(small.shape, np.asarray(people, np.float64).reshape(-1, 4) * self.scale))
-        warp = IDENTITY if self.previous is None else self._estimate(self.previous, current)
-        self.previous = current
+        if self.previous is None:
+            warp = IDENTITY
+        else:
+            fallbacks = self.fallbacks
+            warp = self._estimate(self.previous, current)
+            found = self.fallbacks == fallbacks            # a frame without texture says nothing of stillness
+            self.quiet = self.quiet + 1 if found and _largest_shift(warp, small.shape, self.scale) < p.still_px else 0
+        self.previous, self.skipped = current, 0
         self.warps += [IDENTITY] * (frames - 1) + [warp]
         self.add_seconds += time.perf_counter() - start
         return warp
@@ -114,7 +145,7 @@ class FrameMotion:
 
     def result(self) -> CameraMotion:
         return CameraMotion(np.array(self.warps).reshape(-1, 2, 3), "frames", self.fallbacks,
-                            self.shrink_seconds + self.add_seconds)
+                            self.shrink_seconds + self.add_seconds, self.not_estimated)
 
     def _estimate(self, previous, current):
         (before, mask), (after, _) = previous, current
@@ -135,6 +166,14 @@ class FrameMotion:
         fitted = fitted.astype(np.float64)
         fitted[:, 2] /= self.scale            # the shift in full-resolution pixels
         return fitted
+
+
+def _largest_shift(warp: np.ndarray, shape, scale: float) -> float:
+    """The most a corner of the full-size frame moves under ``warp`` (px); shape, scale: the
+    downscaled frame's and its scale."""
+    h, w = shape[0] / scale, shape[1] / scale
+    corners = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], np.float64)
+    return float(np.abs(corners @ (warp - IDENTITY).T).max())
 
 
 def _mask(shape, people):
