@@ -192,11 +192,8 @@ def _live_rounds(loop: cameras.CameraLoop, spec: DetectorSpec, sources, names, c
         except WriteFailed as err:          # the rows so far stay; the record says why it ended
             ended = err
     shown.close()
-    empty = [s for s, r in enumerate(readers) if r.received == 0 and not stats[s].interrupted]
-    why = [f"{r.source}: the stream ended before a frame could be decoded ({r.unreadable} reads failed)"
-           if s in empty else None if loop.lost[s] is None else str(loop.lost[s]) for s, r in enumerate(readers)]
-    if ended is not None:
-        why = [str(ended.strerror)] * len(readers)
+    why = [str(ended.strerror) if ended is not None else _why_ended(r, st, lost)
+           for r, st, lost in zip(readers, stats, loop.lost)]
     record = _run_record(sources, names, cfg, command or sys.argv, readers, stats, written,
                          time.perf_counter() - began, {"sources": list(sources), "live": True,
                                                        "detector": dataclasses.asdict(spec)}, why)
@@ -211,12 +208,19 @@ def _live_rounds(loop: cameras.CameraLoop, spec: DetectorSpec, sources, names, c
     write_run_record(out_dir, cfg, record)
     if ended is not None:
         raise ended
-    if len(empty) == len(readers):
+    if not any(r.received for r in readers) and not stats[0].interrupted:
         raise LiveSourceError(why[0])
     lost = next((err for err in loop.lost if err is not None), None)
     if lost is not None:
         raise lost
     return record
+
+
+def _why_ended(reader: LiveSource, stats: LiveStats, lost) -> str | None:
+    """Why a source ended early (no frame decoded, its connection lost), or None."""
+    if reader.received == 0 and not stats.interrupted:
+        return f"{reader.source}: the stream ended before a frame could be decoded ({reader.unreadable} reads failed)"
+    return None if lost is None else str(lost)
 
 
 @contextlib.contextmanager

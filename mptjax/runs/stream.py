@@ -86,13 +86,13 @@ class StreamTracker:
         cfgs = [at_frame_rate(cfg, rate or 0.0) for rate in frame_rates]
         self.cfg = cfgs[0]
         self.variables, self.with_cues = _appearance(self.cfg)
-        self.width = (128 if self.variables is not None else 0) + (CUE_DIM if self.with_cues else 0)
-        self.tracker = Tracker.from_config(self.cfg, len(cfgs), stream_configs=cfgs,
-                                           feature_dim=128 if self.variables is not None else 0,
-                                           cue_dim=CUE_DIM if self.with_cues else 0)
-        estimating = self.cfg.camera_motion.source in ("auto", "frames")
+        feature_dim, cue_dim = (128 if self.variables is not None else 0), (CUE_DIM if self.with_cues else 0)
+        self.width = feature_dim + cue_dim          # each detection's features row: re-ID, then cues
+        self.tracker = Tracker.from_config(self.cfg, len(cfgs), stream_configs=cfgs, feature_dim=feature_dim,
+                                           cue_dim=cue_dim)
+        self.estimating = self.cfg.camera_motion.source in ("auto", "frames")
         for stats in self.stats:
-            stats.motion = FrameMotion(self.cfg.camera_motion) if estimating else None
+            stats.motion = FrameMotion(self.cfg.camera_motion) if self.estimating else None
         self.fillers = [row_ops.StepFiller() for _ in cfgs]
         self.kept = [np.zeros(0, np.int64) for _ in cfgs]   # each stream's last detections that passed the filter
 
@@ -101,17 +101,18 @@ class StreamTracker:
         frames up to this one. ``kept[s]`` then holds the indices [N'] of stream s's detections
         that passed the filter, in the order the tracker took them (``Tracker.detection_ids``)."""
         streams = len(self.stats)
-        dets, features, gaps = [np.zeros((0, 5))] * streams, [np.zeros((0, self.width), np.float32)] * streams, \
-            np.ones(streams, np.int64)
-        warps = np.tile(np.eye(2, 3), (streams, 1, 1))
+        dets = [np.zeros((0, 5))] * streams                   # a stream sitting the step out: nothing
+        features = [np.zeros((0, self.width), np.float32)] * streams
+        gaps, warps = np.ones(streams, np.int64), np.tile(np.eye(2, 3), (streams, 1, 1))
         for s, frame in enumerate(frames):
             if frame is not None:
                 dets[s], features[s], gaps[s], warp = self._inputs(s, frame)
-                warps[s] = warps[s] if warp is None else warp
+                if warp is not None:
+                    warps[s] = warp
         active = np.array([frame is not None for frame in frames])
         began = time.perf_counter()
-        out = self.tracker.step(dets, features if self.width else None, active=active if streams > 1 else None,
-                                frames=gaps, warps=warps if any(st.motion for st in self.stats) else None)
+        out = self.tracker.step(dets, features if self.width else None, active=None if active.all() else active,
+                                frames=gaps, warps=warps if self.estimating else None)
         share = (time.perf_counter() - began) / max(int(active.sum()), 1)
         for s, frame in enumerate(frames):
             if frame is not None:
