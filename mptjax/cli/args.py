@@ -75,14 +75,14 @@ def source(text: str) -> Path | str:
     return text if is_live(text) else Path(text)
 
 
-def add_run(p, videos=False):
+def add_run(p, videos=False, exports=True):
     """What every command that tracks sequence folders takes (videos: and video files and
-    image folders, as `track` does)."""
+    image folders, as `track` does; exports: --export, for commands that write run directories)."""
     if videos:
         p.add_argument("seq_dirs", nargs="+", type=source, metavar="SOURCE",
                        help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt), video files, "
-                       "image folders (people found by --detector, YOLOX by default), or one live source: "
-                       "rtsp://..., http(s)://..., /dev/videoN, camera:N")
+                       "image folders (people found by --detector, YOLOX by default), or live sources: "
+                       "rtsp://..., http(s)://..., /dev/videoN, camera:N (tracked together)")
     else:
         p.add_argument("seq_dirs", nargs="+", type=Path, metavar="SEQ_DIR",
                        help="MOTChallenge sequence folders (seqinfo.ini, det/det.txt)")
@@ -90,6 +90,8 @@ def add_run(p, videos=False):
     add_overwrite(p)
     add_config(p)
     p.add_argument("--frames", type=frames, help="track only frames FIRST-LAST (e.g. 1-397)")
+    if not exports:
+        return
     p.add_argument("--export", nargs="+", default=[], choices=sinks.FORMATS, metavar="FORMAT",
                    help="also write the whole run as OUT/results.csv (csv: sequence, frame, id, box, score) "
                    "and/or OUT/results.json (json: tracks with their rows)")

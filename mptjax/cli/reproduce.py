@@ -116,8 +116,8 @@ def register(sub):
                        "and pick the best by --objective over all of them (COMBINED); leaving each "
                        "sequence out, say what the pick made on the others scores on it. Writes "
                        "OUT/tune.json, OUT/best.yaml (a config for --config) and OUT/report.html.")
-    common.add_run(p)
-    p.add_argument("--space", action="append", required=True, metavar="KEY=LOW:HIGH",
+    common.add_run(p, exports=False)
+    p.add_argument("--space", action="append", required=True, metavar="KEY=RANGE",
                    help="a range to draw from: KEY=LOW:HIGH (uniform; whole numbers for an integer key), "
                    "KEY=LOW:HIGH:log, or KEY=A,B,C (e.g. --space tracker.max_age=10:120); repeatable")
     p.add_argument("--trials", type=common.at_least(2), default=64, help="settings tried, the starting one "
