@@ -98,8 +98,8 @@ def _walkers_sequence(tmp_path):
     (seq / "seqinfo.ini").write_text("[Sequence]\nname=WALK\nframeRate=10\nseqLength=30\nimWidth=640\nimHeight=480\n")
     lines = []
     for f in range(1, 31):
-        lines.append(f"{f},-1,{140},{100 + 6 * f - 60},20,60,0.95,-1,-1,-1\n")    # feet y 100 + 6f: down
-        lines.append(f"{f},-1,{240},{320 - 6 * f - 60},20,60,0.95,-1,-1,-1\n")    # feet y 320 - 6f: up
+        lines.append(f"{f},-1,140,{100 + 6 * f - 60},20,60,0.95,-1,-1,-1\n")    # feet y 100 + 6f: down
+        lines.append(f"{f},-1,240,{320 - 6 * f - 60},20,60,0.95,-1,-1,-1\n")    # feet y 320 - 6f: up
     (seq / "det" / "det.txt").write_text("".join(lines))
     return seq
 

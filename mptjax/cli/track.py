@@ -118,8 +118,6 @@ def _track_live(args):
     if unsupported:
         raise SequenceError(f"{', '.join(unsupported)}: not for a live source ({args.seq_dirs[0]}); "
                             "record it to a file and track that")
-    if args.name and len(args.name) != len(args.seq_dirs):
-        raise SequenceError(f"--name: {len(args.name)} names for {len(args.seq_dirs)} sources; give one per source")
     cfg = config.load(args.config, args.overrides, defaults=None if args.config else
                       config.video_defaults(args.detect_every))
     spec = runs.DetectorSpec(args.detector or detector_for_weights(args.weights), args.tiles, args.detect_every,

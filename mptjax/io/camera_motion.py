@@ -103,7 +103,7 @@ class FrameMotion:
         self.shrink_seconds = self.add_seconds = 0.0   # apart: shrink and add may run on two threads
         self.quiet = 0                # estimates in a row that found the camera still
         self.skipped = 0              # frames since the last estimate, a still camera's
-        self.not_estimated = 0               # frames not estimated, the camera found still
+        self.not_estimated = 0        # frames not estimated, the camera found still
 
     def shrink(self, image: np.ndarray) -> np.ndarray:
         start = time.perf_counter()

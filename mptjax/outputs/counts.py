@@ -139,8 +139,8 @@ class Counter:
 
     def __init__(self, lines: Sequence[CountLine] = (), zones: Sequence[Zone] = ()):
         self.lines, self.zones = tuple(lines), tuple(zones)
-        self.sides: dict[tuple[int, str], int] = {}      # (track, line): the side it was last beyond the band
-        self.inside: dict[tuple[int, str], bool] = {}                      # (track, zone): inside now
+        self.sides: dict[tuple[int, str], int] = {}     # (track, line): the side it was last beyond the band
+        self.inside: dict[tuple[int, str], bool] = {}   # (track, zone): inside now
 
     def add(self, rows: np.ndarray) -> list[Event]:
         """Rows [K, 7] final now -> the events they make, by frame then track."""

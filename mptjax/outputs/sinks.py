@@ -156,11 +156,13 @@ class Counts:
     """`--count-line` / `--zone`: OUT/counts.json (per sequence: each line's in and out, each
     zone's people per frame and each track's time inside, the events; ``counts.summary``) and
     OUT/counts.csv (the events, one a line: what a live run appends as they happen).
-    frame_rates: {sequence: frames a second}, for the times inside."""
+    frame_rates: {sequence: frames a second}, for the times inside; events_written: counts.csv
+    is there already (a live run appended it), only counts.json is written."""
 
     lines: tuple
     zones: tuple
     frame_rates: dict
+    events_written: bool = False
     name = "counts"
     files = ("counts.json", "counts.csv")
 
@@ -170,8 +172,9 @@ class Counts:
         body = {seq: counts.summary(rows, self.lines, self.zones, run.frames[seq], self.frame_rates[seq])
                 for seq, rows in run.results.items()}
         write_text(run.out_dir / self.files[0], json.dumps({"sequences": body}, indent=1) + "\n")
-        write_text(run.out_dir / self.files[1], counts.EVENT_HEADER + "".join(
-            counts.event_lines(seq, [counts.Event(*e) for e in c["events"]]) for seq, c in body.items()))
+        if not self.events_written:
+            write_text(run.out_dir / self.files[1], counts.EVENT_HEADER + "".join(
+                counts.event_lines(seq, [counts.Event(*e) for e in c["events"]]) for seq, c in body.items()))
         return {"files": list(self.files), "sequences": {seq: counts.short(c) for seq, c in body.items()}}
 
 

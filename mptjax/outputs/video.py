@@ -105,8 +105,8 @@ class CountsOverlay(NamedTuple):
     def draw(self, out: np.ndarray, number: int, scale: float) -> None:
         width, colour = max(2, round(2 * scale)), (0, 255, 255)
         for line in self.lines:
-            a, b = np.round(line.a).astype(int), np.round(line.b).astype(int)
-            cv2.line(out, tuple(int(v) for v in a), tuple(int(v) for v in b), colour, width, cv2.LINE_AA)
+            a, b = (tuple(int(round(v)) for v in end) for end in (line.a, line.b))
+            cv2.line(out, a, b, colour, width, cv2.LINE_AA)
             frames, is_in = self.events[line.name]
             so_far = frames <= number
             _label(out, f"{line.name}: in {int((is_in & so_far).sum())}, out {int((~is_in & so_far).sum())}",

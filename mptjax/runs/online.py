@@ -28,13 +28,13 @@ from mptjax.io import mot
 from mptjax.io.atomic import LineAppender, WriteFailed, write_json
 from mptjax.io.interrupt import StopOnInterrupt
 from mptjax.io.live import LiveSource, LiveSourceError
-from mptjax.outputs import counts
+from mptjax.outputs import counts, sinks
 from mptjax.runs import cameras
 from mptjax.runs.detection import DetectorSpec
 from mptjax.runs.record import RunRecord, SequenceEntry, new_record, run_summary, track_summary, write_run_record
 from mptjax.runs.stream import Frame, LiveStats, StreamTracker
 
-Detect = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]   # BGR image -> (tlwh [N, 4], scores [N])
+Detect = cameras.Detect
 
 
 def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: Config,
@@ -53,16 +53,8 @@ def track_frames(frames: Iterable[tuple[int, np.ndarray]], detect: Detect, cfg: 
     frame (stop there, keeping what is final).
     """
     streamed = StreamTracker(cfg, [frame_rate], None if stats is None else [stats])
-    stats, lagged = streamed.stats[0], set()
-
-    def lag(rows):
-        if arrivals is not None and len(rows):
-            now = time.perf_counter()
-            for f in np.unique(rows[:, 0]).astype(int):
-                if f not in lagged and f <= len(arrivals):
-                    lagged.add(f)
-                    stats.lags.append(now - arrivals[f - 1])
-        return rows
+    stats = streamed.stats[0]
+    lag = cameras.Lags(arrivals, stats) if arrivals is not None else (lambda rows: rows)
 
     for number, image in frames:
         began = time.perf_counter()
@@ -194,16 +186,15 @@ def _live_rounds(loop: cameras.CameraLoop, spec: DetectorSpec, sources, names, c
     shown.close()
     why = [str(ended.strerror) if ended is not None else _why_ended(r, st, lost)
            for r, st, lost in zip(readers, stats, loop.lost)]
-    record = _run_record(sources, names, cfg, command or sys.argv, readers, stats, written,
+    results = {n: np.concatenate(w) if w else row_ops.empty() for n, w in zip(names, written)}
+    record = _run_record(sources, names, cfg, command or sys.argv, readers, stats, results,
                          time.perf_counter() - began, {"sources": list(sources), "live": True,
                                                        "detector": dataclasses.asdict(spec)}, why)
     summary = {**run_summary(record), "live": record.live}
-    if counters is not None:
-        body = {name: counts.summary(np.concatenate(rows) if rows else row_ops.empty(), lines, zones,
-                                     record.sequences[name].frames, reader.frame_rate or 25.0)
-                for name, rows, reader in zip(names, written, readers)}
-        write_json(out_dir / "counts.json", {"sequences": body})
-        summary["counts"] = {seq: counts.short(c) for seq, c in body.items()}
+    if counters is not None:            # counts.csv has its events already: counts.json and the summary
+        run = sinks.RunResults(out_dir, results, {n: record.sequences[n].frames for n in names})
+        rates = {n: r.frame_rate or 25.0 for n, r in zip(names, readers)}
+        summary["counts"] = sinks.Counts(lines, zones, rates, events_written=True).write(run)["sequences"]
     write_json(out_dir / "summary.json", summary)
     write_run_record(out_dir, cfg, record)
     if ended is not None:
@@ -234,7 +225,7 @@ def _events_file(out_dir: Path, wanted: bool):
         yield events
 
 
-def _run_record(sources, names, cfg: Config, command, readers, stats, written, wall: float, spec: dict,
+def _run_record(sources, names, cfg: Config, command, readers, stats, results: dict, wall: float, spec: dict,
                 why: list) -> RunRecord:
     """A live run's record, shaped as an offline run's (``runs.track_run``) plus ``live``: each
     source's frames received, detected and the lag (``live_record``), by name."""
@@ -249,14 +240,13 @@ def _run_record(sources, names, cfg: Config, command, readers, stats, written, w
               "detection": {n: {"decode": 0.0, "detect": st.seconds["detect"], "frames": st.detected}
                             for n, st in zip(names, stats)},
               "pipeline_fps": sum(covered) / wall}
-    rows = [np.concatenate(w) if w else row_ops.empty() for w in written]
     stopped = [n for n, st in zip(names, stats) if st.interrupted]
     reasons = [f"{n}: {w}" if len(names) > 1 else w for n, w in zip(names, why) if w is not None]
     return new_record(cfg, command, spec=spec,
                       sequences={n: SequenceEntry(src, (st.first_frame or 0, end))
                                  for n, src, st, end in zip(names, sources, stats, ends)},
                       output_boxes=cfg.tracker.output_boxes, timing=timing,
-                      tracks={n: track_summary(r) for n, r in zip(names, rows)},
+                      tracks={n: track_summary(results[n]) for n in names},
                       live={n: live_record(r, st, wall) for n, r, st in zip(names, readers, stats)},
                       ended_by="; ".join(reasons) or None,
                       interrupted={"after_steps": detected, "detection_stopped": stopped} if stopped else None)

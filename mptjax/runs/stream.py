@@ -156,8 +156,9 @@ class StreamTracker:
                           for st, last in zip(self.stats, last_frames)])
         began = time.perf_counter()
         out = self.tracker.finish(after if any(last is not None for last in last_frames) else None)
+        share = (time.perf_counter() - began) / len(self.stats)
         for stats in self.stats:
-            stats.add("track", began)
+            stats.seconds["track"] += share
         return [self._final(s, rows) if self.stats[s].last_frame is not None else row_ops.empty()
                 for s, rows in enumerate(out)]
 

@@ -144,11 +144,11 @@ def frame_costs(state: TrackState, status: ArrayLike, x: FrameInputs, values: As
     det_mask = jnp.arange(x.det_tlwh.shape[1]) < x.num_dets[:, None]
     confirmed = status == CONFIRMED
     # The cascade is for confirmed tracks; where a stream's frames were left out (detecting every
-    # n-th frame), tentative ones join it, gated by the Mahalanobis distance alone: a new track has no velocity yet,
-    # and n frames on its person has often left any IoU gate (a walker moves about a box width
-    # in 5 frames), so it would die before its n_init-th hit (measured: docs/results.md).
-    # Per stream: a batch's streams may step over different gaps (live cameras), and each gets
-    # what it would alone.
+    # n-th frame), tentative ones join it, gated by the Mahalanobis distance alone: a new track
+    # has no velocity yet, and n frames on its person has often left any IoU gate (a walker moves
+    # about a box width in 5 frames), so it would die before its n_init-th hit (measured:
+    # docs/results.md). Per stream: a batch's streams may step over different gaps (live
+    # cameras), and each gets what it would alone.
     dets = association.Detections(x.det_tlwh, det_mask, x.features, x.scores)
     skipped = None if frames is None else (frames > 1)[:, None]           # [S, 1]: frames were left out
     state, cascade, iou_stage = association.predict_and_cost(state, status != FREE, dets, values, switches, frames,
