@@ -1,7 +1,7 @@
 """How close mptjax's line counts come to the ground truth's, and the band that chose
 ``outputs.counts.MARGIN`` (docs/results.md, "Counts").
 
-  python experiments/counts.py [--frames 1-397] [--video]
+  python experiments/counts.py [--frames 1-300] [--video]
 
 Tracks PETS09-S2L1 from its public detections with the det.txt defaults (with --video: the
 video, YOLOX-Nano, the video defaults; needs `mptjax weights import-yolox`), then counts five
@@ -52,7 +52,7 @@ def tracked(frames, video):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=parse_frame_range, default=(1, 397))
+    parser.add_argument("--frames", type=parse_frame_range, default=(1, 300))   # the tuning frames
     parser.add_argument("--video", action="store_true", help="detect in the video (YOLOX-Nano) instead")
     args = parser.parse_args()
     seq, cfg = tracked(args.frames, args.video)

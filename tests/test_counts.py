@@ -43,7 +43,7 @@ def test_a_line_counts_in_and_out_by_direction_between_its_ends():
 def test_the_band_around_a_line_keeps_jitter_from_counting():
     """Beyond 0.2 box heights (12 px for these 60 px boxes) a side counts: the jitter of +-10
     px counts nothing, the walk through counts once, when it is 12 px past the line."""
-    line = CountLine((100.0, 200.0), (300.0, 200.0))                  # the default band
+    line = CountLine((100.0, 200.0), (300.0, 200.0), margin=0.2)
     rows = np.concatenate([_track(1, [(200, 200 + 10 * (-1) ** k) for k in range(8)]),
                            _track(2, [(150, 170 + 5 * k) for k in range(12)])])
     # track 2's feet reach y 215 (> 212) at frame 10

@@ -28,8 +28,9 @@ from mptjax.errors import UserError
 from mptjax.rows import BOX, FRAME, ID
 
 # How far beyond a line (in the box's heights) an anchor must be to be on a side: chosen on
-# PETS09-S2L1 1-397's ground truth over five lines, the same in each leave-one-line-out fold.
-MARGIN = 0.2
+# PETS09-S2L1 frames 1-300's ground truth over five lines, both detectors (docs/results.md,
+# "Counts", which also gives what 0.2 would have scored on the held-out frames 301-397).
+MARGIN = 0.1
 
 
 class CountError(UserError, ValueError):
