@@ -95,17 +95,14 @@ def _validate(cfg):
 VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "birth_confidence": 0.8},
                   "tracker": {"output_boxes": "detection"}}
 
-# Detecting every n-th frame (n > 1) without --config: the video defaults with one global
-# assignment and a tighter motion gate (`configs/video_sparse.yaml` holds the same). Over n
-# frames the filter's gate grows with its uncertainty; the cascade then lets a track that coasted
-# take a neighbour's detection first, and people who cross swap. Chosen on PETS09-S2L1 frames
-# 1-300, n = 3: HOTA 42.4 (the video defaults) -> 54.6 (plain `track`: 56.0); re-ID and the cues
-# (`configs/video_appearance.yaml`) keep more identities but cost more than the frames skipped
-# save on a CPU (docs/results.md, "Detecting every n-th frame: the default"). Its detection
-# thresholds are the ones it was chosen with (no birth threshold: not measured detecting sparsely).
-VIDEO_SPARSE_DEFAULTS = {"detections": {"min_confidence": 0.7, "low_confidence": 0.2},
-                         "tracker": {"matching": "global", "output_boxes": "detection"},
-                         "association": {"gating_threshold": 6.0}}
+# Detecting every n-th frame (n > 1) without --config: the video defaults with a tighter motion
+# gate and C-BIoU's buffered IoU (`configs/video_sparse.yaml` holds the same). Over n frames the
+# filter's gate grows with its uncertainty and crossers swap: the tighter gate keeps them apart.
+# People move n times as far between detections: boxes grown by 0.2 of their size a side still
+# overlap their next detection. Chosen at n = 3 on six PETS09-S2L1 views' frames 1-300, checked
+# on 301-397 (`experiments/detect_every_views.py`; docs/results.md, "Detecting every n-th frame:
+# the default").
+VIDEO_SPARSE_DEFAULTS = {**VIDEO_DEFAULTS, "association": {"gating_threshold": 6.0, "iou_buffer": 0.2}}
 
 
 def shared_part(cfg: Config) -> tuple[Config, Switches]:

@@ -28,7 +28,8 @@ def test_video_sparse_yaml_equals_the_defaults_of_sparse_detection():
     assert yaml.safe_load((CONFIGS / "video_sparse.yaml").read_text()) == config.VIDEO_SPARSE_DEFAULTS
     sparse = config.load(defaults=config.video_defaults(3))
     assert sparse == config.load(CONFIGS / "video_sparse.yaml")
-    assert sparse.tracker.matching == "global" and sparse.association.gating_threshold == 6.0
+    assert sparse.association.gating_threshold == 6.0 and sparse.association.iou_buffer == 0.2
+    assert sparse.detections == config.load(defaults=config.VIDEO_DEFAULTS).detections   # the same score bands
     assert config.video_defaults(1) is config.VIDEO_DEFAULTS and not sparse.linking.enabled
 
 

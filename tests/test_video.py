@@ -65,8 +65,8 @@ def test_track_a_video_with_the_detector_every_third_frame(tmp_path, pets_video,
     assert record["spec"]["detector"] == {"name": "yolox", "tiles": None, "every": 3, "batch": 8, "weights": None,
                                   "input_scale": "auto"}
     assert record["timing"]["detection"]["PETS09-S2L1"]["input_scale"] == 1.0      # what auto chose here
-    assert record["config"]["detections"]["min_confidence"] == 0.7   # the video defaults, no --config,
-    assert record["config"]["tracker"]["matching"] == "global"         # configs/video_sparse.yaml at N > 1
+    assert record["config"]["detections"]["birth_confidence"] == 0.8   # the video defaults, no --config,
+    assert record["config"]["association"]["iou_buffer"] == 0.2        # configs/video_sparse.yaml at N > 1
     assert record["tracks"]["PETS09-S2L1"]["tracks"] == len(np.unique(rows[:, 1]))
     assert record["timing"]["detection"]["PETS09-S2L1"]["frames"] == 4
     summary = json.loads((out / "summary.json").read_text())

@@ -236,7 +236,7 @@ def register(sub):
                    "chosen per video from its first frames' people, 1x unless they are under ~40 px tall")
     p.add_argument("--detect-every", type=common.at_least(1), default=1, metavar="N",
                    help="with --detector: detect every N-th frame and track in between (without --config, "
-                   "N > 1 uses configs/video_sparse.yaml: one global assignment, a tighter gate)")
+                   "N > 1 uses configs/video_sparse.yaml: a tighter gate, buffered IoU)")
     p.add_argument("--link", action="store_true", help="link fragments offline after tracking "
                    "(= --set linking.enabled=true; see the linking section of the config)")
     p.add_argument("--faces", action="store_true", help="after tracking, restore the ID of a person "
