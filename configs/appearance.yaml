@@ -13,6 +13,8 @@ association:
   weight_appearance: 1.0
   max_appearance_distance: 0.3   # cosine distance gate (re-ID trained with box jitter)
   iou_stage_appearance: true     # the gate also guards the IoU stage (1-frame gaps, tentatives)
+  unmatched_cost: 0.0            # the most pairs, as chosen (the default's price is set for the
+                                 # motion + IoU cost; re-ID and cues raise the costs above it)
   cues:
     rgb: {weight: 0.2, gate: 0.0}
     hsv: {weight: 0.2, gate: 0.0}

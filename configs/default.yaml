@@ -48,6 +48,9 @@ association:
   iou_stage_appearance: false  # also apply max_appearance_distance in the IoU stage
   fuse_score: false          # BoT-SORT's score fusion: IoU costs are 1 - IoU x the detection's score
   byte_max_iou_distance: 0.5   # BYTE's low-score stage gate (ByteTrack: 0.5)
+  unmatched_cost: 2.1        # first stage: a track and a detection left unmatched cost this together
+                             # (ByteTrack's lapjv cost_limit); above the largest gated cost (1 + 0.95
+                             # here), so it drops no pair itself; 0: the most pairs
   cues:                      # hand-made cues (need frames); weight 0 and gate 0: unused
     rgb: {weight: 0.0, gate: 0.0}         # Bhattacharyya distance of RGB histograms
     hsv: {weight: 0.0, gate: 0.0}         # ... of HSV histograms

@@ -146,6 +146,7 @@ def prepare(root: Path, names):
         if case.window is not None:
             (seq.folder / "gmc.txt").unlink()             # every tracker estimates it from the frames
         seq.detections.parent.mkdir(parents=True, exist_ok=True)
+        seq.detections.unlink(missing_ok=True)   # make_pan's cut public boxes: YOLOX's replace them
         source = [str(seq.folder), "--video", str(seq.video)]
         subprocess.run(["mptjax", "detect", *source, "--frames", f"{seq.first}-{seq.last}",
                         "--out", str(seq.detections), "--quiet"], check=True)
@@ -351,11 +352,16 @@ def margins(report: dict) -> dict:
     return out
 
 
+def _standing(margins: dict, cases) -> tuple:
+    """What the rule ranks by: (cases ahead of every peer, the worst margin)."""
+    return sum(margins[k] >= 0 for k in cases), min(margins[k] for k in cases)
+
+
 def rule(candidates: dict, cases) -> str:
     """The defaults' rule: the candidate ahead of every peer (margin >= 0) on the most of
-    ``cases``, the largest worst margin breaking ties (the one a peer beats by the least)."""
-    return max(candidates, key=lambda c: (sum(candidates[c][k] >= 0 for k in cases),
-                                          min(candidates[c][k] for k in cases)))
+    ``cases``, the largest worst margin breaking ties (the one a peer beats by the least);
+    of candidates still tied, the first given."""
+    return max(candidates, key=lambda c: _standing(candidates[c], cases))
 
 
 def choose(paths):
@@ -369,12 +375,12 @@ def choose(paths):
         pick = rule(candidates, rest)
         ahead = sum(candidates[pick][k] >= 0 for k in rest)
         print(f"| {out} | {pick} | {ahead} of {len(rest)} | {candidates[pick][out]:+.2f} |")
-    pick = rule(candidates, cases)
-    print(f"\nOn all {len(cases)} cases: {pick}.\n")
+    best = _standing(candidates[rule(candidates, cases)], cases)
+    tied = [c for c in candidates if _standing(candidates[c], cases) == best]
+    print(f"\nOn all {len(cases)} cases: {', '.join(tied)}{' (tied)' if len(tied) > 1 else ''}.\n")
     print("Margins: the smaller of HOTA and IDF1 minus the best peer's, points.\n")
     print("| candidate | ahead | worst | " + " | ".join(cases) + " |\n" + "|---" * (len(cases) + 3) + "|")
-    for label in sorted(candidates, key=lambda c: (-sum(candidates[c][k] >= 0 for k in cases),
-                                                   -min(candidates[c][k] for k in cases))):
+    for label in sorted(candidates, key=lambda c: tuple(-x for x in _standing(candidates[c], cases))):
         m = candidates[label]
         print(f"| {label} | {sum(m[k] >= 0 for k in cases)} | {min(m[k] for k in cases):+.2f} | "
               + " | ".join(f"{m[k]:+.2f}" for k in cases) + " |")

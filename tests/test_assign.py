@@ -51,28 +51,48 @@ def test_a_detection_goes_to_its_most_recent_track_without_the_solver(monkeypatc
     assert sorted(zip(r.tolist(), c.tolist())) == [(1, 0), (3, 1)]
 
 
+def test_a_price_for_leaving_pairs_unmatched_takes_one_close_pair_over_two_poor_ones():
+    # Two people part: the widened track 0 overlaps both boxes, the coasting track 1 only box 0.
+    # The most pairs (0-1, 1-0: 3.1) beats the close pair alone; a price of 2 for the track and
+    # detection left over (0.3 + 2) does not.
+    cost = np.array([[0.3, 1.6], [1.5, X]])
+    r, c, _, _ = min_cost_matching(cost, np.arange(2), np.arange(2))
+    assert sorted(zip(r.tolist(), c.tolist())) == [(0, 1), (1, 0)]
+    r, c, ur, uc = min_cost_matching(cost, np.arange(2), np.arange(2), price=2.0)
+    assert list(zip(r.tolist(), c.tolist())) == [(0, 0)] and list(ur) == [1] and list(uc) == [1]
+    r, c, _, _ = min_cost_matching(cost, np.arange(2), np.arange(2), price=3.0)   # worth more than 2.8
+    assert sorted(zip(r.tolist(), c.tolist())) == [(0, 1), (1, 0)]
+    r, c, _, _ = min_cost_matching(np.array([[2.5]]), np.arange(1), np.arange(1), price=2.0)
+    assert len(r) == 0                       # a pair dearer than leaving it is never taken
+    levels = np.array([1, 1])
+    r, c, _, _ = matching_cascade(cost, np.arange(2), levels, np.arange(2), 2.0)
+    assert list(zip(r.tolist(), c.tolist())) == [(0, 0)]
+
+
 def test_empty_inputs():
     cost = np.zeros((0, 0))
     r, c, ur, uc = matching_cascade(cost, np.zeros(0, int), np.zeros(0, int), np.zeros(0, int))
     assert len(r) == len(c) == len(ur) == len(uc) == 0
 
 
-def per_stream_reference(cost, rows, cols, levels):
+def per_stream_reference(cost, rows, cols, levels, price=None):
     """One Hungarian (or cascade) per stream over all its candidates: no shortcuts.
     (Calls the functions imported here, not the module's, which the test counts.)"""
     out = np.full(rows.shape, -1)
+    price = np.full(cost.shape[0], np.inf) if price is None else price
     for s in range(cost.shape[0]):
         r, c = np.flatnonzero(rows[s]), np.flatnonzero(cols[s])
         if levels is None:
-            mr, mc, _, _ = min_cost_matching(cost[s], r, c)
+            mr, mc, _, _ = min_cost_matching(cost[s], r, c, price[s])
         else:
-            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c)
+            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c, price[s])
         out[s, mr] = mc
     return out
 
 
+@pytest.mark.parametrize("priced", [False, True])
 @pytest.mark.parametrize("cascade", [False, True])
-def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, monkeypatch):
+def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, priced, monkeypatch):
     # Random gated problems, sparse to dense: lone pairs, small components (enumerated)
     # and large ones (Hungarian) all occur; the matches must be the solver's exactly.
     rng = np.random.default_rng(7)
@@ -93,8 +113,10 @@ def test_solve_streams_equals_the_hungarian_stream_by_stream(cascade, monkeypatc
         cost[rng.random((s, t, d)) > rng.uniform(0.05, 0.9)] = X
         rows, cols = rng.random((s, t)) < 0.8, rng.random((s, d)) < 0.8
         levels = rng.integers(1, 4, (s, t)) if cascade else None
-        expected = per_stream_reference(cost, rows, cols, levels)
-        np.testing.assert_array_equal(solve_streams(cost, rows, cols, levels), expected)
+        # Prices below, among and above the costs (some pairs dearer than the price), or none.
+        price = np.where(rng.random(s) < 0.2, np.inf, rng.uniform(0.5, 3.0, s)) if priced else None
+        expected = per_stream_reference(cost, rows, cols, levels, price)
+        np.testing.assert_array_equal(solve_streams(cost, rows, cols, levels, price), expected)
     assert paths["enumerated"] > 50 and paths["hungarian"] > 10
 
 

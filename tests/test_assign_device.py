@@ -43,6 +43,19 @@ def test_same_matches_as_the_reference_where_the_optimum_is_unique(shape, densit
     np.testing.assert_array_equal(got, solve_streams(cost, rows, cols, levels))
 
 
+@pytest.mark.parametrize("cascade", [False, True])
+def test_with_a_price_the_same_matches_as_the_reference(cascade):
+    # Each stream its own price for a track and a detection left unmatched (inf: none); the
+    # search stops at the first augmenting path that would cost the price or more.
+    cost, rows, cols, levels = _problems(2, (200, 16, 12), 0.3)
+    price = np.where(np.arange(200) % 5 == 0, np.inf, np.random.default_rng(3).uniform(0.3, 3.0, 200))
+    levels = levels if cascade else None
+    got = np.asarray(solve(cost, rows, cols, levels, price.astype(np.float32)))
+    expected = solve_streams(cost, rows, cols, levels, price)
+    np.testing.assert_array_equal(got, expected)
+    assert (expected != solve_streams(cost, rows, cols, levels)).any()   # the price changed matches
+
+
 def test_with_ties_the_same_number_of_pairs_and_the_same_total_cost():
     cost, rows, cols, _ = _problems(1, (300, 10, 14), 0.5, integer=True)
     got = np.asarray(solve(cost, rows, cols))

@@ -152,3 +152,15 @@ def test_score_fusion_and_the_direction_term_give_identical_rows():
     tracker = _assert_same(lambda: Tracker(TrackerParams(), association, num_streams=3, capacity=4),
                            _batched(scenes), chunk=16)
     assert tracker.capacity > 4 and "direction" in tracker.state.terms       # grown, state and all
+
+
+def test_a_price_for_pairs_left_unmatched_gives_identical_rows_and_changes_matches():
+    """``association.unmatched_cost`` per stream (the middle one without): both loops' solvers
+    stop at the same pairs."""
+    steps = _batched([_scene(seed, frames=30, people=8) for seed in range(3)])
+    association = [AssociationParams(unmatched_cost=c) for c in (0.3, 0.0, 0.2)]   # these scenes cost little
+    _assert_same(lambda: Tracker(TrackerParams(), association, num_streams=3), steps, chunk=16)
+    priced = _host_rows(Tracker(TrackerParams(), association, num_streams=3), steps)
+    plain = _host_rows(Tracker(TrackerParams(), AssociationParams(unmatched_cost=0.0), num_streams=3), steps)
+    np.testing.assert_array_equal(priced[1], plain[1])
+    assert not np.array_equal(priced[0], plain[0])          # the price changed matches

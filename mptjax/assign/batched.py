@@ -4,7 +4,8 @@ the reference (``assign.hungarian``).
 Pairs every solution takes (lone ones, and in the cascade a detection's most recent track
 when it has no other choice) are matched directly; then the solver stream by stream when
 few streams are contested, else the small connected components (nearly all) by
-vectorised enumeration. Pairs that cost ``INFEASIBLE`` or more are never matched.
+vectorised enumeration. Pairs that cost ``INFEASIBLE`` or more are never matched; with a
+price (``assign.hungarian``), nor those that cost the price or more.
 """
 
 import functools
@@ -18,12 +19,14 @@ from mptjax.core.costs import INFEASIBLE
 _NO_LEVEL = np.iinfo(np.int64).max   # above every level
 
 
-def solve_streams(cost, rows=None, cols=None, levels=None):
+def solve_streams(cost, rows=None, cols=None, levels=None, price=None):
     """Gated assignment (or the matching cascade) for all streams at once.
 
     cost [S, T, D]; rows [S, T] and cols [S, D]: candidate tracks and detections (bool;
     None: every one, the cost's gating alone decides);
-    levels [S, T]: frames since update, for the matching cascade (None: one Hungarian).
+    levels [S, T]: frames since update, for the matching cascade (None: one Hungarian);
+    price [S]: what leaving a track and a detection unmatched costs in each stream
+    (``assign.hungarian``; inf, or None for all: no price).
     Returns matched [S, T]: the detection matched to each track, or -1.
 
     Pairs that every optimal assignment (and the cascade) takes are matched directly, for
@@ -44,7 +47,8 @@ def solve_streams(cost, rows=None, cols=None, levels=None):
     """
     num_streams, num_tracks, num_dets = cost.shape
     matched = np.full(rows.shape if rows is not None else cost.shape[:2], -1, np.int64)
-    feasible = cost < INFEASIBLE
+    price = np.full(num_streams, np.inf) if price is None else np.asarray(price, np.float64)
+    feasible = cost < np.minimum(price, INFEASIBLE)[:, None, None]   # a pair at the price is never worth it
     if rows is not None:
         feasible &= rows[:, :, None]
     if cols is not None:
@@ -70,9 +74,9 @@ def solve_streams(cost, rows=None, cols=None, levels=None):
         return matched
     contested = _present(track // num_tracks, num_streams)
     if len(contested) > FEW_STREAMS:
-        contested = _solve_enumerated(cost, levels, matched, track, det)
+        contested = _solve_enumerated(cost, levels, price, matched, track, det)
     if len(contested):
-        _solve_hungarian(cost, levels, matched, contested, track, det)
+        _solve_hungarian(cost, levels, price, matched, contested, track, det)
     return matched
 
 
@@ -103,7 +107,7 @@ FEW_STREAMS = 4
 SMALL = 4
 
 
-def _solve_enumerated(cost, levels, matched, track, det):
+def _solve_enumerated(cost, levels, price, matched, track, det):
     """Enumerate the small components of the contested edges (track, det node ids) and
     write their matches; returns the streams left for the Hungarian solver."""
     num_streams, num_tracks, num_dets = cost.shape
@@ -115,12 +119,12 @@ def _solve_enumerated(cost, levels, matched, track, det):
     shape_class = np.where(small, _round_up(size_t) * (SMALL + 1) + _round_up(size_d), -1)
     for group in np.unique(shape_class[small]):
         k = np.flatnonzero(shape_class == group)
-        left.append(_solve_components(cost, levels, stream[k], tracks[k, :size_t[k].max()],
+        left.append(_solve_components(cost, levels, price, stream[k], tracks[k, :size_t[k].max()],
                                       dets[k, :size_d[k].max()], matched))
     return np.unique(np.concatenate(left))
 
 
-def _solve_hungarian(cost, levels, matched, streams, track, det):
+def _solve_hungarian(cost, levels, price, matched, streams, track, det):
     """The Hungarian solver (or cascade) on each stream's contested part (the contested
     edges' track and det node ids), replacing whatever ``matched`` held there."""
     num_streams, num_tracks, num_dets = cost.shape
@@ -134,9 +138,9 @@ def _solve_hungarian(cost, levels, matched, streams, track, det):
         r, c = is_track[s].nonzero()[0], is_det[s].nonzero()[0]
         matched[s, r] = -1
         if levels is None:
-            mr, mc, _, _ = min_cost_matching(cost[s], r, c)
+            mr, mc, _, _ = min_cost_matching(cost[s], r, c, price[s])
         else:
-            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c)
+            mr, mc, _, _ = matching_cascade(cost[s], r, levels[s, r], c, price[s])
         matched[s, mr] = mc
 
 
@@ -145,7 +149,7 @@ def _round_up(n):
     return np.where(n <= 2, n, 4)
 
 
-def _solve_components(cost, levels, stream, tracks, dets, matched):
+def _solve_components(cost, levels, price, stream, tracks, dets, matched):
     """Solve components stream [K], tracks [K, r], dets [K, c] (-1: padding) exactly, all
     at once, and write their matches into matched [S, T]; returns the streams of those
     with more than one optimal matching (left to the Hungarian solver)."""
@@ -153,11 +157,11 @@ def _solve_components(cost, levels, stream, tracks, dets, matched):
     index = (stream[:, None, None], np.maximum(tracks, 0)[:, :, None],
              np.maximum(dets, 0)[:, None, :])
     sub = cost[index]
-    allowed = (sub < INFEASIBLE) & real_t[:, :, None] & real_d[:, None, :]
+    allowed = (sub < np.minimum(price[stream], INFEASIBLE)[:, None, None]) & real_t[:, :, None] & real_d[:, None, :]
     if levels is not None:   # padding rows last (they match nothing either way)
         levels = np.where(real_t, levels[index[0][..., 0], index[1][..., 0]],
                           _NO_LEVEL)
-    choice, tied = _solve_small(sub, allowed, levels)
+    choice, tied = _solve_small(sub, allowed, levels, price[stream])
     k, i = np.nonzero(choice >= 0)
     matched[stream[k], tracks[k, i]] = dets[k, choice[k, i]]
     return stream[tied]
@@ -228,16 +232,18 @@ def _matchings(r, c):
     return np.asarray(table, np.int64).reshape(len(table), r)
 
 
-def _solve_small(cost, feasible, levels=None):
+def _solve_small(cost, feasible, levels=None, price=None):
     """Exact assignment (or cascade) of K small problems by enumeration.
 
-    cost, feasible [K, r, c]; levels [K, r] (None: one level). Returns ([K, r]: the column
-    matched to each row, or -1; [K] bool: more than one matching was optimal).
+    cost, feasible [K, r, c]; levels [K, r] (None: one level); price [K] (None, or inf: no
+    price). Returns ([K, r]: the column matched to each row, or -1; [K] bool: more than one
+    matching was optimal).
 
     The Hungarian solver on a gated matrix picks, among all matchings of feasible pairs,
-    one with the most pairs, then the least cost; the cascade does that level by level
-    (most recent tracks first) on the columns left. Ranking every matching by that key,
-    level by level, gives the same matches.
+    one with the most pairs, then the least cost; with a price, one with the least cost
+    less the price for each pair; the cascade does that level by level (most recent tracks
+    first) on the columns left. Ranking every matching by that key, level by level, gives
+    the same matches.
     """
     k, r, c = cost.shape
     table = _matchings(r, c)                                          # [M, r]
@@ -245,7 +251,10 @@ def _solve_small(cost, feasible, levels=None):
     column = np.maximum(table, 0)
     rows = np.arange(r)
     alive = (feasible[:, rows, column] | ~assigned).all(axis=2)       # [K, M]
-    pair_cost = np.where(assigned, cost[:, rows, column], 0.0)        # [K, M, r]
+    price = np.full(k, np.inf) if price is None else price
+    priced = np.isfinite(price)                                       # [K]: rank by cost less the price
+    paid = np.where(priced, price, 0.0)[:, None, None]
+    pair_cost = np.where(assigned, cost[:, rows, column] - paid, 0.0)  # [K, M, r]
     if levels is None:
         rank = np.zeros((k, r), np.int64)
     else:   # rank of each row's level within its problem (equal levels, equal rank)
@@ -253,7 +262,7 @@ def _solve_small(cost, feasible, levels=None):
     pairs = assigned.T.astype(np.float64)                             # [r, M]
     for level in range(int(rank.max()) + 1):
         in_level = (rank == level).astype(np.float64)                 # [K, r]
-        count = np.where(alive, in_level @ pairs, -1.0)               # [K, M]
+        count = np.where(alive, np.where(priced[:, None], 0.0, in_level @ pairs), -1.0)  # [K, M]
         alive &= count == count.max(axis=1, keepdims=True)
         total = np.where(alive, (pair_cost @ in_level[:, :, None])[..., 0], np.inf)
         alive &= total == total.min(axis=1, keepdims=True)

@@ -1,8 +1,12 @@
 """The reference assignment on one stream: gated Hungarian matching and Deep SORT's cascade.
 
 Both take one stream's NumPy cost matrix [T, D] and index arrays into it. Pairs that cost
-``INFEASIBLE`` or more are never returned as matches. The batched solver
-(``assign.batched``) must agree with these.
+``INFEASIBLE`` or more are never returned as matches. Without a price (``price`` inf) the
+matching has the most feasible pairs and, among those, the least cost (Deep SORT's); with one,
+leaving a track and a detection both unmatched costs ``price``, so the matching has the least
+cost counting that price (lapjv's ``cost_limit``, as ByteTrack and BoT-SORT solve): a pair is
+taken only where it lowers the total, and one close pair can beat two poor ones. The batched
+solvers (``assign.batched``, ``assign.augmenting``) must agree with these.
 """
 
 import numpy as np
@@ -13,16 +17,20 @@ from mptjax.core.costs import INFEASIBLE
 _NO_INDEX = np.zeros(0, dtype=np.int64)
 
 
-def min_cost_matching(cost, rows, cols):
-    """Hungarian matching of ``rows`` (tracks) to ``cols`` (detections) of ``cost`` [T, D].
+def min_cost_matching(cost, rows, cols, price=np.inf):
+    """Hungarian matching of ``rows`` (tracks) to ``cols`` (detections) of ``cost`` [T, D];
+    ``price``: what leaving a track and a detection unmatched costs (inf: no price).
 
     Returns (matched rows [K], matched cols [K], unmatched rows, unmatched cols).
     """
     if len(rows) == 0 or len(cols) == 0:
         return _NO_INDEX, _NO_INDEX, rows, cols
     sub = cost[rows][:, cols]
-    r, c = linear_sum_assignment(sub)   # then drop the infeasible pairs it had to take
-    keep = sub[r, c] < INFEASIBLE
+    limit = min(price, INFEASIBLE)
+    # Capped at the price, a pair left unmatched costs what not matching it does: the solver's
+    # least total is then the least cost counting the price. The pairs at the cap are dropped.
+    r, c = linear_sum_assignment(np.minimum(sub, limit))
+    keep = sub[r, c] < limit
     r, c = r[keep], c[keep]
     rows_left = np.ones(len(rows), bool)
     rows_left[r] = False
@@ -31,15 +39,15 @@ def min_cost_matching(cost, rows, cols):
     return rows[r], cols[c], rows[rows_left], cols[cols_left]
 
 
-def matching_cascade(cost, rows, levels, cols):
+def matching_cascade(cost, rows, levels, cols, price=np.inf):
     """Deep SORT's matching cascade: tracks seen most recently get first pick.
 
     rows [K]: candidate tracks; levels [K]: their frames since the last update (>= 1);
-    cols: candidate detections. Returns (matched rows, matched cols, unmatched rows,
-    unmatched cols), the same as ``min_cost_matching``.
+    cols: candidate detections; price: as ``min_cost_matching``'s, at each level. Returns
+    (matched rows, matched cols, unmatched rows, unmatched cols), as ``min_cost_matching``.
     """
     if len(rows) == 0 or levels.min() == levels.max():   # one level: a single Hungarian
-        return min_cost_matching(cost, rows, cols)
+        return min_cost_matching(cost, rows, cols, price)
     order = levels.argsort(kind="stable")
     rows, levels = rows[order], levels[order]
     bounds = [0, *((levels[1:] != levels[:-1]).nonzero()[0] + 1).tolist(), len(rows)]
@@ -48,7 +56,7 @@ def matching_cascade(cost, rows, levels, cols):
         if not len(cols):   # every detection taken: the older tracks stay unmatched
             unmatched_r.append(rows[start:])
             break
-        r, c, left_r, cols = min_cost_matching(cost, rows[start:stop], cols)
+        r, c, left_r, cols = min_cost_matching(cost, rows[start:stop], cols, price)
         matched_r.append(r)
         matched_c.append(c)
         unmatched_r.append(left_r)

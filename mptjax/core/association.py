@@ -76,6 +76,8 @@ class AssociationParams:
     iou_stage_appearance: bool = False              # also apply the appearance gate there
     fuse_score: bool = False                        # BoT-SORT: IoU terms use IoU x the detection's score
     byte_max_iou_distance: float = 0.5              # low-score stage (BYTE): 1 - IoU at most this
+    unmatched_cost: float = 2.1                     # first stage: a track and a detection left unmatched
+                                                    # cost this (lapjv's cost_limit; 0: the most pairs)
     cues: CueParams = field(default_factory=CueParams)
 
 

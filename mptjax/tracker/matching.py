@@ -42,6 +42,8 @@ class MatchPolicy(NamedTuple):
 
     cascade_levels: bool = True              # Deep SORT's cascade by age, or one Hungarian
     byte_max_iou_distance: Any = 0.5         # BYTE's stage: 1 - IoU at most this; one, or [S]
+    unmatched_cost: Any = 0.0                # the first stage's price of a pair left unmatched; one, or [S]
+                                             # (0: none, as many pairs as the gates allow)
 
 
 def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: MatchPolicy = MatchPolicy(),
@@ -54,7 +56,10 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: M
     low-score detections, by IoU (1 - IoU at most ``policy.byte_max_iou_distance``).
 
     cascade, iou_stage [S, T, D] costs; frames [S]: frames since each stream's previous step
-    (None: 1), so that "missed this frame only" means matched at the previous step.
+    (None: 1), so that "missed this frame only" means matched at the previous step. The first
+    stage pays ``policy.unmatched_cost`` for a track and a detection it leaves unmatched
+    (``assign.hungarian``); the later stages, whose costs are IoUs within their gates, take the
+    most pairs.
     solve: the assignment solver (``assign.solve_streams``' contract); the arrays are NumPy
     ones for the host's, JAX ones for ``assign.augmenting.solve_streams``.
     Returns (matched_det [S, T] (-1: none), unmatched ordinary detections [S, D] bool: the
@@ -64,7 +69,8 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: M
     xp = det_mask.__array_namespace__()
     levels = time_since_update if policy.cascade_levels else None
     high = det_mask if low is None else det_mask & ~low
-    first = solve(cascade, None, None if low is None else high, levels)
+    price = xp.broadcast_to(xp.asarray(policy.unmatched_cost, dtype=cascade.dtype), cascade.shape[:1])
+    first = solve(cascade, None, None if low is None else high, levels, xp.where(price > 0, price, xp.inf))
     free_dets = high & ~used(first, det_mask.shape)
     seen_last = confirmed & (time_since_update == (1 if frames is None else frames[:, None]))
     candidates = (tentative | seen_last) & (first < 0)     # tentative ones may be matched already

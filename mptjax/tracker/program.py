@@ -74,7 +74,8 @@ class TrackerProgram:
         advance, correct_and_box = bind(one_frame.advance, switches), bind(correct_and_box_fn, switches)
         return cls(shared(per_stream), per_stream, switches, values,
                    MatchPolicy(shared(per_stream).matching == "cascade",
-                               np.array([a.byte_max_iou_distance for a in associations], np.float32)),
+                               np.array([a.byte_max_iou_distance for a in associations], np.float32),
+                               np.array([a.unmatched_cost for a in associations], np.float32)),
                    lifecycle.Limits.of(per_stream), num_streams, feature_dim, cue_dim,
                    _threshold(high_confidence, num_streams, "high_confidence"),
                    _threshold(birth_confidence, num_streams, "birth_confidence"), sharding,
