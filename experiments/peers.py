@@ -8,6 +8,8 @@ roboflow's ``trackers`` pulls the GUI OpenCV, which must not sit beside our head
   /tmp/peers/bin/python experiments/peers.py track /tmp/peercases   # the peers (numpy, cv2, trackers)
   python experiments/peers.py score /tmp/peercases [--config F] [--set k=v ...] [--json OUT.json]
   python experiments/peers.py choose A.json B.json ...   # the defaults' rule, leaving each case out
+  python experiments/peers.py score ... --frames 1-300 --json T.json   # then --frames 301-397 --json H.json
+  python experiments/peers.py falls T.json H.json        # each tracker's fall from tuned to held-out frames
 
 ``prepare`` writes each case of ``CASES`` under OUT/<case>/: video cases get their clip
 (``make_pan.py``: still windows of several sizes and positions, people crossing their edges,
@@ -84,6 +86,11 @@ CASES = {c.name: c for c in (
     Case("tud-public", sequences=("mot15/TUD-Campus", "mot15/TUD-Stadtmitte")),
     Case("mot17-public", sequences=tuple(f"mot17/{s}" for s in MOT17_SEQUENCES), benchmark="MOT17"),
 )}
+
+# The cases that are PETS09-S2L1's frames 1-397 frame for frame (the crowd clip's tiles mix them), so
+# that ``score --frames`` can split them into the frames settings were chosen on and the held-out ones.
+SPLIT_CASES = tuple(n for n, c in CASES.items() if c.full_frame or c.window is not None
+                    or c.sequences == ("mot15/PETS09-S2L1",))
 
 
 @dataclass(frozen=True)
@@ -277,8 +284,9 @@ def mptjax_rows(root: Path, case: Case, cfg_file=None, overrides=()):
     return results
 
 
-def score_case(root: Path, case: Case, runs: dict) -> dict:
-    """runs: {label: {sequence name: rows}} -> {label: COMBINED metrics}."""
+def score_case(root: Path, case: Case, runs: dict, frames=None) -> dict:
+    """runs: {label: {sequence name: rows}} -> {label: COMBINED metrics}; frames (first, last):
+    score those frames only (tracked whole all the same)."""
     import warnings
 
     from mptjax.eval import score_tables
@@ -286,8 +294,8 @@ def score_case(root: Path, case: Case, runs: dict) -> dict:
 
     out = {}
     for label, rows in runs.items():
-        tables = [(s.name, mot.read_ground_truth(s.folder / "gt" / "gt.txt"), rows[s.name], s.first, s.last)
-                  for s in sequences(root, case)]
+        tables = [(s.name, mot.read_ground_truth(s.folder / "gt" / "gt.txt"), rows[s.name],
+                   *((s.first, s.last) if frames is None else frames)) for s in sequences(root, case)]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # MOT17's gt ends at the half: as meant
             out[label] = score_tables(tables, benchmark=case.benchmark)["COMBINED"]
@@ -298,17 +306,20 @@ def _cells(m):
     return [f"{100 * m[f]:.2f}" if f != "IDSW" else str(int(m[f])) for f in FIELDS]
 
 
-def score(root: Path, names, cfg_file, overrides, json_path, quiet=False):
+def score(root: Path, names, cfg_file, overrides, json_path, quiet=False, frames=None):
     from mptjax.io import mot
 
     label = "mptjax " + (cfg_file.name if cfg_file else "defaults") + "".join(f" {o}" for o in overrides)
+    if frames is not None:   # a split of PETS09-S2L1's frames: the cases that are its 397 frames
+        frames = tuple(map(int, frames.split("-")))
+        names = [n for n in names if n in SPLIT_CASES]
     report, summary = {}, []
     for name in names:
         case = CASES[name]
         runs = {label: mptjax_rows(root, case, cfg_file, overrides)}
         for folder in sorted((root / name / "peers").glob("*")):
             runs[folder.name] = {s.name: mot.read_results(folder / f"{s.name}.txt") for s in sequences(root, case)}
-        metrics = score_case(root, case, runs)
+        metrics = score_case(root, case, runs, frames)
         report[name] = metrics
         if not quiet:
             print(f"\n### {name}\n\n| tracker | " + " | ".join(FIELDS) + " |\n" + "|---" * (len(FIELDS) + 1) + "|")
@@ -386,6 +397,27 @@ def choose(paths):
               + " | ".join(f"{m[k]:+.2f}" for k in cases) + " |")
 
 
+def falls(tuned_path, held_out_path):
+    """Two ``score --frames`` reports of the same trackers (the frames settings were chosen on,
+    then frames held out) -> each case's HOTA and IDF1 fall from one to the other: mptjax's
+    beside the best peer's (the peer best on the first) and the peers' median; "no more than":
+    mptjax's fall is at most one of the two."""
+    tuned, held = (json.loads(Path(p).read_text()) for p in (tuned_path, held_out_path))
+    label = tuned["label"]
+    print("| case | metric | mptjax | its fall | best peer | its fall | peers' median fall | no more than |")
+    print("|---|---|---|---|---|---|---|---|")
+    for case in tuned["cases"]:
+        a, b = tuned["cases"][case], held["cases"][case]
+        for f in ("HOTA", "IDF1"):
+            fall = {t: 100 * (a[t][f] - b[t][f]) for t in a}
+            peers = [t for t in a if t != label]
+            best = max(peers, key=lambda t: a[t][f])
+            median = float(np.median([fall[t] for t in peers]))
+            print(f"| {case} | {f} | {100 * a[label][f]:.2f} -> {100 * b[label][f]:.2f} | {fall[label]:+.2f} | "
+                  f"{best} {100 * a[best][f]:.2f} -> {100 * b[best][f]:.2f} | {fall[best]:+.2f} | {median:+.2f} | "
+                  f"{'yes' if fall[label] <= max(fall[best], median) else 'no'} |")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="step", required=True)
@@ -400,8 +432,12 @@ def main():
     s.add_argument("--set", dest="overrides", action="append", default=[])
     s.add_argument("--json", type=Path, default=None)
     s.add_argument("--summary-only", action="store_true")
+    s.add_argument("--frames", default=None, help="A-B: score these of PETS09-S2L1's frames only (its cases)")
     for sp in (p, t, s):
         sp.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    f = sub.add_parser("falls")
+    f.add_argument("tuned", type=Path, help="score --frames 1-300 --json report")
+    f.add_argument("held_out", type=Path, help="score --frames 301-397 --json report")
     c = sub.add_parser("choose")
     c.add_argument("reports", nargs="+", type=Path,
                    help="score --json reports, one a candidate setting, each named by its file name")
@@ -412,8 +448,10 @@ def main():
         track(args.root, args.cases, args.peers)
     elif args.step == "choose":
         choose(args.reports)
+    elif args.step == "falls":
+        falls(args.tuned, args.held_out)
     else:
-        score(args.root, args.cases, args.config, args.overrides, args.json, args.summary_only)
+        score(args.root, args.cases, args.config, args.overrides, args.json, args.summary_only, args.frames)
 
 
 if __name__ == "__main__":
