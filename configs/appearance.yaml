@@ -15,6 +15,7 @@ association:
   iou_stage_appearance: true     # the gate also guards the IoU stage (1-frame gaps, tentatives)
   unmatched_cost: 0.0            # the most pairs, as chosen (the default's price is set for the
                                  # motion + IoU cost; re-ID and cues raise the costs above it)
+  stale_cost: 0.0                # no soft cascade: the cascade itself, as chosen
   cues:
     rgb: {weight: 0.2, gate: 0.0}
     hsv: {weight: 0.2, gate: 0.0}

@@ -51,6 +51,8 @@ association:
   unmatched_cost: 2.1        # first stage: a track and a detection left unmatched cost this together
                              # (ByteTrack's lapjv cost_limit); above the largest gated cost (1 + 0.95
                              # here), so it drops no pair itself; 0: the most pairs
+  stale_cost: 0.5            # first stage: a track's pairs cost this x the part of its life (max_age)
+                             # spent unmatched more: a soft cascade; 0: off
   cues:                      # hand-made cues (need frames); weight 0 and gate 0: unused
     rgb: {weight: 0.0, gate: 0.0}         # Bhattacharyya distance of RGB histograms
     hsv: {weight: 0.0, gate: 0.0}         # ... of HSV histograms

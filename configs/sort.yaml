@@ -19,3 +19,4 @@ association:
   weight_iou: 1.0
   min_iou: 0.3
   max_iou_distance: 0.7
+  stale_cost: 0.0          # no soft cascade (SORT's tracks live one missed frame)

@@ -364,14 +364,16 @@ def margins(report: dict) -> dict:
 
 
 def _standing(margins: dict, cases) -> tuple:
-    """What the rule ranks by: (cases ahead of every peer, the worst margin)."""
-    return sum(margins[k] >= 0 for k in cases), min(margins[k] for k in cases)
+    """What the rule ranks by: (cases ahead of every peer, the worst margin, the mean margin
+    to 0.1 point: means closer than that are a near-tie apart)."""
+    values = [margins[k] for k in cases]
+    return sum(v >= 0 for v in values), min(values), round(sum(values) / len(values), 1)
 
 
 def rule(candidates: dict, cases) -> str:
     """The defaults' rule: the candidate ahead of every peer (margin >= 0) on the most of
-    ``cases``, the largest worst margin breaking ties (the one a peer beats by the least);
-    of candidates still tied, the first given."""
+    ``cases``, the largest worst margin breaking ties (the one a peer beats by the least),
+    then the largest mean margin; of candidates still tied, the first given."""
     return max(candidates, key=lambda c: _standing(candidates[c], cases))
 
 
@@ -390,11 +392,10 @@ def choose(paths):
     tied = [c for c in candidates if _standing(candidates[c], cases) == best]
     print(f"\nOn all {len(cases)} cases: {', '.join(tied)}{' (tied)' if len(tied) > 1 else ''}.\n")
     print("Margins: the smaller of HOTA and IDF1 minus the best peer's, points.\n")
-    print("| candidate | ahead | worst | " + " | ".join(cases) + " |\n" + "|---" * (len(cases) + 3) + "|")
+    print("| candidate | ahead | worst | mean | " + " | ".join(cases) + " |\n" + "|---" * (len(cases) + 4) + "|")
     for label in sorted(candidates, key=lambda c: tuple(-x for x in _standing(candidates[c], cases))):
-        m = candidates[label]
-        print(f"| {label} | {sum(m[k] >= 0 for k in cases)} | {min(m[k] for k in cases):+.2f} | "
-              + " | ".join(f"{m[k]:+.2f}" for k in cases) + " |")
+        m, (ahead, worst, mean) = candidates[label], _standing(candidates[label], cases)
+        print(f"| {label} | {ahead} | {worst:+.2f} | {mean:+.1f} | " + " | ".join(f"{m[k]:+.2f}" for k in cases) + " |")
 
 
 def falls(tuned_path, held_out_path):

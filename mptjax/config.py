@@ -61,6 +61,7 @@ def _validate(cfg):
         (a.kalman.jitter >= 0, "association.kalman.jitter must be >= 0"),
         (a.iou_buffer >= 0, "association.iou_buffer must be >= 0"),
         (a.unmatched_cost >= 0, "association.unmatched_cost must be >= 0 (0: none)"),
+        (a.stale_cost >= 0, "association.stale_cost must be >= 0 (0: none)"),
         (0.0 <= a.cues.momentum < 1.0, "association.cues.momentum must be in [0, 1)"),
         (all(min(getattr(a.cues, n).weight, getattr(a.cues, n).gate) >= 0 for n in COST_NAMES),
          "association.cues.*.weight and .gate must be >= 0"),

@@ -146,3 +146,21 @@ def test_batched_streams_match_like_single_streams(monkeypatch):
                                   None if levels is None else levels[one])
             np.testing.assert_array_equal(together[s], alone[0])
     assert tied      # some ties were found by the enumeration and left to the solver
+
+
+def test_a_stale_cost_lets_the_track_seen_last_frame_win_a_contested_detection():
+    # Track 0 was seen last frame, track 1 missed 5 frames of a 10-frame life; one detection,
+    # closer to track 1. Without the cost track 1 takes it; with it, track 1 pays 0.5 x 2 more
+    # and yields. (An extra cost per track changes nothing where every track is matched
+    # either way: it acts where some are left out, by numbers or by the price.)
+    from mptjax.tracker.matching import Candidates, MatchPolicy, match, stale
+
+    cascade = np.array([[[0.5], [0.2]]])
+    who = Candidates(np.zeros((1, 2), bool), np.ones((1, 2), bool), np.array([[1, 6]]), np.ones((1, 1), bool))
+    plain = MatchPolicy(cascade_levels=False)
+    priced = plain._replace(stale_cost=2.0, max_age=10)
+    np.testing.assert_allclose(stale(who.time_since_update, None, priced), [[0.0, 1.0]])
+    # Three frames since the last step: a track matched then has missed none; at most one life.
+    np.testing.assert_allclose(stale(np.array([[3, 40]]), np.array([3]), priced), [[0.0, 2.0]])
+    assert match(cascade, np.full_like(cascade, X), who, plain)[0].tolist() == [[-1, 0]]
+    assert match(cascade, np.full_like(cascade, X), who, priced)[0].tolist() == [[0, -1]]

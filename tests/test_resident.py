@@ -164,3 +164,16 @@ def test_a_price_for_pairs_left_unmatched_gives_identical_rows_and_changes_match
     plain = _host_rows(Tracker(TrackerParams(), AssociationParams(unmatched_cost=0.0), num_streams=3), steps)
     np.testing.assert_array_equal(priced[1], plain[1])
     assert not np.array_equal(priced[0], plain[0])          # the price changed matches
+
+
+def test_a_stale_cost_gives_identical_rows_and_changes_matches():
+    """``association.stale_cost`` per stream (the middle one without): both loops add the same
+    extra cost to the tracks missed for a while."""
+    steps = _batched([_scene(seed, frames=40, people=8) for seed in (1, 0, 2)])
+    association = [AssociationParams(stale_cost=c) for c in (4.0, 0.0, 2.0)]
+    params = TrackerParams(max_age=10)
+    _assert_same(lambda: Tracker(params, association, num_streams=3), steps, chunk=16)
+    stale = _host_rows(Tracker(params, association, num_streams=3), steps)
+    plain = _host_rows(Tracker(params, AssociationParams(), num_streams=3), steps)
+    np.testing.assert_array_equal(stale[1], plain[1])
+    assert not np.array_equal(stale[0], plain[0])          # the cost changed matches (seed 1's scene)

@@ -78,6 +78,8 @@ class AssociationParams:
     byte_max_iou_distance: float = 0.5              # low-score stage (BYTE): 1 - IoU at most this
     unmatched_cost: float = 2.1                     # first stage: a track and a detection left unmatched
                                                     # cost this (lapjv's cost_limit; 0: the most pairs)
+    stale_cost: float = 0.5                         # first stage: a track's pairs cost this x the part of
+                                                    # its life (max_age) spent unmatched more (0: off)
     cues: CueParams = field(default_factory=CueParams)
 
 
