@@ -158,9 +158,9 @@ def test_a_stale_cost_lets_the_track_seen_last_frame_win_a_contested_detection()
     cascade = np.array([[[0.5], [0.2]]])
     who = Candidates(np.zeros((1, 2), bool), np.ones((1, 2), bool), np.array([[1, 6]]), np.ones((1, 1), bool))
     plain = MatchPolicy(cascade_levels=False)
-    priced = plain._replace(stale_cost=2.0, max_age=10)
-    np.testing.assert_allclose(stale(who.time_since_update, None, priced), [[0.0, 1.0]])
+    priced = plain._replace(stale_cost=2.0)
+    np.testing.assert_allclose(stale(who.time_since_update, None, priced, 10), [[0.0, 1.0]])
     # Three frames since the last step: a track matched then has missed none; at most one life.
-    np.testing.assert_allclose(stale(np.array([[3, 40]]), np.array([3]), priced), [[0.0, 2.0]])
-    assert match(cascade, np.full_like(cascade, X), who, plain)[0].tolist() == [[-1, 0]]
-    assert match(cascade, np.full_like(cascade, X), who, priced)[0].tolist() == [[0, -1]]
+    np.testing.assert_allclose(stale(np.array([[3, 40]]), np.array([3]), priced, 10), [[0.0, 2.0]])
+    assert match(cascade, np.full_like(cascade, X), who, plain, max_age=10)[0].tolist() == [[-1, 0]]
+    assert match(cascade, np.full_like(cascade, X), who, priced, max_age=10)[0].tolist() == [[0, -1]]

@@ -94,7 +94,7 @@ def track_frame(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPo
     slots = carry.slots._replace(time_since_update=carry.slots.time_since_update + (tentative | confirmed) * elapsed)
     det_mask = xp.arange(x.det_tlwh.shape[1]) < num_dets[:, None]
     who = Candidates(tentative, confirmed, slots.time_since_update, det_mask, x.low)
-    matched_det, unmatched = match(cascade, iou_stage, who, policy, x.elapsed, solve)
+    matched_det, unmatched = match(cascade, iou_stage, who, policy, x.elapsed, solve, limits.max_age)
     if x.unborn is not None:                         # matched like the rest; no track of their own
         unmatched = unmatched & ~x.unborn
     gaps = xp.where(matched_det >= 0, slots.time_since_update - 1, 0)    # frames missed before this match

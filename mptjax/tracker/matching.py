@@ -46,24 +46,23 @@ class MatchPolicy(NamedTuple):
                                              # (0: none, as many pairs as the gates allow)
     stale_cost: Any = 0.0                    # the first stage's extra cost of a track's pairs at a whole
                                              # life unmatched; one, or [S] (0: none)
-    max_age: Any = 1                         # frames of that life (``tracker.max_age``); one, or [S]
 
 
-def stale(time_since_update, frames, policy: MatchPolicy):
+def stale(time_since_update, frames, policy: MatchPolicy, max_age):
     """[S, T] extra cost of each track's pairs in the first stage: ``policy.stale_cost`` x the
-    part of its life (``max_age`` frames) it had spent unmatched before the previous step, at
-    most all of it -- a soft cascade: a track seen last step wins a contested detection from
-    one missed for a while by what their costs leave between them, not always (Deep SORT's
-    cascade decides crossings by age alone)."""
+    part of its life (``max_age`` frames, one or [S]: ``Limits.max_age``) it had spent unmatched
+    before the previous step, at most all of it -- a soft cascade: a track seen last step wins
+    a contested detection from one missed for a while by what their costs leave between them,
+    not always (Deep SORT's cascade decides crossings by age alone)."""
     xp = time_since_update.__array_namespace__()
     missed = time_since_update - (1 if frames is None else frames[:, None])
-    life = xp.reshape(xp.asarray(policy.max_age, dtype=xp.float32), (-1, 1))
+    life = xp.maximum(xp.reshape(xp.asarray(max_age, dtype=xp.float32), (-1, 1)), 1.0)
     cost = xp.reshape(xp.asarray(policy.stale_cost, dtype=xp.float32), (-1, 1))
     return cost * xp.clip(missed / life, 0.0, 1.0)
 
 
 def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: MatchPolicy = MatchPolicy(),
-          frames: np.ndarray | None = None, solve: Callable = assign.solve_streams) -> tuple:
+          frames: np.ndarray | None = None, solve: Callable = assign.solve_streams, max_age=1) -> tuple:
     """Match tracks to detections: the cascade (or one Hungarian, without
     ``policy.cascade_levels``) over the tracks the device gated ``cascade`` to (confirmed ones;
     all when detecting every n-th frame), then the IoU stage for the tentative tracks and the
@@ -74,7 +73,8 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: M
     cascade, iou_stage [S, T, D] costs; frames [S]: frames since each stream's previous step
     (None: 1), so that "missed this frame only" means matched at the previous step. The first
     stage pays ``policy.unmatched_cost`` for a track and a detection it leaves unmatched
-    (``assign.hungarian``) and ``stale`` on each track's pairs; the later stages, whose costs
+    (``assign.hungarian``) and ``stale`` on each track's pairs (max_age: the tracks' life, one
+    or [S]); the later stages, whose costs
     are IoUs within their gates, take the most pairs.
     solve: the assignment solver (``assign.solve_streams``' contract); the arrays are NumPy
     ones for the host's, JAX ones for ``assign.augmenting.solve_streams``.
@@ -86,7 +86,7 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: M
     levels = time_since_update if policy.cascade_levels else None
     high = det_mask if low is None else det_mask & ~low
     price = xp.broadcast_to(xp.asarray(policy.unmatched_cost, dtype=cascade.dtype), cascade.shape[:1])
-    extra = stale(time_since_update, frames, policy).astype(cascade.dtype)
+    extra = stale(time_since_update, frames, policy, max_age).astype(cascade.dtype)
     cascade = xp.where(cascade < INFEASIBLE, cascade + extra[:, :, None], cascade)
     first = solve(cascade, None, None if low is None else high, levels, xp.where(price > 0, price, xp.inf))
     free_dets = high & ~used(first, det_mask.shape)

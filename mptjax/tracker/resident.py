@@ -47,8 +47,7 @@ def _frame(carry: _Carry, x: FrameInputs, limits: Limits, values, switches, casc
     """``tracker.frame.track_frame`` traced, its record made compact (int16 indices, int8 status)."""
     advance = lambda *args, **kwargs: _computed_once(partial(
         tracker_frame.advance, *args, values=values, switches=switches, **kwargs), x.num_dets)
-    policy = MatchPolicy(cascade_levels, values.byte_max_iou_distance, values.unmatched_cost, values.stale_cost,
-                         jnp.maximum(limits.max_age, 1))
+    policy = MatchPolicy(cascade_levels, values.byte_max_iou_distance, values.unmatched_cost, values.stale_cost)
     after, record, short = tracker_frame.track_frame(carry.frame, x if sparse else x._replace(elapsed=None), advance,
                                               policy, limits, solve=augmenting.solve_streams)
     record = record._replace(det_index=record.det_index.astype(jnp.int16),
