@@ -311,7 +311,6 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False, frames
 
     label = "mptjax " + (cfg_file.name if cfg_file else "defaults") + "".join(f" {o}" for o in overrides)
     if frames is not None:   # a split of PETS09-S2L1's frames: the cases that are its 397 frames
-        frames = tuple(map(int, frames.split("-")))
         names = [n for n in names if n in SPLIT_CASES]
     report, summary = {}, []
     for name in names:
@@ -419,6 +418,14 @@ def falls(tuned_path, held_out_path):
                   f"{'yes' if fall[label] <= max(fall[best], median) else 'no'} |")
 
 
+def _frame_range(text: str) -> tuple[int, int]:
+    """--frames A-B -> (A, B), 1 <= A <= B, or argparse's one-line error."""
+    first, _, last = text.partition("-")
+    if not (first.isdigit() and last.isdigit() and 1 <= int(first) <= int(last)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected A-B, frame numbers with 1 <= A <= B")
+    return int(first), int(last)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="step", required=True)
@@ -433,7 +440,8 @@ def main():
     s.add_argument("--set", dest="overrides", action="append", default=[])
     s.add_argument("--json", type=Path, default=None)
     s.add_argument("--summary-only", action="store_true")
-    s.add_argument("--frames", default=None, help="A-B: score these of PETS09-S2L1's frames only (its cases)")
+    s.add_argument("--frames", type=_frame_range, default=None,
+                   help="A-B: score these of PETS09-S2L1's frames only (its cases)")
     for sp in (p, t, s):
         sp.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     f = sub.add_parser("falls")
