@@ -377,9 +377,10 @@ def rule(candidates: dict, cases) -> str:
 
 
 def choose(paths):
-    reports = [json.loads(Path(p).read_text()) for p in paths]
-    cases = sorted(set.intersection(*(set(r["cases"]) for r in reports)))
-    candidates = {Path(p).stem: margins(r) for p, r in zip(paths, reports)}   # named by file
+    candidates = {}              # named by file; reports of one name (in other folders) are one candidate's
+    for p in paths:
+        candidates.setdefault(Path(p).stem, {}).update(margins(json.loads(Path(p).read_text())))
+    cases = sorted(set.intersection(*(set(m) for m in candidates.values())))
     print("| left out | chosen on the other cases | ahead there | its margin on the left-out case |")
     print("|---|---|---|---|")
     for out in cases:
@@ -449,7 +450,8 @@ def main():
     f.add_argument("held_out", type=Path, help="score --frames 301-397 --json report")
     c = sub.add_parser("choose")
     c.add_argument("reports", nargs="+", type=Path,
-                   help="score --json reports, one a candidate setting, each named by its file name")
+                   help="score --json reports, one a candidate setting, each named by its file name "
+                        "(reports of one name in other folders: that candidate's other cases)")
     args = parser.parse_args()
     if args.step == "prepare":
         prepare(args.out, args.cases)

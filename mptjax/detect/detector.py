@@ -21,6 +21,7 @@ import numpy as np
 
 from mptjax import schema
 from mptjax.core.arrays import padded_size
+from mptjax.detect import exported
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
 from mptjax.detect.models.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normalise
@@ -132,7 +133,7 @@ class SSDLiteDetector:
     classes = ("person",)
 
     def __init__(self, params: dict, meta: dict, batch_size: int = 8):
-        self.params = jax.tree.map(jnp.asarray, params)
+        self.params = jax.device_put(params)
         self.meta = dict(meta)
         self.batch_size = batch_size
         self._model = SSDLite(num_classes=meta["num_classes"])
@@ -178,7 +179,7 @@ class FasterRCNNDetector:
         unknown = set(classes) - set(self.spec.classes)
         if unknown:
             raise ValueError(f"classes {sorted(unknown)}: this model has {', '.join(self.spec.classes)}")
-        self.variables = jax.tree.map(jnp.asarray, variables)
+        self.variables = jax.device_put(variables)
         self.meta, self.batch_size, self.score_threshold = dict(meta), batch_size, score_threshold
         self.classes = tuple(classes)
         self._model = FasterRCNN(self.spec)
@@ -256,12 +257,13 @@ class YOLOXDetector:
             raise ValueError(f"YOLOX input: scale {input_scale} must be > 0, size {input_size} multiples of 32")
         self.name = f"yolox-{self.spec.size}"
         self.classes = tuple(classes)
-        self.params = jax.tree.map(jnp.asarray, params)
+        self.params = jax.device_put(params)       # one transfer, not a dispatched copy per leaf (~0.7 s)
         self.meta, self.batch_size = dict(meta), batch_size
         self.score_threshold, self.nms_iou, self.max_detections = score_threshold, nms_iou, max_detections
         self.input_scale, self.input_size = input_scale, input_size
         self._class_ids = jnp.asarray([names.index(c) for c in classes], jnp.int32)
         self._model = YOLOX(self.spec)
+        self._programs: dict = {}    # (input shape, candidates) -> forward; shared by with_input_scale's copies
 
     def with_input_scale(self, input_scale: float) -> YOLOXDetector:
         """The same detector (weights shared) at another input scale."""
@@ -282,14 +284,27 @@ class YOLOXDetector:
         canvas[:, : frames.shape[1], : frames.shape[2]] = frames
         return canvas, r
 
+    def _program(self, shape: tuple[int, ...], candidates: int) -> Callable:
+        """The forward for letterboxed batches of ``shape``: (params, images, class ids, NMS IoU,
+        score threshold) -> ``_yolox_forward``'s outputs; its trace kept across processes
+        (``exported``)."""
+        if (shape, candidates) not in self._programs:
+            model, most = self._model, self.max_detections
+            args = (self.params, jax.ShapeDtypeStruct(shape, jnp.uint8), self._class_ids,
+                    jnp.float32(self.nms_iou), jnp.float32(self.score_threshold))
+            self._programs[shape, candidates] = exported.ahead_of_time(
+                lambda p, x, c, iou, score: _yolox_forward(p, x, c, model, most, candidates, iou, score),
+                ("yolox", self.spec, most, candidates), args)
+        return self._programs[shape, candidates]
+
     def _run(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, ...]:
         h, w = stacked.shape[1:3]
         canvas, r = self.letterbox(stacked, bgr)
         candidates = min(1000, canvas.shape[1] * canvas.shape[2] // 64 * len(self.classes))
 
         def forward(chunk):
-            return _yolox_forward(self.params, jnp.asarray(chunk), self._class_ids, self._model, self.max_detections,
-                                  candidates, self.nms_iou, self.score_threshold)
+            program = self._program(chunk.shape, candidates)
+            return program(self.params, jnp.asarray(chunk), self._class_ids, self.nms_iou, self.score_threshold)
 
         boxes, scores, classes, valid = in_padded_batches(forward, canvas, self.batch_size)
         boxes = np.clip(boxes / r, 0.0, np.asarray([w, h, w, h], np.float32))
