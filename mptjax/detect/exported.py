@@ -5,10 +5,11 @@ convolution modules), every process, before XLA's persistent cache can hand back
 program. Where that cache is on (``runtime.use_compilation_cache``, as the CLI runs), the
 traced program is serialised next to it, under ``<cache>/exported/``, and a later process
 deserialises it instead of tracing. The file's name is a hash of everything the trace depends
-on: the JAX and jaxlib versions, the source of ``mptjax.detect`` (the network, its decoding,
-NMS), the static arguments and the inputs' shapes and dtypes; so a changed input, setting or
-line of code is another file, never a stale program. The weights are inputs of the program,
-not part of it. A file that does not read back is traced again and replaced.
+on: the JAX and jaxlib versions and the flags tracing reads (64-bit types, matmul precision), the
+source of the whole ``mptjax`` package (the network, its decoding, NMS and what they import), the
+static arguments and the inputs' shapes and dtypes; so a changed input, setting or line of code
+is another file, never a stale program. The weights are inputs of the program, not part of it.
+A file that does not read back is traced again and replaced.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from jax import export
 
 from mptjax.io.atomic import write_bytes
 
-SOURCE = Path(__file__).parent     # the package whose code a detector's trace runs
+SOURCE = Path(__file__).parents[1]     # the package: a detector's trace runs code from several of its parts
 
 
 @cache
@@ -45,9 +46,10 @@ def folder() -> Path | None:
 def key(static, args) -> str:
     """The file name of a trace of a function with ``static`` settings (a repr-able value)
     over ``args`` (a pytree of arrays or ``jax.ShapeDtypeStruct``)."""
-    avals = jax.tree.map(lambda a: (tuple(a.shape), str(a.dtype)), args)
-    parts = (jax.__version__, jaxlib.__version__, jax.default_backend(), _source_digest(), repr(static),
-             str(jax.tree.structure(args)), repr(jax.tree.leaves(avals, is_leaf=lambda x: isinstance(x, tuple))))
+    avals = [(tuple(a.shape), str(a.dtype)) for a in jax.tree.leaves(args)]
+    flags = (jax.config.jax_enable_x64, jax.config.jax_default_matmul_precision)   # what tracing reads
+    parts = (jax.__version__, jaxlib.__version__, jax.default_backend(), _source_digest(), repr(flags),
+             repr(static), str(jax.tree.structure(args)), repr(avals))
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:32] + ".jaxexport"
 
 
