@@ -86,8 +86,9 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: M
     levels = time_since_update if policy.cascade_levels else None
     high = det_mask if low is None else det_mask & ~low
     price = xp.broadcast_to(xp.asarray(policy.unmatched_cost, dtype=cascade.dtype), cascade.shape[:1])
-    extra = stale(time_since_update, frames, policy, max_age).astype(cascade.dtype)
-    cascade = xp.where(cascade < INFEASIBLE, cascade + extra[:, :, None], cascade)
+    if xp is not np or np.any(policy.stale_cost):      # the host skips a cost of 0 in every stream
+        extra = stale(time_since_update, frames, policy, max_age).astype(cascade.dtype)
+        cascade = xp.where(cascade < INFEASIBLE, cascade + extra[:, :, None], cascade)
     first = solve(cascade, None, None if low is None else high, levels, xp.where(price > 0, price, xp.inf))
     free_dets = high & ~used(first, det_mask.shape)
     seen_last = confirmed & (time_since_update == (1 if frames is None else frames[:, None]))
