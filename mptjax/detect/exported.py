@@ -55,11 +55,12 @@ def key(static, args) -> str:
 
 def ahead_of_time(fn: Callable, static, args) -> Callable:
     """``jax.jit(fn)`` for calls shaped like ``args``, its trace kept in ``folder()`` (read from
-    there when an earlier process kept it); plain ``jax.jit(fn)`` where no cache is on.
+    there when an earlier process kept it); where no cache is on, ``fn`` itself (it calls jitted
+    code, whose compiled programs its callers then share: a detector made again compiles nothing).
     ``static``: what besides the inputs' shapes fixes the trace (fn's closed-over settings)."""
     where = folder()
     if where is None:
-        return jax.jit(fn)
+        return fn
     path = where / key(static, args)
     if path.exists():
         try:
