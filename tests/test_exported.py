@@ -2,26 +2,19 @@
 tracing it, read back instead of traced, keyed by what the trace depends on, and a broken file
 traced again."""
 
-import os
-from pathlib import Path
-
 import jax
 import numpy as np
 import pytest
 
 from mptjax.detect import exported
 from mptjax.detect.detector import YOLOXDetector
-from mptjax.detect.importers.yolox import import_yolox
-
-ONNX = Path(os.environ.get("MPTJAX_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")).parent \
-    / "models" / "yolox_nano.onnx"
+from mptjax.detect.weights import load_weights
 
 
-@pytest.fixture(scope="module")
-def weights():
-    if not ONNX.is_file():
-        pytest.fail(f"shared YOLOX-Nano export not found at {ONNX}")
-    return import_yolox(ONNX)
+@pytest.fixture
+def weights(yolox_cache):
+    """The session's imported YOLOX-Nano (conftest's ``weights_cache``): (params, meta)."""
+    return load_weights("yolox")
 
 
 @pytest.fixture

@@ -74,8 +74,7 @@ def match(cascade: np.ndarray, iou_stage: np.ndarray, who: Candidates, policy: M
     (None: 1), so that "missed this frame only" means matched at the previous step. The first
     stage pays ``policy.unmatched_cost`` for a track and a detection it leaves unmatched
     (``assign.hungarian``) and ``stale`` on each track's pairs (max_age: the tracks' life, one
-    or [S]); the later stages, whose costs
-    are IoUs within their gates, take the most pairs.
+    or [S]); the later stages, whose costs are IoUs within their gates, take the most pairs.
     solve: the assignment solver (``assign.solve_streams``' contract); the arrays are NumPy
     ones for the host's, JAX ones for ``assign.augmenting.solve_streams``.
     Returns (matched_det [S, T] (-1: none), unmatched ordinary detections [S, D] bool: the
