@@ -26,20 +26,26 @@ the frames for video cases, the det.txt defaults for det.txt cases; or --config/
 of those), scores it and the peers with mptjax's scorer (MOTChallenge rules; MOT17's for MOT17)
 and prints one table per case and the summary: mptjax against the best peer by HOTA and IDF1.
 ``choose`` reads ``score --json`` reports, one per candidate setting (named by file), and applies
-the rule the defaults were chosen by (``rule``) to all cases and to every case left out.
+the rule the defaults were chosen by (``peers_rule``) to all cases and to every case left out.
+``track --seeds 1 2 3`` and ``score --seed S`` run every tracker on the detections jittered by a
+seed (``jittered``: each corner moved by 1% of the box's height), so that ``choose`` can rank on
+a case's mean over seeds instead of one draw of its near-ties.
 """
 
 import argparse
 import configparser
 import itertools
 import json
+import os
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+import zlib
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import peers_rule
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 PETS = SHARED / "mot15" / "PETS09-S2L1"
@@ -108,8 +114,13 @@ class Sequence:
         return self.folder.name
 
 
-def sequences(root: Path, case: Case) -> list[Sequence]:
-    """The case's sequences, as ``prepare`` laid them out under root/<case>."""
+def sequences(root: Path, case: Case, seed: int = 0) -> list[Sequence]:
+    """The case's sequences, as ``prepare`` laid them out under root/<case>; seed > 0: their
+    detections jittered by that seed (``jittered``), written under root/<case>/jitter-<seed>/
+    the first time they are asked for."""
+    if seed:
+        return [replace(s, detections=jittered(s.detections, root / case.name / f"jitter-{seed}" / f"{s.name}.det.txt",
+                                               seed)) for s in sequences(root, case)]
     if case.full_frame:
         return [Sequence(PETS, 1, 397, PETS_VIDEO, root / case.name / "det.txt")]
     if case.window is not None:
@@ -126,6 +137,37 @@ def sequences(root: Path, case: Case) -> list[Sequence]:
         last = length // 2 + 1 if case.benchmark == "MOT17" else (397 if folder.name == "PETS09-S2L1" else length)
         out.append(Sequence(folder, 1, last, None, folder / "det" / "det.txt"))
     return out
+
+
+# A seed's jitter: each box corner moved by a normal of this standard deviation in box heights (1% of
+# a 60 px person is 0.6 px): below what the detectors' boxes move by from frame to frame, so it
+# changes no tracker's quality, only which way the near-ties (a crossing's two assignments within a
+# hair of each other) fall; scoring under a few seeds tells a lead from a coin flip.
+JITTER = 0.01
+
+
+def jittered(source: Path, out: Path, seed: int) -> Path:
+    """det.txt ``source`` with each box's corners moved by N(0, (JITTER x its height)^2) px, drawn
+    from ``seed`` and the file's name (so every tracker, in either environment, reads the same
+    boxes), every other column as it was -> ``out`` (kept: written once, whole, then renamed)."""
+    if out.is_file():
+        return out
+    rows = np.loadtxt(source, delimiter=",", ndmin=2)
+    noise = np.random.default_rng([seed, zlib.crc32(out.name.encode())]).normal(size=(len(rows), 4))
+    heights = rows[:, 5:6]
+    corners = np.c_[rows[:, 2:4], rows[:, 2:4] + rows[:, 4:6]] + JITTER * heights * noise
+    rows[:, 2:4] = corners[:, :2]
+    rows[:, 4:6] = np.maximum(corners[:, 2:] - corners[:, :2], 1.0)   # a box stays at least a pixel wide
+    out.parent.mkdir(parents=True, exist_ok=True)
+    temporary = out.with_name(out.name + f".{os.getpid()}.tmp")
+    np.savetxt(temporary, rows, fmt=["%d", "%d"] + ["%.3f"] * 4 + ["%.6g"] * (rows.shape[1] - 6), delimiter=",")
+    temporary.replace(out)
+    return out
+
+
+def _peers_folder(root: Path, name: str, seed: int) -> Path:
+    """Where the peers' rows of a case (under a seed's jitter) are written and read."""
+    return root / name / ("peers" if seed == 0 else f"jitter-{seed}/peers")
 
 
 def _seqinfo(folder):
@@ -243,9 +285,9 @@ PEERS = {
 }
 
 
-def track(root: Path, names, peers):
-    for name in names:
-        for seq in sequences(root, CASES[name]):
+def track(root: Path, names, peers, seeds=(0,)):
+    for name, seed in itertools.product(names, seeds):
+        for seq in sequences(root, CASES[name], seed):
             rate = _seqinfo(seq.folder)[1]
             gmc_path = seq.folder / "gmc.txt"
             gmc = np.loadtxt(gmc_path, ndmin=2)[:, 1:].reshape(-1, 2, 3) if gmc_path.is_file() else None
@@ -257,10 +299,10 @@ def track(root: Path, names, peers):
                     f = seq.first + k
                     for i, (x1, y1, x2, y2), s in zip(*update(boxes[k], scores[k], f, image)):
                         lines.append(f"{f},{int(i)},{x1:.2f},{y1:.2f},{x2 - x1:.2f},{y2 - y1:.2f},{s:.4f},-1,-1,-1\n")
-                out = root / name / "peers" / peer / f"{seq.name}.txt"
+                out = _peers_folder(root, name, seed) / peer / f"{seq.name}.txt"
                 out.parent.mkdir(parents=True, exist_ok=True)
                 out.write_text("".join(lines))
-            print(f"{name} {seq.name}: {len(peers)} peers", flush=True)
+            print(f"{name} {seq.name}{f' (seed {seed})' if seed else ''}: {len(peers)} peers", flush=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -269,8 +311,8 @@ def track(root: Path, names, peers):
 FIELDS = ("HOTA", "IDF1", "MOTA", "DetA", "AssA", "IDSW")
 
 
-def mptjax_rows(root: Path, case: Case, cfg_file=None, overrides=()):
-    """Track the case with mptjax (one batch): {sequence name: rows [N, 7]}."""
+def mptjax_rows(root: Path, case: Case, cfg_file=None, overrides=(), seed=0):
+    """Track the case with mptjax (one batch; seed > 0: its jittered detections): {sequence name: rows [N, 7]}."""
     from mptjax import config
     from mptjax.io.sequence import load_sequence
     from mptjax.runs.batch import track_sequences
@@ -279,7 +321,7 @@ def mptjax_rows(root: Path, case: Case, cfg_file=None, overrides=()):
     defaults = {**config.VIDEO_DEFAULTS, "camera_motion": {"source": "frames"}} if case.video else None
     cfg = config.load(cfg_file, list(overrides), defaults=defaults)
     seqs = [load_sequence(s.folder, (s.first, s.last), detections=s.detections, video=s.video)
-            for s in sequences(root, case)]
+            for s in sequences(root, case, seed)]
     results, _ = track_sequences(seqs, cfg, progress=None)
     return results
 
@@ -306,17 +348,21 @@ def _cells(m):
     return [f"{100 * m[f]:.2f}" if f != "IDSW" else str(int(m[f])) for f in FIELDS]
 
 
-def score(root: Path, names, cfg_file, overrides, json_path, quiet=False, frames=None):
+def score(root: Path, names, cfg_file, overrides, json_path, quiet=False, frames=None, seed=0):
     from mptjax.io import mot
 
     label = "mptjax " + (cfg_file.name if cfg_file else "defaults") + "".join(f" {o}" for o in overrides)
+    print(f"detections jittered by seed {seed} (peers.jittered)" if seed else "", end="\n" if seed else "")
     if frames is not None:   # a split of PETS09-S2L1's frames: the cases that are its 397 frames
         names = [n for n in names if n in SPLIT_CASES]
     report, summary = {}, []
     for name in names:
         case = CASES[name]
-        runs = {label: mptjax_rows(root, case, cfg_file, overrides)}
-        for folder in sorted((root / name / "peers").glob("*")):
+        runs = {label: mptjax_rows(root, case, cfg_file, overrides, seed)}
+        peer_folders = sorted(_peers_folder(root, name, seed).glob("*"))
+        if seed and not peer_folders:
+            raise SystemExit(f"{_peers_folder(root, name, seed)}: no peers' rows (peers.py track ... --seeds {seed})")
+        for folder in peer_folders:
             runs[folder.name] = {s.name: mot.read_results(folder / f"{s.name}.txt") for s in sequences(root, case)}
         metrics = score_case(root, case, runs, frames)
         report[name] = metrics
@@ -344,79 +390,9 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False, frames
                                         cwd=Path(__file__).parent).stdout.strip()
         commit = git("rev-parse", "--short", "HEAD") + ("+uncommitted changes" if git("status", "--porcelain") else "")
         json_path.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
-                                         "label": label, "commit": commit, "cases": cases}, indent=1) + "\n")
+                                         "label": label, "commit": commit, "seed": seed, "cases": cases},
+                                        indent=1) + "\n")
     return report
-
-
-# ---------------------------------------------------------------------------------------------
-# choose (any environment): the defaults' rule, checked leave one case out
-
-def margins(report: dict) -> dict:
-    """A ``score --json`` report -> {case: margin}: the smaller of mptjax's HOTA and IDF1 leads
-    over the best peer's (points; < 0 where a peer is ahead in either)."""
-    label, out = report["label"], {}
-    for case, metrics in report["cases"].items():
-        peers = [m for k, m in metrics.items() if k != label]
-        ours = metrics[label]
-        out[case] = 100 * min(ours[f] - max(m[f] for m in peers) for f in ("HOTA", "IDF1"))
-    return out
-
-
-def _standing(margins: dict, cases) -> tuple:
-    """What the rule ranks by: (cases ahead of every peer, the worst margin, the mean margin
-    to 0.1 point: means closer than that are a near-tie apart)."""
-    values = [margins[k] for k in cases]
-    return sum(v >= 0 for v in values), min(values), round(sum(values) / len(values), 1)
-
-
-def rule(candidates: dict, cases) -> str:
-    """The defaults' rule: the candidate ahead of every peer (margin >= 0) on the most of
-    ``cases``, the largest worst margin breaking ties (the one a peer beats by the least),
-    then the largest mean margin; of candidates still tied, the first given."""
-    return max(candidates, key=lambda c: _standing(candidates[c], cases))
-
-
-def choose(paths):
-    candidates = {}              # named by file; reports of one name (in other folders) are one candidate's
-    for p in paths:
-        candidates.setdefault(Path(p).stem, {}).update(margins(json.loads(Path(p).read_text())))
-    cases = sorted(set.intersection(*(set(m) for m in candidates.values())))
-    print("| left out | chosen on the other cases | ahead there | its margin on the left-out case |")
-    print("|---|---|---|---|")
-    for out in cases:
-        rest = [c for c in cases if c != out]
-        pick = rule(candidates, rest)
-        ahead = sum(candidates[pick][k] >= 0 for k in rest)
-        print(f"| {out} | {pick} | {ahead} of {len(rest)} | {candidates[pick][out]:+.2f} |")
-    best = _standing(candidates[rule(candidates, cases)], cases)
-    tied = [c for c in candidates if _standing(candidates[c], cases) == best]
-    print(f"\nOn all {len(cases)} cases: {', '.join(tied)}{' (tied)' if len(tied) > 1 else ''}.\n")
-    print("Margins: the smaller of HOTA and IDF1 minus the best peer's, points.\n")
-    print("| candidate | ahead | worst | mean | " + " | ".join(cases) + " |\n" + "|---" * (len(cases) + 4) + "|")
-    for label in sorted(candidates, key=lambda c: tuple(-x for x in _standing(candidates[c], cases))):
-        m, (ahead, worst, mean) = candidates[label], _standing(candidates[label], cases)
-        print(f"| {label} | {ahead} | {worst:+.2f} | {mean:+.1f} | " + " | ".join(f"{m[k]:+.2f}" for k in cases) + " |")
-
-
-def falls(tuned_path, held_out_path):
-    """Two ``score --frames`` reports of the same trackers (the frames settings were chosen on,
-    then frames held out) -> each case's HOTA and IDF1 fall from one to the other: mptjax's
-    beside the best peer's (the peer best on the first) and the peers' median; "no more than":
-    mptjax's fall is at most one of the two."""
-    tuned, held = (json.loads(Path(p).read_text()) for p in (tuned_path, held_out_path))
-    label = tuned["label"]
-    print("| case | metric | mptjax | its fall | best peer | its fall | peers' median fall | no more than |")
-    print("|---|---|---|---|---|---|---|---|")
-    for case in tuned["cases"]:
-        a, b = tuned["cases"][case], held["cases"][case]
-        for f in ("HOTA", "IDF1"):
-            fall = {t: 100 * (a[t][f] - b[t][f]) for t in a}
-            peers = [t for t in a if t != label]
-            best = max(peers, key=lambda t: a[t][f])
-            median = float(np.median([fall[t] for t in peers]))
-            print(f"| {case} | {f} | {100 * a[label][f]:.2f} -> {100 * b[label][f]:.2f} | {fall[label]:+.2f} | "
-                  f"{best} {100 * a[best][f]:.2f} -> {100 * b[best][f]:.2f} | {fall[best]:+.2f} | {median:+.2f} | "
-                  f"{'yes' if fall[label] <= max(fall[best], median) else 'no'} |")
 
 
 def _frame_range(text: str) -> tuple[int, int]:
@@ -435,6 +411,8 @@ def main():
     t = sub.add_parser("track")
     t.add_argument("root", type=Path)
     t.add_argument("--peers", nargs="+", default=list(PEERS), choices=list(PEERS))
+    t.add_argument("--seeds", nargs="+", type=int, default=[0],
+                   help="0: the detections as prepared; S > 0: jittered by seed S (score --seed S)")
     s = sub.add_parser("score")
     s.add_argument("root", type=Path)
     s.add_argument("--config", type=Path, default=None)
@@ -443,6 +421,8 @@ def main():
     s.add_argument("--summary-only", action="store_true")
     s.add_argument("--frames", type=_frame_range, default=None,
                    help="A-B: score these of PETS09-S2L1's frames only (its cases)")
+    s.add_argument("--seed", type=int, default=0,
+                   help="S > 0: every tracker on the detections jittered by seed S (peers: track --seeds S)")
     for sp in (p, t, s):
         sp.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     f = sub.add_parser("falls")
@@ -456,13 +436,14 @@ def main():
     if args.step == "prepare":
         prepare(args.out, args.cases)
     elif args.step == "track":
-        track(args.root, args.cases, args.peers)
+        track(args.root, args.cases, args.peers, args.seeds)
     elif args.step == "choose":
-        choose(args.reports)
+        peers_rule.choose(args.reports)
     elif args.step == "falls":
-        falls(args.tuned, args.held_out)
+        peers_rule.falls(args.tuned, args.held_out)
     else:
-        score(args.root, args.cases, args.config, args.overrides, args.json, args.summary_only, args.frames)
+        score(args.root, args.cases, args.config, args.overrides, args.json, args.summary_only, args.frames,
+              args.seed)
 
 
 if __name__ == "__main__":
