@@ -78,7 +78,7 @@ camera_motion:             # moving cameras: tracks moved by the camera's motion
   max_corners: 150           # corners followed per frame (sparse optical flow + RANSAC similarity)
   min_inliers: 12            # fewer RANSAC inliers: the identity for that frame (counted in summary.json)
   ransac_threshold: 1.0      # px, at the downscaled width
-  still_frames: 0            # > 0 (e.g. 10): that many estimates in a row moving no frame corner by still_px
-                             # find the camera still (0: never; docs/guide.md, "Moving cameras")
+  still_frames: 10           # that many estimates in a row moving no frame corner by still_px find the
+                             # camera still (0: never, every frame estimated; docs/guide.md, "Moving cameras")
   still_px: 1.0              # px at full size: above the estimate's noise on a still camera (p99 0.5-0.8)
   still_check: 5             # a still camera: every 5th frame estimated, the rest the identity, until it moves

@@ -24,8 +24,8 @@ import time
 from pathlib import Path
 
 COMMANDS = {"detect": ["detect"], "track": ["track"], "track --detect-every 3": ["track", "--detect-every", "3"],
-            # a camera found still checked every 5th frame only (camera_motion.still_frames, off by default)
-            "track, still camera checked": ["track", "--set", "camera_motion.still_frames=10"]}
+            # every frame's camera motion estimated (the default checks a camera found still every 5th frame)
+            "track, every frame's camera motion": ["track", "--set", "camera_motion.still_frames=0"]}
 
 
 def run(video, words, frames, out):
@@ -73,7 +73,7 @@ def main():
     report["median_wall_s"] = median
     report["track_over_detect"] = round(median["track"] / median["detect"], 3)
     report["speedup_detect_every_3"] = round(median["track"] / median["track --detect-every 3"], 3)
-    report["still_checked_over_detect"] = round(median["track, still camera checked"] / median["detect"], 3)
+    report["every_frame_motion_over_detect"] = round(median["track, every frame's camera motion"] / median["detect"], 3)
     json.dump(report, sys.stdout, indent=1)
     print()
 

@@ -11,7 +11,7 @@ from mptjax.cli import main
 from mptjax.core import kalman
 from mptjax.detect.detector import FrameDetections
 from mptjax.io import mot
-from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, FrameMotion, estimate
+from mptjax.io.camera_motion import CameraMotion, CameraMotionParams, FrameMotion, downscale, estimate
 from mptjax.io.frames import open_source
 from mptjax.io.sequence import MotSequence
 from mptjax.runs.batch import track_sequences
@@ -85,9 +85,10 @@ def _map_error(est, true, width, height):
     return np.abs(points @ est.T - points @ true.T).max()
 
 
-def test_a_synthetic_pan_is_recovered_within_half_a_pixel():
+@pytest.mark.parametrize("width, height", [(640, 480), (768, 576)])   # shrunk by 2, by 2.4 (block mean, then bilinear)
+def test_a_synthetic_pan_is_recovered_within_half_a_pixel(width, height):
     rng = np.random.default_rng(2)
-    scene, width, height = _textured(rng), 640, 480
+    scene = _textured(rng)
     # The camera pans, tilts, rolls and zooms a little each frame (sub-pixel shifts included);
     # a "person" -- a bright block moving against the pan -- is masked out by its box.
     views = [_similarity(0.25 * k, 1 + 0.004 * k, -150 - 7.3 * k, -120 - 3.1 * k) for k in range(8)]
@@ -106,6 +107,18 @@ def test_a_synthetic_pan_is_recovered_within_half_a_pixel():
         assert _map_error(motion.warps[k], true, width, height) < 0.5
     composed = (np.vstack([views[7], [0, 0, 1]]) @ np.linalg.inv(np.vstack([views[4], [0, 0, 1]])))[:2]
     assert _map_error(motion.between(5, 8), composed, width, height) < 1.0
+
+
+def test_downscale_is_a_block_mean_then_bilinear_close_to_an_area_resize():
+    rng = np.random.default_rng(5)
+    grey = cv2.cvtColor(_textured(rng, 576, 768), cv2.COLOR_BGR2GRAY)
+    blocks = grey.reshape(288, 2, 384, 2).mean(axis=(1, 3))
+    np.testing.assert_allclose(downscale(grey, (384, 288)), blocks, atol=0.5)      # a whole factor: its mean
+    small = downscale(grey, (320, 240))
+    assert small.shape == (240, 320) and small.dtype == np.uint8
+    area = cv2.resize(grey, (320, 240), interpolation=cv2.INTER_AREA)
+    assert np.abs(small.astype(int) - area).mean() < 2.0
+    assert downscale(grey, (768, 576)) is grey                                         # nothing to do
 
 
 class _FixedBoxes:

@@ -10,7 +10,7 @@ similarities, and the two extra degrees of freedom (shear, unequal scales) would
 the noise of features crowded on one side of the frame, distorting every box's aspect ratio.
 A frame without enough texture gets the identity, and is counted.
 
-With ``still_frames`` > 0 (off by default: docs/performance.md says what it saves and why), a
+With ``still_frames`` > 0 (10 by default; docs/performance.md says what it saves and how it was chosen), a
 camera found still (``still_frames`` estimates in a row that move no point of the frame by
 ``still_px`` or more) is then checked every ``still_check``-th frame only, against the last
 frame estimated: the frames between get the identity, exact for a still camera, and the first
@@ -50,7 +50,7 @@ class CameraMotionParams:
     max_corners: int = 150         # features tracked per frame
     min_inliers: int = 12          # fewer RANSAC inliers: the identity, counted
     ransac_threshold: float = 1.0  # px at the downscaled width
-    still_frames: int = 0          # estimates in a row under still_px that find the camera still (0: never)
+    still_frames: int = 10         # estimates in a row under still_px that find the camera still (0: never)
     still_px: float = 1.0          # px at full size: the most any frame corner may move on a still camera
     still_check: int = 5           # a still camera: every still_check-th frame is estimated
 
@@ -110,8 +110,7 @@ class FrameMotion:
         self.scale = min(1.0, self.params.width / image.shape[1])
         grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
         if self.scale < 1.0:
-            grey = cv2.resize(grey, (round(image.shape[1] * self.scale), round(image.shape[0] * self.scale)),
-                              interpolation=cv2.INTER_AREA)
+            grey = downscale(grey, (round(image.shape[1] * self.scale), round(image.shape[0] * self.scale)))
         self.shrink_seconds += time.perf_counter() - start
         return grey
 
@@ -166,6 +165,20 @@ class FrameMotion:
         fitted = fitted.astype(np.float64)
         fitted[:, 2] /= self.scale            # the shift in full-resolution pixels
         return fitted
+
+
+def downscale(grey: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A grey image [H, W] -> [h, w] (``size`` (w, h), smaller): averaged over blocks of the
+    largest whole factor first, then bilinear for the rest. OpenCV's area resize by a whole
+    factor is a block mean, several times cheaper than by a fractional one (768x576 -> 320x240:
+    0.4-0.55 against 2.7 ms, docs/performance.md), and what is left is less than a factor of
+    two, which bilinear resamples without aliasing."""
+    factor = min(grey.shape[1] // size[0], grey.shape[0] // size[1])
+    if factor > 1:
+        grey = cv2.resize(grey, (grey.shape[1] // factor, grey.shape[0] // factor), interpolation=cv2.INTER_AREA)
+    if grey.shape[::-1] == tuple(size):
+        return grey
+    return cv2.resize(grey, size, interpolation=cv2.INTER_LINEAR)
 
 
 def _largest_shift(warp: np.ndarray, shape, scale: float) -> float:
