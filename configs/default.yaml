@@ -35,6 +35,8 @@ association:
     std_aspect_measurement: 0.1
     min_height: 1.0                # px floor in the noise model (no singular covariances)
     jitter: 1.0e-06
+    coast_size_change: 0.0         # > 0: a missed track's size velocity at most this part of its size a
+                                   # frame (0: off; the video defaults 0.01: partial boxes, docs/results.md)
   gating_threshold: 9.4877   # chi-square 95% quantile, 4 dof (the chapter uses 9)
   only_position: false
   weight_motion: 1.0         # cascade cost = motion * d^2/gate + iou * (1 - IoU)

@@ -9,3 +9,8 @@ detections:
   birth_confidence: 0.8
 tracker:
   output_boxes: detection  # YOLOX's boxes are tight: the matched detection's box
+association:
+  kalman:
+    coast_size_change: 0.01  # a missed track keeps at most 1% of its size a frame as size velocity: a
+                             # person going behind another gives a fast-shrinking partial box first
+                             # (docs/results.md, "Eighth round")

@@ -93,9 +93,13 @@ def _validate(cfg):
 # them in BYTE's stage; YOLOX's boxes are tight, so the matched detection's box is written (the
 # public det.txt boxes are loose: the defaults write the filtered one). Chosen against the peers
 # on the same detections, on the video cases of experiments/peers.py (docs/results.md, "Against
-# the peers on the same detections").
+# the peers on the same detections"). A track that YOLOX misses keeps at most 1% of its size a frame
+# as size velocity: the box a detector gives of a person going behind another shrinks fast, and
+# that velocity, carried over the occlusion, takes the prediction away from the person (the
+# eighth round there; the det.txt defaults leave it off, where TUD's crossing pays for it).
 VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "birth_confidence": 0.8},
-                  "tracker": {"output_boxes": "detection"}}
+                  "tracker": {"output_boxes": "detection"},
+                  "association": {"kalman": {"coast_size_change": 0.01}}}
 
 # Detecting every n-th frame (n > 1) without --config: the video defaults with a tighter motion
 # gate and C-BIoU's buffered IoU (`configs/video_sparse.yaml` holds the same). Over n frames the
@@ -103,7 +107,8 @@ VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "
 # People move n times as far between detections: boxes grown by 0.2 of their size a side still
 # overlap their next detection. Chosen at n = 3 on six PETS09-S2L1 views' frames 1-300, checked
 # on 301-397 (`experiments/detect_every_views.py`; docs/results.md, "Detecting every n-th frame:
-# the default").
+# the default"). The every-frame defaults' limit on a coasting track's size change is not part of
+# it: it was chosen at n = 1 and not measured at n = 3.
 VIDEO_SPARSE_DEFAULTS = {**VIDEO_DEFAULTS, "association": {"gating_threshold": 6.0, "iou_buffer": 0.2}}
 
 

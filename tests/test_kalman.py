@@ -142,6 +142,32 @@ def test_masked_slots_are_untouched():
     assert not np.allclose(um[0, 0], pm[0, 0])
 
 
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_a_coasting_track_keeps_at_most_the_size_change_asked(box):
+    """A person half hidden: the box shrinks from 90 to 58 px in two frames, then no detection.
+    Coasting, the filter's height velocity is limited to 1% of the height a frame where asked;
+    updated tracks, and every track by default, keep the velocity the filter estimates."""
+    initiate, predict, update, _ = FILTERS[box]
+    measure = tlwh_to_xyah if box == "xyah" else tlwh_to_cxywh
+    z = measure(jnp.asarray([[100.0, 100.0, 36.0, 90.0], [100.0, 110.0, 34.0, 74.0],
+                             [100.0, 126.0, 26.0, 58.0]], jnp.float32))
+    seen, missed = jnp.ones((1, 2), bool), jnp.array([[True, False]])
+    mean, cov = initiate(jnp.stack([z[:1], z[:1]], 1))
+    for k in (1, 2):
+        mean, cov = update(*predict(mean, cov, seen), jnp.stack([z[k:k + 1]] * 2, 1), seen)
+    assert float(mean[0, 0, 7]) < -0.03 * float(mean[0, 0, 3])           # shrinking fast: -3%+ a frame
+    limited = KalmanParams(coast_size_change=0.01)
+    default, _ = update(*predict(mean, cov, seen), jnp.stack([z[2:]] * 2, 1), missed)
+    coasted, _ = update(*predict(mean, cov, seen, limited), jnp.stack([z[2:]] * 2, 1), missed, limited)
+    assert float(default[0, 1, 7]) == pytest.approx(float(mean[0, 1, 7]))   # off by default: as estimated
+    np.testing.assert_allclose(coasted[0, 1, 6:], np.clip(mean[0, 1, 6:], -0.01 * np.abs(coasted[0, 1, 2:4]),
+                                                          0.01 * np.abs(coasted[0, 1, 2:4])), rtol=1e-6)
+    assert float(coasted[0, 1, 7]) == pytest.approx(-0.01 * float(coasted[0, 1, 3]))
+    np.testing.assert_array_equal(coasted[0, 0], default[0, 0])              # the updated track: unchanged
+    free, _ = update(*kalman.empty((1, 1)), jnp.zeros((1, 1, 4)), jnp.zeros((1, 1), bool), limited)
+    np.testing.assert_array_equal(free, jnp.zeros((1, 1, 8)))                # free slots stay zero
+
+
 @pytest.mark.slow
 def test_batched_equals_per_stream():
     z = jnp.asarray(random_measurements(np.random.default_rng(3), (3, 4)), jnp.float32)

@@ -8,7 +8,8 @@ Measurements are boxes in the same layout. Pixels and frames throughout.
 
 Every function is pure and jittable and broadcasts over any leading axes; the tracker calls
 them on padded arrays: means [S, T, 8], covariances [S, T, 3, 4], masks [S, T]. Padding
-slots are passed through unchanged (``mask`` False).
+slots are passed through unchanged (``mask`` False; where ``update`` limits a coasting track's
+size velocity, a free slot's zero mean stays zero).
 
 Covariances are stored per axis. In this model (F = [[I, I], [0, I]], H = [I 0], diagonal
 process and measurement noise, diagonal initial covariance) the four axes never correlate:
@@ -58,6 +59,8 @@ class KalmanParams:
     std_aspect_measurement: float = 1e-1
     min_height: float = 1.0           # px; floor for the height (and width) in the noise model
     jitter: float = 1e-6              # added to the innovation variance
+    coast_size_change: float = 0.0    # > 0: a track left without a measurement keeps a size velocity of
+                                      # at most this part of its size a frame (0: off; ``update``)
 
 
 jax.tree_util.register_dataclass(KalmanParams, data_fields=[f.name for f in fields(KalmanParams)],
@@ -204,6 +207,11 @@ def update(mean: ArrayLike, cov: ArrayLike, measurement: ArrayLike, mask: ArrayL
     Per axis, with measurement noise r and innovation variance s = pp + r: gain
     K = (pp, pv) / s, x' = x + K (z - x_pos), P' = P - K s K^T, i.e. pp' = pp r / s,
     pv' = pv r / s, vv' = vv - pv^2 / s (r / s rather than 1 - pp / s: no cancellation).
+    Where mask is False the track coasts: its moments stay, but with ``p.coast_size_change`` > 0
+    its size velocities (of a or w, and of h) are limited to that part of its size a frame. A
+    person's box changes size slowly; one that shrinks fast is mostly a partial box (a person half
+    behind another, about to vanish), and carried on over the frames of an occlusion that velocity
+    takes the prediction away from its person (docs/results.md, "Eighth round").
     """
     r = _measurement_noise(mean, p, box)
     pp, pv, vv = cov[..., VAR_POS, :], cov[..., COV_POS_VEL, :], cov[..., VAR_VEL, :]
@@ -211,8 +219,16 @@ def update(mean: ArrayLike, cov: ArrayLike, measurement: ArrayLike, mask: ArrayL
     innovation = measurement - mean[..., :4]
     new_mean = mean + jnp.concatenate([pp / s * innovation, pv / s * innovation], axis=-1)
     new_cov = jnp.stack([pp * r / s, pv * r / s, vv - pv * pv / s], axis=-2)
-    return (jnp.where(mask[..., None], new_mean, mean),
+    return (jnp.where(mask[..., None], new_mean, _coasting(mean, p)),
             jnp.where(mask[..., None, None], new_cov, cov))
+
+
+def _coasting(mean, p):
+    """mean [..., 8] of tracks without a measurement: size velocities (entries 6, 7: of a or w,
+    and of h) within +-``p.coast_size_change`` x the size (entries 2, 3) where that is > 0."""
+    rate = jnp.expand_dims(p.coast_size_change, -1)
+    bound = rate * jnp.abs(mean[..., 2:4])
+    return mean.at[..., 6:8].set(jnp.where(rate > 0, jnp.clip(mean[..., 6:8], -bound, bound), mean[..., 6:8]))
 
 
 def gating_distance(mean: ArrayLike, cov: ArrayLike, measurements: ArrayLike, p: KalmanParams = KalmanParams(),
