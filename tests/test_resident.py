@@ -40,8 +40,9 @@ def _assert_same(make_tracker, steps, chunk=resident.CHUNK):
     return ran.tracker
 
 
-def _scene(seed, frames=40, people=6, features=0):
-    """One stream's steps: people walking past each other, missed now and then."""
+def _scene(seed, frames=40, people=6, features=0, growth=0.0):
+    """One stream's steps: people walking past each other, missed now and then (their boxes
+    growing by ``growth`` of their size a frame)."""
     rng = np.random.default_rng(seed)
     start = rng.uniform([0, 0], [500, 300], (people, 2))
     velocity = rng.uniform(-6, 6, (people, 2))
@@ -50,7 +51,7 @@ def _scene(seed, frames=40, people=6, features=0):
     for k in range(frames):
         seen = rng.random(people) > 0.15
         xy = start + velocity * k + rng.normal(0, 1.5, (people, 2))
-        dets = np.c_[xy, np.full((people, 2), [40.0, 100.0]), rng.uniform(0.3, 1.0, people)][seen]
+        dets = np.c_[xy, np.full((people, 2), [40.0, 100.0]) * (1 + growth * k), rng.uniform(0.3, 1.0, people)][seen]
         steps.append((dets, codes[seen] + rng.normal(0, 0.3, (seen.sum(), features))))
     return steps
 
@@ -177,3 +178,17 @@ def test_a_stale_cost_gives_identical_rows_and_changes_matches():
     plain = _host_rows(Tracker(params, AssociationParams(), num_streams=3), steps)
     np.testing.assert_array_equal(stale[1], plain[1])
     assert not np.array_equal(stale[0], plain[0])          # the cost changed matches (seed 1's scene)
+
+
+def test_a_limit_on_a_coasting_tracks_size_change_gives_identical_rows_and_changes_boxes():
+    """``association.kalman.coast_size_change`` per stream (the middle one without): both loops
+    limit the same missed tracks' size velocities."""
+    steps = _batched([_scene(seed, frames=40, people=8, growth=0.02) for seed in (1, 0, 2)])
+    kalman = AssociationParams().kalman
+    association = [AssociationParams(kalman=dataclasses.replace(kalman, coast_size_change=c))
+                   for c in (1e-6, 0.0, 0.01)]
+    _assert_same(lambda: Tracker(TrackerParams(), association, num_streams=3), steps, chunk=16)
+    limited = _host_rows(Tracker(TrackerParams(), association, num_streams=3), steps)
+    plain = _host_rows(Tracker(TrackerParams(), AssociationParams(), num_streams=3), steps)
+    np.testing.assert_array_equal(limited[1], plain[1])
+    assert not np.array_equal(limited[0], plain[0])          # the limit moved the missed tracks' boxes
