@@ -59,6 +59,7 @@ def _validate(cfg):
              a.kalman.std_aspect_velocity, a.kalman.std_aspect_measurement) > 0,
          "association.kalman.std_*: noise deviations must be > 0"),
         (a.kalman.jitter >= 0, "association.kalman.jitter must be >= 0"),
+        (a.kalman.coast_size_change >= 0, "association.kalman.coast_size_change must be >= 0 (0: off)"),
         (a.iou_buffer >= 0, "association.iou_buffer must be >= 0"),
         (a.unmatched_cost >= 0, "association.unmatched_cost must be >= 0 (0: none)"),
         (a.stale_cost >= 0, "association.stale_cost must be >= 0 (0: none)"),
