@@ -83,6 +83,11 @@ class AssociationParams:
     cues: CueParams = field(default_factory=CueParams)
 
 
+# ``correct``'s matched index for a slot whose stream had no frame at that step (-1: it had one,
+# and the slot no detection).
+NOT_STEPPED = -2
+
+
 def _register(cls, meta=()):
     """Make cls a pytree: its numbers are leaves (traced in the jitted halves), ``meta`` static."""
     jax.tree_util.register_dataclass(cls, data_fields=[f.name for f in fields(cls) if f.name not in meta],
@@ -232,7 +237,9 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
             features: ArrayLike | None, values: AssociationParams, switches: Switches) -> TrackState:
     """Update matched tracks and start new ones.
 
-    matched_det [S, T] int: detection index that updates slot t, or -1.
+    matched_det [S, T] int: detection index that updates slot t, or -1 (the track coasts: the
+    motion model's ``update`` without a measurement), or ``NOT_STEPPED`` (its stream had no frame
+    this step: its moments stay exactly as they are).
     new_det [S, T] int: detection index that starts a new track in slot t, or -1.
     det_tlwh [S, D, 4]; features [S, D, F + C], or None; values, switches: as
     ``predict_and_cost``'s. Returns the new TrackState.
@@ -244,6 +251,9 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
 
     measured = motion.measure(det_tlwh)
     mean, cov = motion.update(state.mean, state.cov, gather(measured, matched_det), matched, noise)
+    stepped = matched_det != NOT_STEPPED
+    mean = jnp.where(stepped[..., None], mean, state.mean)
+    cov = jnp.where(jnp.expand_dims(stepped, tuple(range(2, cov.ndim))), cov, state.cov)
     init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)
     mean = jnp.where(started[..., None], init_mean, mean)
     cov = jnp.where(jnp.expand_dims(started, tuple(range(2, cov.ndim))), init_cov, cov)   # the model's shape

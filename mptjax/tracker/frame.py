@@ -107,7 +107,9 @@ def track_frame(carry: Carry, x: FrameInputs, advance: Callable, policy: MatchPo
         confirmed_now, dead = np.pad(confirmed_now, pad), np.pad(dead, pad)
         slots, state = grown(slots, capacity), track_state.grow(state, capacity)
     slots, new_det = with_new_tracks(slots, unmatched, limits.n_init)
-    assignment = xp.stack([matched_det, new_det], axis=-1).astype(xp.int32)
+    corrected = matched_det if x.active is None else \
+        xp.where(x.active[:, None], matched_det, association.NOT_STEPPED)   # inactive streams: left as they are
+    assignment = xp.stack([corrected, new_det], axis=-1).astype(xp.int32)
     record = SlotRecord(xp.maximum(matched_det, new_det), gaps, slots.track_id, slots.status, confirmed_now,
                         dead, boxes)                 # a slot has a match or a start, not both
     return Carry(state, slots, Deferred(assignment, x.det_tlwh, x.features)), record, short
