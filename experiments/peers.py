@@ -159,7 +159,7 @@ def jittered(source: Path, out: Path, seed: int) -> Path:
     rows[:, 2:4] = corners[:, :2]
     rows[:, 4:6] = np.maximum(corners[:, 2:] - corners[:, :2], 1.0)   # a box stays at least a pixel wide
     out.parent.mkdir(parents=True, exist_ok=True)
-    temporary = out.with_name(out.name + f".{os.getpid()}.tmp")
+    temporary = out.with_name(out.name + f".{os.getpid()}.tmp")   # not io.atomic: the peers' venv has no mptjax
     np.savetxt(temporary, rows, fmt=["%d", "%d"] + ["%.3f"] * 4 + ["%.6g"] * (rows.shape[1] - 6), delimiter=",")
     temporary.replace(out)
     return out
@@ -352,7 +352,8 @@ def score(root: Path, names, cfg_file, overrides, json_path, quiet=False, frames
     from mptjax.io import mot
 
     label = "mptjax " + (cfg_file.name if cfg_file else "defaults") + "".join(f" {o}" for o in overrides)
-    print(f"detections jittered by seed {seed} (peers.jittered)" if seed else "", end="\n" if seed else "")
+    if seed:
+        print(f"detections jittered by seed {seed} (peers.jittered)")
     if frames is not None:   # a split of PETS09-S2L1's frames: the cases that are its 397 frames
         names = [n for n in names if n in SPLIT_CASES]
     report, summary = {}, []

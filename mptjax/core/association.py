@@ -249,14 +249,15 @@ def correct(state: TrackState, matched_det: ArrayLike, new_det: ArrayLike, det_t
     gather = jax.vmap(lambda rows, idx: rows[jnp.maximum(idx, 0)])   # per stream: [D, k] -> [T, k]
     matched, started = matched_det >= 0, new_det >= 0
 
+    def per_slot(where, new, old):      # [S, T] -> moments of the model's trailing shape
+        return jnp.where(jnp.expand_dims(where, tuple(range(2, old.ndim))), new, old)
+
     measured = motion.measure(det_tlwh)
     mean, cov = motion.update(state.mean, state.cov, gather(measured, matched_det), matched, noise)
     stepped = matched_det != NOT_STEPPED
-    mean = jnp.where(stepped[..., None], mean, state.mean)
-    cov = jnp.where(jnp.expand_dims(stepped, tuple(range(2, cov.ndim))), cov, state.cov)
+    mean, cov = per_slot(stepped, mean, state.mean), per_slot(stepped, cov, state.cov)
     init_mean, init_cov = motion.initiate(gather(measured, new_det), noise)
-    mean = jnp.where(started[..., None], init_mean, mean)
-    cov = jnp.where(jnp.expand_dims(started, tuple(range(2, cov.ndim))), init_cov, cov)   # the model's shape
+    mean, cov = per_slot(started, init_mean, mean), per_slot(started, init_cov, cov)
     embedding, det_cues = split_features(state, features, det_tlwh)
     source = jnp.where(started, new_det, matched_det)                       # [S, T]: what each slot saw
     seen = terms.Seen(gather(det_tlwh, source), gather(embedding, source), gather(det_cues, source),

@@ -171,8 +171,8 @@ def downscale(grey: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """A grey image [H, W] -> [h, w] (``size`` (w, h), smaller): averaged over blocks of the
     largest whole factor first, then bilinear for the rest. OpenCV's area resize by a whole
     factor is a block mean, several times cheaper than by a fractional one (768x576 -> 320x240:
-    0.4-0.55 against 2.7 ms, docs/performance.md), and what is left is less than a factor of
-    two, which bilinear resamples without aliasing."""
+    0.16 against 1.96 ms; with the grey conversion 0.4-0.55 against 2.7 ms, docs/performance.md),
+    and what is left is less than a factor of two, which bilinear resamples without aliasing."""
     factor = min(grey.shape[1] // size[0], grey.shape[0] // size[1])
     if factor > 1:
         grey = cv2.resize(grey, (grey.shape[1] // factor, grey.shape[0] // factor), interpolation=cv2.INTER_AREA)
