@@ -14,3 +14,6 @@ association:
     coast_size_change: 0.01  # a missed track keeps at most 1% of its size a frame as size velocity: a
                              # person going behind another gives a fast-shrinking partial box first
                              # (docs/results.md, "Eighth round")
+    max_size_change: 0.2     # a matched box 20% taller or shorter than the track updates its position only,
+                             # while the filter is sure of the height: a box around two people, or a
+                             # partial one (docs/results.md, "Ninth round")

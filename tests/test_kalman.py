@@ -168,6 +168,42 @@ def test_a_coasting_track_keeps_at_most_the_size_change_asked(box):
     np.testing.assert_array_equal(free, jnp.zeros((1, 1, 8)))                # free slots stay zero
 
 
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_a_jump_in_height_updates_the_position_only_until_the_filter_is_unsure(box):
+    """A 56 px person tracked for 10 frames, then a box around them and the person behind (77 px,
+    38% taller): with ``max_size_change`` 0.2 the track's centre follows the box and its size axes
+    coast (moments as a missed track's), so its next box still fits; a 10% change, and every
+    change by default, updates all four axes. Boxes that stay 38% taller are taken once the
+    coasting height's sd passes half the limit (here the third), so no track keeps a wrong size."""
+    initiate, predict, update, _ = FILTERS[box]
+    measure = tlwh_to_xyah if box == "xyah" else tlwh_to_cxywh
+    z = measure(jnp.asarray([[611.0, 63.0, 22.0, 56.0], [614.0, 57.0, 26.0, 77.0],
+                             [612.0, 61.0, 23.0, 61.6]], jnp.float32))[None]
+    seen, missed = jnp.ones((1, 1), bool), jnp.zeros((1, 1), bool)
+    guarded = KalmanParams(max_size_change=0.2)
+    mean, cov = initiate(z[:, :1])
+    for _ in range(10):
+        mean, cov = update(*predict(mean, cov, seen), z[:, :1], seen)
+    mean, cov = predict(mean, cov, seen)
+    merged, merged_cov = update(mean, cov, z[:, 1:2], seen, guarded)
+    coasted, coasted_cov = update(mean, cov, z[:, 1:2], missed, guarded)
+    plain, plain_cov = update(mean, cov, z[:, 1:2], seen)
+    size = np.array([2, 3, 6, 7])
+    np.testing.assert_array_equal(merged[..., size], coasted[..., size])
+    np.testing.assert_array_equal(merged_cov[..., 2:], coasted_cov[..., 2:])
+    # the same arithmetic in another program: equal to float32 rounding (XLA fuses each its own way)
+    np.testing.assert_allclose(merged[..., [0, 1, 4, 5]], plain[..., [0, 1, 4, 5]], rtol=1e-6)
+    np.testing.assert_allclose(merged_cov[..., :2], plain_cov[..., :2], rtol=1e-6)
+    assert float(plain[0, 0, 3]) > 65.0 > float(merged[0, 0, 3])      # the plain update grows onto the pair
+    small, _ = update(mean, cov, z[:, 2:], seen, guarded)                    # 10% taller: measured
+    np.testing.assert_allclose(small, update(mean, cov, z[:, 2:], seen)[0], rtol=1e-6)
+    heights = []
+    for _ in range(6):
+        mean, cov = update(*predict(mean, cov, seen, guarded), z[:, 1:2], seen, guarded)
+        heights.append(float(mean[0, 0, 3]))
+    assert heights[0] < 58.0 < 65.0 < heights[1]            # held twice, then taken
+
+
 @pytest.mark.slow
 def test_batched_equals_per_stream():
     z = jnp.asarray(random_measurements(np.random.default_rng(3), (3, 4)), jnp.float32)

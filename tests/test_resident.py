@@ -40,9 +40,9 @@ def _assert_same(make_tracker, steps, chunk=resident.CHUNK):
     return ran.tracker
 
 
-def _scene(seed, frames=40, people=6, features=0, growth=0.0):
+def _scene(seed, frames=40, people=6, features=0, growth=0.0, partial=0.0):
     """One stream's steps: people walking past each other, missed now and then (their boxes
-    growing by ``growth`` of their size a frame)."""
+    growing by ``growth`` of their size a frame; a ``partial`` share of them 60% of its height)."""
     rng = np.random.default_rng(seed)
     start = rng.uniform([0, 0], [500, 300], (people, 2))
     velocity = rng.uniform(-6, 6, (people, 2))
@@ -51,7 +51,10 @@ def _scene(seed, frames=40, people=6, features=0, growth=0.0):
     for k in range(frames):
         seen = rng.random(people) > 0.15
         xy = start + velocity * k + rng.normal(0, 1.5, (people, 2))
-        dets = np.c_[xy, np.full((people, 2), [40.0, 100.0]) * (1 + growth * k), rng.uniform(0.3, 1.0, people)][seen]
+        size = np.full((people, 2), [40.0, 100.0]) * (1 + growth * k)
+        if partial:                       # (drawn only then: the other scenes stay as they were)
+            size[:, 1] *= np.where(rng.random(people) < partial, 0.6, 1.0)
+        dets = np.c_[xy, size, rng.uniform(0.3, 1.0, people)][seen]
         steps.append((dets, codes[seen] + rng.normal(0, 0.3, (seen.sum(), features))))
     return steps
 
@@ -180,15 +183,17 @@ def test_a_stale_cost_gives_identical_rows_and_changes_matches():
     assert not np.array_equal(stale[0], plain[0])          # the cost changed matches (seed 1's scene)
 
 
-def test_a_limit_on_a_coasting_tracks_size_change_gives_identical_rows_and_changes_boxes():
-    """``association.kalman.coast_size_change`` per stream (the middle one without): both loops
-    limit the same missed tracks' size velocities."""
-    steps = _batched([_scene(seed, frames=40, people=8, growth=0.02) for seed in (1, 0, 2)])
+@pytest.mark.parametrize("field, values, partial", [("coast_size_change", (1e-6, 0.0, 0.01), 0.0),
+                                                    ("max_size_change", (0.2, 0.0, 0.3), 0.1)])
+def test_a_limit_on_size_changes_gives_identical_rows_and_changes_boxes(field, values, partial):
+    """``association.kalman.coast_size_change`` (a missed track's size velocity) and
+    ``max_size_change`` (a matched box's height jump: here a tenth of the boxes are partial) per
+    stream, the middle one without: both loops limit the same tracks' sizes."""
+    steps = _batched([_scene(seed, frames=40, people=8, growth=0.02, partial=partial) for seed in (1, 0, 2)])
     kalman = AssociationParams().kalman
-    association = [AssociationParams(kalman=dataclasses.replace(kalman, coast_size_change=c))
-                   for c in (1e-6, 0.0, 0.01)]
+    association = [AssociationParams(kalman=dataclasses.replace(kalman, **{field: c})) for c in values]
     _assert_same(lambda: Tracker(TrackerParams(), association, num_streams=3), steps, chunk=16)
     limited = _host_rows(Tracker(TrackerParams(), association, num_streams=3), steps)
     plain = _host_rows(Tracker(TrackerParams(), AssociationParams(), num_streams=3), steps)
     np.testing.assert_array_equal(limited[1], plain[1])
-    assert not np.array_equal(limited[0], plain[0])          # the limit moved the missed tracks' boxes
+    assert not np.array_equal(limited[0], plain[0])          # the limit moved the tracks' boxes

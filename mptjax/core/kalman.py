@@ -61,6 +61,9 @@ class KalmanParams:
     jitter: float = 1e-6              # added to the innovation variance
     coast_size_change: float = 0.0    # > 0: a track left without a measurement keeps a size velocity of
                                       # at most this part of its size a frame (0: off; ``update``)
+    max_size_change: float = 0.0      # > 0: a measurement whose height differs from the track's by more than
+                                      # this part of it updates the position only, while the filter is
+                                      # sure of the height (0: off; ``update``)
 
 
 jax.tree_util.register_dataclass(KalmanParams, data_fields=[f.name for f in fields(KalmanParams)],
@@ -212,6 +215,14 @@ def update(mean: ArrayLike, cov: ArrayLike, measurement: ArrayLike, mask: ArrayL
     person's box changes size slowly; one that shrinks fast is mostly a partial box (a person half
     behind another, about to vanish), and carried on over the frames of an occlusion that velocity
     takes the prediction away from its person (docs/results.md, "Eighth round").
+
+    With ``p.max_size_change`` > 0, a measurement whose height differs from the track's by more
+    than that part of it updates the position axes (cx, cy) only, and the size axes coast as
+    above, while the filter is sure of the height (its predicted sd under half the limit). Such a
+    jump is mostly a box around two people or a partial one, not the person's size: taken in, it
+    grows or shrinks the track off its person's next box. A height left coasting grows uncertain,
+    so a lasting change is taken after a few frames and no track keeps a wrong size (at 0.2: the
+    third such box; docs/results.md, "Ninth round").
     """
     r = _measurement_noise(mean, p, box)
     pp, pv, vv = cov[..., VAR_POS, :], cov[..., COV_POS_VEL, :], cov[..., VAR_VEL, :]
@@ -219,8 +230,12 @@ def update(mean: ArrayLike, cov: ArrayLike, measurement: ArrayLike, mask: ArrayL
     innovation = measurement - mean[..., :4]
     new_mean = mean + jnp.concatenate([pp / s * innovation, pv / s * innovation], axis=-1)
     new_cov = jnp.stack([pp * r / s, pv * r / s, vv - pv * pv / s], axis=-2)
-    return (jnp.where(mask[..., None], new_mean, _coasting(mean, p)),
-            jnp.where(mask[..., None, None], new_cov, cov))
+    limit, height = p.max_size_change, jnp.maximum(mean[..., 3], p.min_height)
+    unsure = pp[..., 3] > (0.5 * limit * height) ** 2     # the filter's own height sd above half the limit
+    size_taken = mask & ((limit <= 0) | (jnp.abs(innovation[..., 3]) <= limit * height) | unsure)
+    axes = jnp.stack([mask, mask, size_taken, size_taken], -1)       # [..., 4]: the axes measured
+    return (jnp.where(jnp.concatenate([axes, axes], -1), new_mean, _coasting(mean, p)),
+            jnp.where(axes[..., None, :], new_cov, cov))
 
 
 def _coasting(mean, p):
