@@ -112,8 +112,9 @@ VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "
 # People move n times as far between detections: boxes grown by 0.2 of their size a side still
 # overlap their next detection. Chosen at n = 3 on six PETS09-S2L1 views' frames 1-300, checked
 # on 301-397 (`experiments/detect_every_views.py`; docs/results.md, "Detecting every n-th frame:
-# the default"). The every-frame defaults' limit on a coasting track's size change is not part of
-# it: it was chosen at n = 1 and not measured at n = 3.
+# the default"). The every-frame defaults' two size limits are not part of it: measured at n = 3,
+# the height-jump limit never acts there (a track predicted over n frames is never sure enough of
+# its height) and the size-velocity limit ties (docs/results.md, the same section).
 VIDEO_SPARSE_DEFAULTS = {**VIDEO_DEFAULTS, "association": {"gating_threshold": 6.0, "iou_buffer": 0.2}}
 
 
