@@ -1,6 +1,8 @@
 """The command line, end to end on the shared data and on bad input."""
 
 import json
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -18,6 +20,22 @@ def test_demo_prints_a_table(capsys):
     assert main(["demo", "--people", "5", "--frames", "60"]) == 0
     out = capsys.readouterr().out
     assert "HOTA" in out and "simulated" in out
+
+
+@pytest.mark.parametrize("argv, status", [(["demo", "--people", "5", "--frames", "60"], 0),
+                                          (["track", "nope", "--out", "o"], 2)])
+def test_the_script_ends_with_mains_status_and_all_of_its_output(tmp_path, monkeypatch, capsys, argv, status):
+    """``python -m mptjax.cli`` (``run``) ends its process without the interpreter's teardown:
+    the status and every line ``main`` prints must still come out, through a pipe too."""
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == status
+    expected = capsys.readouterr()
+    proc = subprocess.run([sys.executable, "-m", "mptjax.cli", *argv], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == status
+    if status == 0:
+        assert proc.stdout == expected.out != ""
+    else:
+        assert proc.stderr == expected.err != ""
 
 
 def test_demo_is_deterministic_given_the_seed(tmp_path):

@@ -16,7 +16,10 @@ takes a second or two, and a Ctrl-C, SIGTERM or SIGHUP then must end the command
 and 128 + the signal, not a traceback from inside an import, a crash or nothing at all.
 """
 
+import atexit
+import os
 import sys
+from typing import NoReturn
 
 from mptjax.io import interrupt
 
@@ -29,3 +32,19 @@ def main(argv=None) -> int:
         print("mptjax: interrupted while starting", file=sys.stderr)
         return interrupt.exit_status()
     return app.main(argv)
+
+
+def run() -> NoReturn:
+    """The ``mptjax`` script and ``python -m mptjax.cli``: ``main()``, then the process ends
+    without tearing its modules down. By then every output is written, renamed and closed, and
+    finalising JAX's, XLA's, SciPy's and OpenCV's modules would only free memory the OS frees
+    anyway, in 0.5-0.9 s of every process (docs/performance.md, "Start-up"). The exit handlers
+    still run and the standard streams are flushed. An exception leaves the normal way."""
+    status = main()
+    atexit._run_exitfuncs()   # what the interpreter's own exit would run first (logging's flush, JAX's clean-up)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed pipe (`| head`) or stream: nothing more can reach it
+            pass
+    os._exit(0 if status is None else status)   # as sys.exit(None) would

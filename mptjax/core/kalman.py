@@ -36,6 +36,7 @@ from dataclasses import dataclass, fields
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 from jax.typing import ArrayLike
 
@@ -90,8 +91,10 @@ def _axis_variances(x, weight, aspect_std, p, box):
 def empty(shape: tuple[int, ...]) -> tuple[Array, Array]:
     """Moments of free slots, shape (S, T): zero means [S, T, 8] and per-axis identity
     covariances [S, T, 3, 4], so that padding is always well-posed."""
-    identity = jnp.asarray([[1.0] * 4, [0.0] * 4, [1.0] * 4], jnp.float32)
-    return jnp.zeros(tuple(shape) + (8,), jnp.float32), jnp.broadcast_to(identity, tuple(shape) + (3, 4))
+    identity = np.asarray([[1.0] * 4, [0.0] * 4, [1.0] * 4], np.float32)
+    # Made on the host and put on the device in one transfer: as jnp ops, each eager call would
+    # compile a program of its own in every process (~0.05 s each; docs/performance.md).
+    return jax.device_put((np.zeros(tuple(shape) + (8,), np.float32), np.broadcast_to(identity, tuple(shape) + (3, 4))))
 
 
 def full_covariance(cov: ArrayLike) -> Array:

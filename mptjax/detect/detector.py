@@ -261,7 +261,7 @@ class YOLOXDetector:
         self.meta, self.batch_size = dict(meta), batch_size
         self.score_threshold, self.nms_iou, self.max_detections = score_threshold, nms_iou, max_detections
         self.input_scale, self.input_size = input_scale, input_size
-        self._class_ids = jnp.asarray([names.index(c) for c in classes], jnp.int32)
+        self._class_ids = jax.device_put(np.asarray([names.index(c) for c in classes], np.int32))
         self._model = YOLOX(self.spec)
         self._programs: dict = {}    # (input shape, candidates) -> forward; shared by with_input_scale's copies
 
@@ -290,8 +290,8 @@ class YOLOXDetector:
         (``exported``)."""
         if (shape, candidates) not in self._programs:
             model, most = self._model, self.max_detections
-            args = (self.params, jax.ShapeDtypeStruct(shape, jnp.uint8), self._class_ids,
-                    jnp.float32(self.nms_iou), jnp.float32(self.score_threshold))
+            scalar = jax.ShapeDtypeStruct((), jnp.float32)
+            args = (self.params, jax.ShapeDtypeStruct(shape, jnp.uint8), self._class_ids, scalar, scalar)
             self._programs[shape, candidates] = exported.ahead_of_time(
                 lambda p, x, c, iou, score: _yolox_forward(p, x, c, model, most, candidates, iou, score),
                 ("yolox", self.spec, most, candidates), args)
@@ -304,7 +304,9 @@ class YOLOXDetector:
 
         def forward(chunk):
             program = self._program(chunk.shape, candidates)
-            return program(self.params, jnp.asarray(chunk), self._class_ids, self.nms_iou, self.score_threshold)
+            # numpy in, not jnp: jnp.asarray and jnp.float32 each compile an eager program per process
+            iou, score = np.float32(self.nms_iou), np.float32(self.score_threshold)
+            return program(self.params, chunk, self._class_ids, iou, score)
 
         boxes, scores, classes, valid = in_padded_batches(forward, canvas, self.batch_size)
         boxes = np.clip(boxes / r, 0.0, np.asarray([w, h, w, h], np.float32))
