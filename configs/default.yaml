@@ -40,6 +40,8 @@ association:
     max_size_change: 0.0           # > 0: a matched box whose height differs from the track's by more than
                                    # this part of it updates the position only, while the filter is sure
                                    # of the height (0: off; the video defaults 0.2, docs/results.md)
+    jump_noise: 1.0                # >= 1: such a box, once taken, counts with this x its size axes' measurement
+                                   # variance (1: as any other; the video defaults 16, docs/results.md)
   gating_threshold: 9.4877   # chi-square 95% quantile, 4 dof (the chapter uses 9)
   only_position: false
   weight_motion: 1.0         # cascade cost = motion * d^2/gate + iou * (1 - IoU)

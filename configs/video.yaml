@@ -17,3 +17,6 @@ association:
     max_size_change: 0.2     # a matched box 20% taller or shorter than the track updates its position only,
                              # while the filter is sure of the height: a box around two people, or a
                              # partial one (docs/results.md, "Ninth round")
+    jump_noise: 16.0         # such a box, once the filter is unsure enough to take it, counts as one of 4x
+                             # the size sd: the person's own box still passes the gate next frame
+                             # (docs/results.md, "Tenth round")

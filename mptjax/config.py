@@ -61,6 +61,7 @@ def _validate(cfg):
         (a.kalman.jitter >= 0, "association.kalman.jitter must be >= 0"),
         (a.kalman.coast_size_change >= 0, "association.kalman.coast_size_change must be >= 0 (0: off)"),
         (a.kalman.max_size_change >= 0, "association.kalman.max_size_change must be >= 0 (0: off)"),
+        (a.kalman.jump_noise >= 1, "association.kalman.jump_noise must be >= 1 (1: as any other box)"),
         (a.iou_buffer >= 0, "association.iou_buffer must be >= 0"),
         (a.unmatched_cost >= 0, "association.unmatched_cost must be >= 0 (0: none)"),
         (a.stale_cost >= 0, "association.stale_cost must be >= 0 (0: none)"),
@@ -101,10 +102,11 @@ def _validate(cfg):
 # eighth round there; the det.txt defaults leave it off, where TUD's crossing pays for it). A
 # matched box 20% taller or shorter than its track, while the filter is sure of the track's
 # height, updates the position only: mostly a box around two people or a partial one (the ninth
-# round; off for det.txt input, whose public boxes jump in size: TUD and PETS09's pay for it).
+# round; off for det.txt input, whose public boxes jump in size: TUD and PETS09's pay for it),
+# and such a jump, once taken, counts as a box of 4x the size sd (the tenth round).
 VIDEO_DEFAULTS = {"detections": {"min_confidence": 0.6, "low_confidence": 0.2, "birth_confidence": 0.8},
                   "tracker": {"output_boxes": "detection"},
-                  "association": {"kalman": {"coast_size_change": 0.01, "max_size_change": 0.2}}}
+                  "association": {"kalman": {"coast_size_change": 0.01, "max_size_change": 0.2, "jump_noise": 16.0}}}
 
 # Detecting every n-th frame (n > 1) without --config: the video defaults with a tighter motion
 # gate and C-BIoU's buffered IoU (`configs/video_sparse.yaml` holds the same). Over n frames the

@@ -112,6 +112,7 @@ def test_unknown_key_is_named(tmp_path):
     ("association.kalman.jitter=-1", "jitter must be >= 0"),
     ("association.kalman.coast_size_change=-0.01", "coast_size_change must be >= 0"),
     ("association.kalman.max_size_change=-0.1", "max_size_change must be >= 0"),
+    ("association.kalman.jump_noise=0.5", "jump_noise must be >= 1"),
     ("association.iou_buffer=-0.1", "iou_buffer must be >= 0"),
     ("association.unmatched_cost=-1", "unmatched_cost must be >= 0"),
     ("association.stale_cost=-0.5", "stale_cost must be >= 0"),

@@ -204,6 +204,33 @@ def test_a_jump_in_height_updates_the_position_only_until_the_filter_is_unsure(b
     assert heights[0] < 58.0 < 65.0 < heights[1]            # held twice, then taken
 
 
+@pytest.mark.parametrize("box", kalman.BOXES)
+def test_a_jump_once_taken_counts_as_a_noisier_box(box):
+    """A track missed for five frames is unsure of its height, so a box 38% taller is taken; with
+    ``jump_noise`` 16 its size axes update as a box of 16x the measurement variance (the Kalman
+    gain pp / (pp + 16 r) where a plain update has pp / (pp + r)): the height moves less and stays
+    less sure, the position axes as in a plain update; 1 is the plain update itself."""
+    initiate, predict, update, _ = FILTERS[box]
+    measure = tlwh_to_xyah if box == "xyah" else tlwh_to_cxywh
+    z = measure(jnp.asarray([[611.0, 63.0, 22.0, 56.0], [614.0, 57.0, 26.0, 77.0]], jnp.float32))[None]
+    seen, missed = jnp.ones((1, 1), bool), jnp.zeros((1, 1), bool)
+    guarded, noisy = KalmanParams(max_size_change=0.2), KalmanParams(max_size_change=0.2, jump_noise=16.0)
+    mean, cov = initiate(z[:, :1])
+    for _ in range(10):
+        mean, cov = update(*predict(mean, cov, seen), z[:, :1], seen)
+    for _ in range(5):
+        mean, cov = update(*predict(mean, cov, seen), z[:, :1], missed)
+    mean, cov = predict(mean, cov, seen)
+    taken, taken_cov = update(mean, cov, z[:, 1:], seen, guarded)
+    soft, soft_cov = update(mean, cov, z[:, 1:], seen, noisy)
+    np.testing.assert_array_equal(taken, update(mean, cov, z[:, 1:], seen)[0])   # unsure: taken whole
+    np.testing.assert_allclose(soft[..., [0, 1, 4, 5]], taken[..., [0, 1, 4, 5]], rtol=1e-6)
+    innovation = float(z[0, 1, 3] - mean[0, 0, 3])
+    gain, soft_gain = (float(m[0, 0, 3] - mean[0, 0, 3]) / innovation for m in (taken, soft))
+    np.testing.assert_allclose(soft_gain, 1 / (1 + 16 * (1 / gain - 1)), rtol=1e-4)   # r / pp from the plain gain
+    assert 0 < soft_gain < gain and float(soft_cov[0, 0, 0, 3]) > float(taken_cov[0, 0, 0, 3])
+
+
 @pytest.mark.slow
 def test_batched_equals_per_stream():
     z = jnp.asarray(random_measurements(np.random.default_rng(3), (3, 4)), jnp.float32)

@@ -183,17 +183,20 @@ def test_a_stale_cost_gives_identical_rows_and_changes_matches():
     assert not np.array_equal(stale[0], plain[0])          # the cost changed matches (seed 1's scene)
 
 
-@pytest.mark.parametrize("field, values, partial", [("coast_size_change", (1e-6, 0.0, 0.01), 0.0),
-                                                    ("max_size_change", (0.2, 0.0, 0.3), 0.1)])
-def test_a_limit_on_size_changes_gives_identical_rows_and_changes_boxes(field, values, partial):
-    """``association.kalman.coast_size_change`` (a missed track's size velocity) and
-    ``max_size_change`` (a matched box's height jump: here a tenth of the boxes are partial) per
-    stream, the middle one without: both loops limit the same tracks' sizes."""
+@pytest.mark.parametrize("field, values, partial, base", [
+    ("coast_size_change", (1e-6, 0.0, 0.01), 0.0, {}),
+    ("max_size_change", (0.2, 0.0, 0.3), 0.1, {}),
+    ("jump_noise", (16.0, 1.0, 4.0), 0.1, {"max_size_change": 0.2})])
+def test_a_limit_on_size_changes_gives_identical_rows_and_changes_boxes(field, values, partial, base):
+    """``association.kalman.coast_size_change`` (a missed track's size velocity),
+    ``max_size_change`` (a matched box's height jump: here a tenth of the boxes are partial) and
+    ``jump_noise`` (how such a jump counts once taken) per stream, the middle one without: both
+    loops limit the same tracks' sizes."""
     steps = _batched([_scene(seed, frames=40, people=8, growth=0.02, partial=partial) for seed in (1, 0, 2)])
-    kalman = AssociationParams().kalman
+    kalman = dataclasses.replace(AssociationParams().kalman, **base)
     association = [AssociationParams(kalman=dataclasses.replace(kalman, **{field: c})) for c in values]
     _assert_same(lambda: Tracker(TrackerParams(), association, num_streams=3), steps, chunk=16)
     limited = _host_rows(Tracker(TrackerParams(), association, num_streams=3), steps)
-    plain = _host_rows(Tracker(TrackerParams(), AssociationParams(), num_streams=3), steps)
+    plain = _host_rows(Tracker(TrackerParams(), AssociationParams(kalman=kalman), num_streams=3), steps)
     np.testing.assert_array_equal(limited[1], plain[1])
     assert not np.array_equal(limited[0], plain[0])          # the limit moved the tracks' boxes

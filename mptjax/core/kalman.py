@@ -65,6 +65,8 @@ class KalmanParams:
     max_size_change: float = 0.0      # > 0: a measurement whose height differs from the track's by more than
                                       # this part of it updates the position only, while the filter is
                                       # sure of the height (0: off; ``update``)
+    jump_noise: float = 1.0           # >= 1: such a measurement, once taken (the filter unsure), counts with
+                                      # this times its size axes' measurement variance (1: as any other)
 
 
 jax.tree_util.register_dataclass(KalmanParams, data_fields=[f.name for f in fields(KalmanParams)],
@@ -225,17 +227,22 @@ def update(mean: ArrayLike, cov: ArrayLike, measurement: ArrayLike, mask: ArrayL
     jump is mostly a box around two people or a partial one, not the person's size: taken in, it
     grows or shrinks the track off its person's next box. A height left coasting grows uncertain,
     so a lasting change is taken after a few frames and no track keeps a wrong size (at 0.2: the
-    third such box; docs/results.md, "Ninth round").
+    third such box; docs/results.md, "Ninth round"). It is taken as a measurement of its size
+    ``p.jump_noise`` times as uncertain as others (variances): the track moves part of the way
+    and stays unsure of its height, so that the person's own box, if the jump was a box around
+    two, still passes its gate next frame (docs/results.md, "Tenth round").
     """
-    r = _measurement_noise(mean, p, box)
     pp, pv, vv = cov[..., VAR_POS, :], cov[..., COV_POS_VEL, :], cov[..., VAR_VEL, :]
-    s = pp + r
     innovation = measurement - mean[..., :4]
+    limit, height = p.max_size_change, jnp.maximum(mean[..., 3], p.min_height)
+    jumped = (limit > 0) & (jnp.abs(innovation[..., 3]) > limit * height)
+    unsure = pp[..., 3] > (0.5 * limit * height) ** 2     # the filter's own height sd above half the limit
+    size_noise = jnp.where(jumped, p.jump_noise, 1.0)[..., None]
+    r = _measurement_noise(mean, p, box) * jnp.concatenate([jnp.ones_like(size_noise)] * 2 + [size_noise] * 2, -1)
+    s = pp + r
     new_mean = mean + jnp.concatenate([pp / s * innovation, pv / s * innovation], axis=-1)
     new_cov = jnp.stack([pp * r / s, pv * r / s, vv - pv * pv / s], axis=-2)
-    limit, height = p.max_size_change, jnp.maximum(mean[..., 3], p.min_height)
-    unsure = pp[..., 3] > (0.5 * limit * height) ** 2     # the filter's own height sd above half the limit
-    size_taken = mask & ((limit <= 0) | (jnp.abs(innovation[..., 3]) <= limit * height) | unsure)
+    size_taken = mask & (~jumped | unsure)
     axes = jnp.stack([mask, mask, size_taken, size_taken], -1)       # [..., 4]: the axes measured
     return (jnp.where(jnp.concatenate([axes, axes], -1), new_mean, _coasting(mean, p)),
             jnp.where(axes[..., None, :], new_cov, cov))
