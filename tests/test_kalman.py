@@ -168,6 +168,16 @@ def test_a_coasting_track_keeps_at_most_the_size_change_asked(box):
     np.testing.assert_array_equal(free, jnp.zeros((1, 1, 8)))                # free slots stay zero
 
 
+def _seen_for_ten_frames(box, z):
+    """Moments of a track started on the measurement z [1, 1, 4] and matched to it ten frames."""
+    initiate, predict, update, _ = FILTERS[box]
+    seen = jnp.ones((1, 1), bool)
+    mean, cov = initiate(z)
+    for _ in range(10):
+        mean, cov = update(*predict(mean, cov, seen), z, seen)
+    return mean, cov
+
+
 @pytest.mark.parametrize("box", kalman.BOXES)
 def test_a_jump_in_height_updates_the_position_only_until_the_filter_is_unsure(box):
     """A 56 px person tracked for 10 frames, then a box around them and the person behind (77 px,
@@ -175,16 +185,13 @@ def test_a_jump_in_height_updates_the_position_only_until_the_filter_is_unsure(b
     coast (moments as a missed track's), so its next box still fits; a 10% change, and every
     change by default, updates all four axes. Boxes that stay 38% taller are taken once the
     coasting height's sd passes half the limit (here the third), so no track keeps a wrong size."""
-    initiate, predict, update, _ = FILTERS[box]
+    _, predict, update, _ = FILTERS[box]
     measure = tlwh_to_xyah if box == "xyah" else tlwh_to_cxywh
     z = measure(jnp.asarray([[611.0, 63.0, 22.0, 56.0], [614.0, 57.0, 26.0, 77.0],
                              [612.0, 61.0, 23.0, 61.6]], jnp.float32))[None]
     seen, missed = jnp.ones((1, 1), bool), jnp.zeros((1, 1), bool)
     guarded = KalmanParams(max_size_change=0.2)
-    mean, cov = initiate(z[:, :1])
-    for _ in range(10):
-        mean, cov = update(*predict(mean, cov, seen), z[:, :1], seen)
-    mean, cov = predict(mean, cov, seen)
+    mean, cov = predict(*_seen_for_ten_frames(box, z[:, :1]), seen)
     merged, merged_cov = update(mean, cov, z[:, 1:2], seen, guarded)
     coasted, coasted_cov = update(mean, cov, z[:, 1:2], missed, guarded)
     plain, plain_cov = update(mean, cov, z[:, 1:2], seen)
@@ -210,14 +217,12 @@ def test_a_jump_once_taken_counts_as_a_noisier_box(box):
     ``jump_noise`` 16 its size axes update as a box of 16x the measurement variance (the Kalman
     gain pp / (pp + 16 r) where a plain update has pp / (pp + r)): the height moves less and stays
     less sure, the position axes as in a plain update; 1 is the plain update itself."""
-    initiate, predict, update, _ = FILTERS[box]
+    _, predict, update, _ = FILTERS[box]
     measure = tlwh_to_xyah if box == "xyah" else tlwh_to_cxywh
     z = measure(jnp.asarray([[611.0, 63.0, 22.0, 56.0], [614.0, 57.0, 26.0, 77.0]], jnp.float32))[None]
     seen, missed = jnp.ones((1, 1), bool), jnp.zeros((1, 1), bool)
     guarded, noisy = KalmanParams(max_size_change=0.2), KalmanParams(max_size_change=0.2, jump_noise=16.0)
-    mean, cov = initiate(z[:, :1])
-    for _ in range(10):
-        mean, cov = update(*predict(mean, cov, seen), z[:, :1], seen)
+    mean, cov = _seen_for_ten_frames(box, z[:, :1])
     for _ in range(5):
         mean, cov = update(*predict(mean, cov, seen), z[:, :1], missed)
     mean, cov = predict(mean, cov, seen)
