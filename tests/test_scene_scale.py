@@ -3,12 +3,15 @@ first batch, so that small people are found and every other scene runs as at sca
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
 from mptjax.cli import main
 from mptjax.detect import FrameDetections, SceneScale, load_detector
 from mptjax.detect.scene_scale import scale_for
+from mptjax.io.frames import FrameSource
+from mptjax.runs.detection import DetectionTiming, detect_frames
 
 
 @pytest.mark.parametrize("heights, frame, scale", [
@@ -48,6 +51,36 @@ def test_a_scene_is_detected_at_its_chosen_scale_from_its_first_batch_on():
     scene(images)
     assert scene.chosen == 1.5 and scene.inner.asked == [1.0, 1.5, 1.5]   # the first batch again, rescaled
     assert scene.for_scene().chosen is None
+
+
+class _Growing(_Fake):
+    """Five people 40 px tall in frames 1-8 (1x), 30 px later (1.5x); the frame number is the
+    images' pixel value."""
+
+    def with_input_scale(self, scale):
+        return _Growing(scale, self.asked)
+
+    def __call__(self, images, bgr=True):
+        found = super().__call__(images, bgr)
+        tall = np.asarray([40.0 if image[0, 0, 0] <= 8 else 30.0 for image in images], np.float32)
+        found.boxes[..., 3] = found.boxes[..., 1] + tall[:, None]
+        return found
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_every_nth_frame_gets_the_scale_of_every_frame(tmp_path, every):
+    # Frames 1, 4, ..., 22 (a first batch of every third frame) would choose 1.5x: their median
+    # person is 30 px; frames 1-8, what detecting every frame chooses on, give 1x.
+    paths = []
+    for number in range(1, 25):
+        paths.append(tmp_path / f"{number:06d}.png")
+        cv2.imwrite(str(paths[-1]), np.full((64, 64, 3), number, np.uint8))
+    scene, timing = SceneScale(_Growing()), DetectionTiming()
+    rows = list(detect_frames(scene, FrameSource("scene", images=tuple(paths)), batch_size=8, timing=timing,
+                              every=every))
+    assert scene.chosen == 1.0
+    assert [number for number, _, _ in rows] == list(range(1, 25, every))
+    assert timing.frames == len(rows)                        # the frames it chose on are not counted
 
 
 def test_detectors_of_one_input_size_take_auto_as_their_size():

@@ -6,7 +6,10 @@ docs/results.md, "Small people"). ``SceneScale`` detects a scene's first batch a
 own size, takes the median height of the people it found there with a score of 0.5 or more,
 and keeps for the rest of the scene the scale that brings that height to ``TARGET_HEIGHT``
 (``scale_for``): a scene whose people are already that tall runs exactly as at scale 1, and a
-scene compiles at most two input sizes.
+scene compiles at most two input sizes. The first batch is of consecutive frames whatever the
+detection schedule: a scene detected every n-th frame is given its first frames to ``choose``
+from (``runs.detection.detect_frames``), so that it gets the scale that detecting every frame
+gets, not one of frames spread over n times as long.
 """
 
 from __future__ import annotations
@@ -38,9 +41,10 @@ def scale_for(heights: Sequence[float], frame_shape: tuple[int, ...]) -> float:
 
 
 class SceneScale:
-    """A detector whose input scale is chosen from the scene's first batch (``scale_for``);
-    ``inner`` is YOLOX (tiled or not), anything with ``with_input_scale``. ``chosen`` is None
-    until then. One instance per scene: ``for_scene()`` gives a new one."""
+    """A detector whose input scale is chosen from the scene's first batch (``scale_for``), or
+    from the frames given to ``choose`` before it; ``inner`` is YOLOX (tiled or not), anything
+    with ``with_input_scale``. ``chosen`` is None until then. One instance per scene:
+    ``for_scene()`` gives a new one."""
 
     def __init__(self, inner: Detector):
         self.inner, self.detector, self.chosen = inner, inner, None
@@ -49,17 +53,22 @@ class SceneScale:
     def for_scene(self) -> SceneScale:
         return SceneScale(self.inner)
 
-    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
-        if self.chosen is not None:
-            return self.detector(images, bgr)
+    def choose(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
+        """Choose the scene's scale from ``images`` (its first frames) and return their detections
+        at 1x, by which it chose."""
         found = self.inner(images, bgr)
         confident = found.valid & (found.scores >= CONFIDENT)
         heights = (found.boxes[..., 3] - found.boxes[..., 1])[confident]
         self.chosen = scale_for(heights, np.shape(images[0]))
-        if self.chosen == 1.0:
-            return found
-        self.detector = self.inner.with_input_scale(self.chosen)
-        return self.detector(images, bgr)
+        if self.chosen != 1.0:
+            self.detector = self.inner.with_input_scale(self.chosen)
+        return found
+
+    def __call__(self, images: np.ndarray | list, bgr: bool = True) -> FrameDetections:
+        if self.chosen is not None:
+            return self.detector(images, bgr)
+        found = self.choose(images, bgr)
+        return found if self.chosen == 1.0 else self.detector(images, bgr)
 
 
 def chosen_scale(detector: Detector) -> float | None:

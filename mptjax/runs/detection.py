@@ -16,6 +16,7 @@ from typing import TextIO
 import numpy as np
 
 from mptjax.detect.detector import Detector
+from mptjax.detect.scene_scale import SceneScale
 from mptjax.io import mot
 from mptjax.io.atomic import write_text
 from mptjax.io.camera_motion import CameraMotionParams, FrameMotion
@@ -85,10 +86,14 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
     people masked out (``FrameMotion.add``) on a second thread while the next batch is
     detected: the camera's motion from one detected frame to the next, with no second decode.
     Both threads only move work off the detector's path: the results are those of doing it in
-    turn. `timing`, if given, accumulates the pass's ``DetectionTiming``.
+    turn. With every > 1 a ``SceneScale`` detector first chooses its scale on the first
+    batch_size consecutive frames (``_choose_scale``). `timing`, if given, accumulates the pass's
+    ``DetectionTiming``.
     """
     timing = DetectionTiming() if timing is None else timing
     previous = [first - every]                  # the last frame given to ``motion``
+    if every > 1:
+        _choose_scale(detector, source, first, last, batch_size, timing)
 
     def decoded():          # on the thread, timed there (the detector waits only for what it lags)
         frames = iter(source.frames(first, last, every))
@@ -135,6 +140,23 @@ def detect_frames(detector: Detector, source: FrameSource, first: int = 1, last:
             following.result()
     if motion is not None and (timing.last_frame or 0) > previous[0] >= first:
         motion.pass_over(timing.last_frame - previous[0])
+
+
+def _choose_scale(detector: Detector, source: FrameSource, first: int, last: int | None, batch_size: int,
+                  timing: DetectionTiming) -> None:
+    """A scene's ``--input-scale auto`` chosen on its first ``batch_size`` consecutive frames, the
+    first batch of a pass over every frame, for a pass over every n-th: so that it gets the same
+    scale, and its frames the same detections (spread over n times as many frames, a first batch
+    of another scene's people would choose another scale where the median is near a step)."""
+    if not isinstance(detector, SceneScale) or detector.chosen is not None:
+        return
+    end = first + batch_size - 1 if last is None else min(last, first + batch_size - 1)
+    start = time.perf_counter()
+    images = [image for _, image in source.frames(first, end)]
+    decoded_at = time.perf_counter()
+    detector.choose(images)
+    timing.decode += decoded_at - start           # the detector waited for these frames
+    timing.detect += time.perf_counter() - decoded_at
 
 
 class ReadAhead:
@@ -287,7 +309,7 @@ def detected_sequences(sources: list, frames: tuple[int, int | None] | None, vid
     """Sequences from a detector run over each source's frames, and each one's
     ``DetectionTiming`` by name; the detections are kept as OUT/<name>.det.txt (OUT/<name>.partial.det.txt, the
     frames done, when the detector fails part-way). camera_motion: as ``detected_sequence``'s."""
-    from mptjax.detect import SceneScale, load_detector
+    from mptjax.detect import load_detector
     from mptjax.detect.scene_scale import chosen_scale
 
     if spec.every < 1:
