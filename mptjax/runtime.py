@@ -16,7 +16,7 @@ def use_compilation_cache() -> None:
     `~/.cache/mptjax`), so that a second run with the same shapes skips compiling (a YOLOX
     forward compiles for seconds). Cached programs are the ones a fresh compile gives:
     results do not change. With it on, the YOLOX forward's trace is kept beside them
-    (``detect.exported``)."""
+    (``io.exported``)."""
     jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "xla"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_CACHED_COMPILE_S)
 

@@ -1,14 +1,14 @@
-"""The YOLOX forward's trace kept across processes (``detect.exported``): the same detections as
-tracing it, read back instead of traced, keyed by what the trace depends on, and a broken file
-traced again."""
+"""Traces kept across processes (``exported.kept``), the YOLOX forward's and the tracker's: the
+same results as tracing them, read back instead of traced, keyed by what the trace depends on,
+and a broken file traced again."""
 
 import jax
 import numpy as np
 import pytest
 
-from mptjax.detect import exported
 from mptjax.detect.detector import YOLOXDetector
 from mptjax.detect.weights import load_weights
+from mptjax.io import exported
 
 
 @pytest.fixture
@@ -70,7 +70,7 @@ def test_another_shape_or_setting_is_another_file(weights, cache_on):
     assert exported.key("a", args) != exported.key("a", (jax.ShapeDtypeStruct((2, 96, 128, 3), np.float32),))
 
 
-def test_a_broken_kept_trace_is_traced_again_and_replaced(weights, cache_on):
+def test_a_broken_kept_trace_is_traced_again_and_replaced(weights, cache_on, monkeypatch):
     params, meta = weights
     want = _detections(YOLOXDetector(params, meta, score_threshold=0.0), _frames())
     (path,) = cache_on.glob("*.jaxexport")
@@ -80,4 +80,31 @@ def test_a_broken_kept_trace_is_traced_again_and_replaced(weights, cache_on):
         got = _detections(YOLOXDetector(params, meta, score_threshold=0.0), _frames())
     for a, b in zip(want, got, strict=True):
         np.testing.assert_array_equal(a, b)
-    exported.export.deserialize(bytearray(path.read_bytes()))       # replaced by one that reads back
+    monkeypatch.setattr(exported.export, "export", lambda *a, **k: pytest.fail("traced again"))
+    again = _detections(YOLOXDetector(params, meta, score_threshold=0.0), _frames())   # replaced: it reads back
+    np.testing.assert_array_equal(want[0], again[0])
+
+
+def test_the_trackers_kept_traces_give_its_rows_and_are_read_back_not_traced(mot15, cache_on, monkeypatch):
+    from mptjax import config
+    from mptjax.core import association
+    from mptjax.io.sequence import load_sequence
+    from mptjax.runs.batch import track_sequences
+
+    seq, cfg = load_sequence(mot15 / "TUD-Campus"), config.load(None, [])
+
+    def rows():
+        association.bind.cache_clear()           # a new process's programs
+        found, _ = track_sequences([seq], cfg, progress=None)
+        return found["TUD-Campus"]
+
+    jax.config.update("jax_compilation_cache_dir", None)
+    traced = rows()
+    jax.config.update("jax_compilation_cache_dir", str(cache_on.parent / "xla"))
+    kept = rows()                                                     # traces, keeps
+    assert len(list(cache_on.glob("*.jaxexport"))) >= 2               # both device halves, each shape
+    monkeypatch.setattr(exported.export, "export", lambda *a, **k: pytest.fail("traced again"))
+    read_back = rows()
+    np.testing.assert_array_equal(traced, kept)
+    np.testing.assert_array_equal(traced, read_back)
+    assert len(traced) > 100

@@ -27,6 +27,7 @@ from mptjax.core.boxes import buffered
 from mptjax.core.kalman import CHI2INV95, KalmanParams
 from mptjax.core.motion import MODELS
 from mptjax.core.state import TrackState
+from mptjax.io import exported
 
 
 @dataclass(frozen=True)
@@ -286,12 +287,14 @@ def coast_boxes(mean: ArrayLike, offsets: ArrayLike, motion: str = "constant_vel
 
 
 @cache
-def bind(fn: Callable, switches: Switches) -> Callable:
+def bind(fn: Callable, switches: Switches, keep: bool = False) -> Callable:
     """fn jitted with its static ``switches`` bound, taking the association's numbers as
     ``values=`` one array [S, P] (``stream_values``): JAX then neither hashes the switches
     nor flattens the ~30 leaves of ``AssociationParams`` on every call (measured: ~30 us of
-    a single stream's ~1 ms frame)."""
+    a single stream's ~1 ms frame). keep: its traces kept across processes where XLA's cache is
+    on (``exported.kept``; programs on one device)."""
     def bound(*args, values, **kwargs):
         return fn(*args, values=unpacked(values, switches), switches=switches, **kwargs)
 
-    return jax.jit(bound)
+    jitted = jax.jit(bound)
+    return exported.kept(jitted, (fn.__module__, fn.__qualname__, switches)) if keep else jitted

@@ -21,7 +21,6 @@ import numpy as np
 
 from mptjax import schema
 from mptjax.core.arrays import padded_size
-from mptjax.detect import exported
 from mptjax.detect.anchors import ssd_anchors
 from mptjax.detect.boxcoder import decode
 from mptjax.detect.models.faster_rcnn import FasterRCNN, FasterRCNNSpec, infer, normalise
@@ -31,6 +30,7 @@ from mptjax.detect.models.yolox import decode as yolox_decode
 from mptjax.detect.nms import batched_nms
 from mptjax.detect.preprocess import to_model_input
 from mptjax.errors import UserError
+from mptjax.io import exported
 
 
 class ImageError(UserError, ValueError):
@@ -263,7 +263,7 @@ class YOLOXDetector:
         self.input_scale, self.input_size = input_scale, input_size
         self._class_ids = jax.device_put(np.asarray([names.index(c) for c in classes], np.int32))
         self._model = YOLOX(self.spec)
-        self._programs: dict = {}    # (input shape, candidates) -> forward; shared by with_input_scale's copies
+        self._programs: dict = {}    # candidates -> forward; shared by with_input_scale's copies
 
     def with_input_scale(self, input_scale: float) -> YOLOXDetector:
         """The same detector (weights shared) at another input scale."""
@@ -284,18 +284,16 @@ class YOLOXDetector:
         canvas[:, : frames.shape[1], : frames.shape[2]] = frames
         return canvas, r
 
-    def _program(self, shape: tuple[int, ...], candidates: int) -> Callable:
-        """The forward for letterboxed batches of ``shape``: (params, images, class ids, NMS IoU,
-        score threshold) -> ``_yolox_forward``'s outputs; its trace kept across processes
-        (``exported``)."""
-        if (shape, candidates) not in self._programs:
+    def _program(self, candidates: int) -> Callable:
+        """The forward of letterboxed batches: (params, images, class ids, NMS IoU, score
+        threshold) -> ``_yolox_forward``'s outputs; its traces kept across processes
+        (``exported.kept``)."""
+        if candidates not in self._programs:
             model, most = self._model, self.max_detections
-            scalar = jax.ShapeDtypeStruct((), jnp.float32)
-            args = (self.params, jax.ShapeDtypeStruct(shape, jnp.uint8), self._class_ids, scalar, scalar)
-            self._programs[shape, candidates] = exported.ahead_of_time(
+            self._programs[candidates] = exported.kept(
                 lambda p, x, c, iou, score: _yolox_forward(p, x, c, model, most, candidates, iou, score),
-                ("yolox", self.spec, most, candidates), args)
-        return self._programs[shape, candidates]
+                ("yolox", self.spec, most, candidates))
+        return self._programs[candidates]
 
     def _run(self, stacked: np.ndarray, bgr: bool) -> tuple[np.ndarray, ...]:
         h, w = stacked.shape[1:3]
@@ -303,7 +301,7 @@ class YOLOXDetector:
         candidates = min(1000, canvas.shape[1] * canvas.shape[2] // 64 * len(self.classes))
 
         def forward(chunk):
-            program = self._program(chunk.shape, candidates)
+            program = self._program(candidates)
             # numpy in, not jnp: jnp.asarray and jnp.float32 each compile an eager program per process
             iou, score = np.float32(self.nms_iou), np.float32(self.score_threshold)
             return program(self.params, chunk, self._class_ids, iou, score)

@@ -71,7 +71,8 @@ class TrackerProgram:
         switches = shared_switches(associations)
         sharding = _stream_sharding(devices, num_streams)
         values = _placed(jax.device_put(stream_values(associations)), sharding)
-        advance, correct_and_box = bind(one_frame.advance, switches), bind(correct_and_box_fn, switches)
+        keep = sharding is None          # a kept trace is of a program on one device
+        advance, correct_and_box = bind(one_frame.advance, switches, keep), bind(correct_and_box_fn, switches, keep)
         return cls(shared(per_stream), per_stream, switches, values,
                    MatchPolicy(shared(per_stream).matching == "cascade",
                                np.array([a.byte_max_iou_distance for a in associations], np.float32),
