@@ -38,6 +38,15 @@ def test_the_script_ends_with_mains_status_and_all_of_its_output(tmp_path, monke
         assert proc.stderr == expected.err != ""
 
 
+def test_the_command_line_starts_without_scipy_optimize(tmp_path):
+    """Importing ``scipy.optimize`` takes 0.5-0.7 s; only matching and scoring need it, and they
+    import it on first use, so ``mptjax detect`` never does."""
+    code = "import sys, mptjax.cli.app; print(sorted(m for m in sys.modules if m.startswith('scipy.optimize')))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+
+
 def test_demo_is_deterministic_given_the_seed(tmp_path):
     for name in ("a", "b"):
         assert main(["demo", "--frames", "50", "--out", str(tmp_path / name)]) == 0

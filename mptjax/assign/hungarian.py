@@ -10,11 +10,19 @@ solvers (``assign.batched``, ``assign.augmenting``) must agree with these.
 """
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from mptjax.core.costs import INFEASIBLE
 
 _NO_INDEX = np.zeros(0, dtype=np.int64)
+
+
+def linear_sum_assignment(cost, maximize: bool = False):
+    """``scipy.optimize.linear_sum_assignment``, imported on first use: importing
+    ``scipy.optimize`` takes 0.5-0.7 s, which a command that never matches (``mptjax detect``)
+    need not pay."""
+    from scipy.optimize import linear_sum_assignment as solve
+
+    return solve(cost, maximize=maximize)
 
 
 def min_cost_matching(cost, rows, cols, price=np.inf):

@@ -4,9 +4,8 @@ and, on request, the errors behind the counts, frame by frame (the viewer shows 
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
-from mptjax.eval.data import EPS
+from mptjax.eval.data import EPS, linear_sum_assignment
 
 COUNTS = ("TP", "FN", "FP", "IDSW", "MT", "PT", "ML", "Frag", "MOTP_sum", "Frames")
 

@@ -7,11 +7,18 @@ returns per-frame gt/tracker id arrays (relabelled 0..n-1) and IoU matrices [G_t
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from mptjax.errors import UserError
 
 EPS = np.finfo(float).eps
+
+
+def linear_sum_assignment(cost, maximize: bool = False):
+    """``scipy.optimize.linear_sum_assignment``, imported on first use (importing
+    ``scipy.optimize`` takes 0.5-0.7 s, and the command line imports the metrics at start)."""
+    from scipy.optimize import linear_sum_assignment as solve
+
+    return solve(cost, maximize=maximize)
 PEDESTRIAN = 1
 # MOT16/17 distractors (TrackEval): person_on_vehicle, static_person, distractor, reflection;
 # MOT20 adds non_mot_vehicle.

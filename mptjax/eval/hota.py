@@ -6,9 +6,8 @@ same operations in the same order, so the floats agree to the last bit).
 """
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
-from mptjax.eval.data import EPS
+from mptjax.eval.data import EPS, linear_sum_assignment
 
 ALPHAS = np.arange(0.05, 0.99, 0.05)   # the same 19 floats as TrackEval's array_labels
 CURVES = ("HOTA", "DetA", "AssA")       # kept per alpha too, as <name>_alpha

@@ -1,7 +1,8 @@
 """Identity metrics (IDF1, IDP, IDR): the best one-to-one gt/tracker identity assignment."""
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+
+from mptjax.eval.data import linear_sum_assignment
 
 COUNTS = ("IDTP", "IDFN", "IDFP")
 
