@@ -67,20 +67,30 @@ class _Growing(_Fake):
         return found
 
 
+def _numbered_frames(folder, count):
+    """A FrameSource of ``count`` images whose pixels hold their frame number."""
+    paths = []
+    for number in range(1, count + 1):
+        paths.append(folder / f"{number:06d}.png")
+        cv2.imwrite(str(paths[-1]), np.full((64, 64, 3), number, np.uint8))
+    return FrameSource("scene", images=tuple(paths))
+
+
 @pytest.mark.parametrize("every", [1, 3])
 def test_every_nth_frame_gets_the_scale_of_every_frame(tmp_path, every):
     # Frames 1, 4, ..., 22 (a first batch of every third frame) would choose 1.5x: their median
     # person is 30 px; frames 1-8, what detecting every frame chooses on, give 1x.
-    paths = []
-    for number in range(1, 25):
-        paths.append(tmp_path / f"{number:06d}.png")
-        cv2.imwrite(str(paths[-1]), np.full((64, 64, 3), number, np.uint8))
     scene, timing = SceneScale(_Growing()), DetectionTiming()
-    rows = list(detect_frames(scene, FrameSource("scene", images=tuple(paths)), batch_size=8, timing=timing,
-                              every=every))
+    rows = list(detect_frames(scene, _numbered_frames(tmp_path, 24), batch_size=8, timing=timing, every=every))
     assert scene.chosen == 1.0
     assert [number for number, _, _ in rows] == list(range(1, 25, every))
     assert timing.frames == len(rows)                        # the frames it chose on are not counted
+
+
+def test_a_range_past_the_end_leaves_the_choice_and_the_error_to_the_pass(tmp_path):
+    scene = SceneScale(_Growing())
+    assert list(detect_frames(scene, _numbered_frames(tmp_path, 4), first=10, batch_size=8, every=3)) == []
+    assert scene.chosen is None and scene.inner.asked == []
 
 
 def test_detectors_of_one_input_size_take_auto_as_their_size():

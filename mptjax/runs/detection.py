@@ -153,6 +153,8 @@ def _choose_scale(detector: Detector, source: FrameSource, first: int, last: int
     end = first + batch_size - 1 if last is None else min(last, first + batch_size - 1)
     start = time.perf_counter()
     images = [image for _, image in source.frames(first, end)]
+    if not images:                  # nothing in the range: the pass says so, naming it
+        return
     decoded_at = time.perf_counter()
     detector.choose(images)
     timing.decode += decoded_at - start           # the detector waited for these frames
