@@ -53,12 +53,12 @@ def test_a_scene_is_detected_at_its_chosen_scale_from_its_first_batch_on():
     assert scene.for_scene().chosen is None
 
 
-class _Growing(_Fake):
+class _SmallerLater(_Fake):
     """Five people 40 px tall in frames 1-8 (1x), 30 px later (1.5x); the frame number is the
     images' pixel value."""
 
     def with_input_scale(self, scale):
-        return _Growing(scale, self.asked)
+        return _SmallerLater(scale, self.asked)
 
     def __call__(self, images, bgr=True):
         found = super().__call__(images, bgr)
@@ -80,7 +80,7 @@ def _numbered_frames(folder, count):
 def test_every_nth_frame_gets_the_scale_of_every_frame(tmp_path, every):
     # Frames 1, 4, ..., 22 (a first batch of every third frame) would choose 1.5x: their median
     # person is 30 px; frames 1-8, what detecting every frame chooses on, give 1x.
-    scene, timing = SceneScale(_Growing()), DetectionTiming()
+    scene, timing = SceneScale(_SmallerLater()), DetectionTiming()
     rows = list(detect_frames(scene, _numbered_frames(tmp_path, 24), batch_size=8, timing=timing, every=every))
     assert scene.chosen == 1.0
     assert [number for number, _, _ in rows] == list(range(1, 25, every))
@@ -88,7 +88,7 @@ def test_every_nth_frame_gets_the_scale_of_every_frame(tmp_path, every):
 
 
 def test_a_range_past_the_end_leaves_the_choice_and_the_error_to_the_pass(tmp_path):
-    scene = SceneScale(_Growing())
+    scene = SceneScale(_SmallerLater())
     assert list(detect_frames(scene, _numbered_frames(tmp_path, 4), first=10, batch_size=8, every=3)) == []
     assert scene.chosen is None and scene.inner.asked == []
 

@@ -15,10 +15,14 @@ EPS = np.finfo(float).eps
 
 def linear_sum_assignment(cost, maximize: bool = False):
     """``scipy.optimize.linear_sum_assignment``, imported on first use (importing
-    ``scipy.optimize`` takes 0.5-0.7 s, and the command line imports the metrics at start)."""
+    ``scipy.optimize`` takes 0.5-0.7 s, and the command line imports the metrics at start). The
+    host matching has its own (``assign.hungarian``): taking this one from there would make the
+    metrics import JAX, and ``core``, below both, is JAX only."""
     from scipy.optimize import linear_sum_assignment as solve
 
     return solve(cost, maximize=maximize)
+
+
 PEDESTRIAN = 1
 # MOT16/17 distractors (TrackEval): person_on_vehicle, static_person, distractor, reflection;
 # MOT20 adds non_mot_vehicle.

@@ -80,7 +80,7 @@ def kept(fn: Callable, static) -> Callable:
     dispatch = jax.jit(from_kept)
 
     def call(*args, **kwargs):
-        if not jax.config.jax_compilation_cache_dir:
+        if not jax.config.jax_compilation_cache_dir:     # folder()'s test, without building its path a call
             return fn(*args, **kwargs)
         return dispatch(args, kwargs)
 
